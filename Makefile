@@ -3,7 +3,7 @@ PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 
-.PHONY: demo test lint clean
+.PHONY: demo test fuzz lint clean
 
 $(BIN)/harness: pyproject.toml
 	test -d $(VENV) || $(PYTHON) -m venv $(VENV)
@@ -14,9 +14,15 @@ $(BIN)/harness: pyproject.toml
 demo: $(BIN)/harness
 	$(BIN)/harness demo --out out/demo
 
+# Property-based tests are derandomized (the Hypothesis profile "ci"): every clone runs the same examples.
 test: $(BIN)/harness
 	$(BIN)/ruff check harness plugins tests
-	$(BIN)/python -m pytest -q
+	HYPOTHESIS_PROFILE=ci $(BIN)/python -m pytest -q
+
+# Random exploration, not in CI: fresh seeds, 50x the examples, the example database on. Pin what it finds
+# with @example in the test, so that `make test` replays it.
+fuzz: $(BIN)/harness
+	HYPOTHESIS_PROFILE=fuzz $(BIN)/python -m pytest -q -m property
 
 lint: $(BIN)/harness
 	$(BIN)/ruff check harness plugins tests

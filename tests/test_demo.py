@@ -9,9 +9,10 @@ from urllib.parse import unquote, urlsplit
 
 import numpy as np
 import pytest
+from environment_support import require_browser
 from PIL import Image
 
-from harness.report.screenshot import chromium_missing, headless_chromium
+from harness.report.screenshot import headless_chromium
 
 pytestmark = pytest.mark.slow
 
@@ -50,8 +51,8 @@ def test_rerun_reuses_the_reference_set(demo):
     assert events == ["skip"] * len(items)
 
 
-@pytest.mark.skipif(chromium_missing() is not None, reason=f"no headless browser: {chromium_missing()}")
 def test_demo_report_loads_in_chromium_with_every_image_and_link(demo, tmp_path):
+    require_browser()
     out, _ = demo
     with headless_chromium(tmp_path / "profile") as driver:
         driver.get((out / "index.html").as_uri())

@@ -14,6 +14,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from environment_support import require_llvm
 from plan_scenes import floor, point, sphere
 
 from harness.cli import CANONICAL_SCENES
@@ -134,9 +135,8 @@ def test_default_render_is_the_full_plan(make_scene):
 
 
 def test_mono_flag_still_renders_mono_and_says_so(make_scene):
+    require_llvm()  # the mono variants are JIT variants
     result = render_scene(make_scene(sphere(), point(), width=16, height=12), mono=True)
-    if not result.variant.endswith("_mono"):
-        pytest.skip(f"no mono variant here ({result.variant})")
     assert result.plan.mono and result.plan.reasons[-1] == f"mono: rendered in {result.variant} (requested)"
     assert result.aovs["diffuse"].shape == result.rgb.shape  # the one channel repeated, like the image
 

@@ -2,13 +2,15 @@
 
 ``variant`` runs a test in ``llvm_ad_rgb`` and in ``scalar_rgb`` (scalar calls Python once per ray, so
 its images are tiny); ``jit_variant`` only in ``llvm_ad_rgb`` (statistical tests need millions of
-vectorized samples). Without a usable libLLVM the LLVM cases are skipped.
+vectorized samples). Without a usable libLLVM the LLVM cases are skipped (a failure in CI:
+:mod:`environment_support`).
 """
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
+from environment_support import require_llvm
 
 from harness.mitsuba.variant import configure_llvm
 
@@ -23,8 +25,8 @@ RESOLUTION = {"llvm_ad_rgb": 48, "scalar_rgb": 12, "llvm_ad_mono": 48}
 
 
 def _set_variant(name: str) -> str:
-    if name.startswith("llvm") and not LLVM.usable:
-        pytest.skip("no usable libLLVM for Dr.Jit's llvm variants")
+    if name.startswith("llvm"):
+        require_llvm()
     mi.set_variant(name)
     plugins.register()
     return name

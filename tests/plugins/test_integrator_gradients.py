@@ -3,14 +3,15 @@
 from __future__ import annotations
 
 import pytest
+from environment_support import require_llvm
 
 
 @pytest.mark.parametrize("aovs", [True, False])
 def test_gradient_of_image_wrt_ks_is_nonzero_at_ks_zero(aovs):
     from harness.mitsuba.variant import select_variant
 
-    if not select_variant("auto").startswith(("llvm_ad", "cuda_ad")):
-        pytest.skip("needs an AD variant (no usable libLLVM)")
+    require_llvm()  # the AD variants are JIT variants
+    select_variant("llvm_ad_rgb")
     import drjit as dr
     import mitsuba as mi
 

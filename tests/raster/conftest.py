@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from environment_support import require_llvm
 
 from harness.scene import TriangleMesh, loads
 
@@ -68,11 +69,8 @@ def triangle_mesh():
 
 @pytest.fixture
 def mitsuba():
-    """Mitsuba in ``llvm_ad_rgb`` (Mitsuba's own plugins only); skipped without a usable libLLVM."""
-    from harness.mitsuba.variant import configure_llvm
-
-    if not configure_llvm().usable:
-        pytest.skip("no usable libLLVM for Dr.Jit's llvm variants")
+    """Mitsuba in ``llvm_ad_rgb`` (Mitsuba's own plugins only); needs a usable libLLVM."""
+    require_llvm()
     import mitsuba as mi
 
     mi.set_variant("llvm_ad_rgb")

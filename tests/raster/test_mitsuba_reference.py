@@ -9,10 +9,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from harness.mitsuba import render as render_module
 from harness.raster import render
 from harness.scene import loads
-
-render_module = pytest.importorskip("harness.mitsuba.render")
 
 #: Both render the same float32 model at the same points (the rasterizer's positions are exact in float64,
 #: Mitsuba's in float32): measured max interior difference 5.2e-6 of the peak (teapot), 1.3e-6 elsewhere.

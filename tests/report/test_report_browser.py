@@ -7,16 +7,19 @@ from urllib.parse import unquote, urlsplit
 
 import numpy as np
 import pytest
+from environment_support import require_browser
 from PIL import Image
 from synthetic_report import WIDTH, build_report
 
 from harness.report import write_report
 from harness.report._render import PIXEL_ART_MAX_WIDTH
-from harness.report.screenshot import chromium_missing, headless_chromium, screenshot
+from harness.report.screenshot import headless_chromium, screenshot
 
-pytestmark = pytest.mark.skipif(
-    chromium_missing() is not None, reason=f"no headless browser: {chromium_missing()}"
-)
+
+@pytest.fixture(autouse=True, scope="module")
+def _browser():
+    require_browser()
+
 
 # A page of text on white has a few hundred colours (anti-aliased glyphs); the shaded images add thousands.
 # Fewer than this means the screenshot shows nothing but blank page or one flat colour.

@@ -10,6 +10,7 @@ import math
 
 import numpy as np
 import pytest
+from environment_support import examples, require_llvm
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -94,7 +95,8 @@ def _specular_scene(to_light: np.ndarray, view: np.ndarray, n: float) -> m.Scene
     return m.Scene("cosn", "cosn", camera, (0.0,) * 3, {"m": material}, (sphere,), (light,))
 
 
-@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@pytest.mark.property
+@settings(max_examples=examples(300), suppress_health_check=[HealthCheck.too_slow])
 @given(normal=unit_vectors, to_light=unit_vectors, view=unit_vectors, n=exponents)
 def test_raster_kernel_specular_equals_the_oracle_for_random_vectors_and_exponents(normal, to_light, view, n):
     """Finite, in [0, 1] and within tolerance, in float32 and float64; either side is right at a threshold."""
@@ -115,11 +117,8 @@ def test_raster_kernel_specular_equals_the_oracle_for_random_vectors_and_exponen
 
 @pytest.fixture(scope="module")
 def phong_bsdf():
-    """The ``phong`` BSDF class loader in ``llvm_ad_rgb``; skipped without a usable libLLVM."""
-    from harness.mitsuba.variant import configure_llvm
-
-    if not configure_llvm().usable:
-        pytest.skip("no usable libLLVM for Dr.Jit's llvm variants")
+    """The ``phong`` BSDF class loader in ``llvm_ad_rgb``; needs a usable libLLVM."""
+    require_llvm()
     import mitsuba as mi
 
     import plugins
@@ -129,7 +128,8 @@ def phong_bsdf():
     return mi
 
 
-@settings(max_examples=100, deadline=None)
+@pytest.mark.property
+@settings(max_examples=examples(100))
 @given(n=exponents, seed=st.integers(0, 2**32 - 1))
 def test_phong_bsdf_specular_equals_the_oracle_for_random_directions_and_exponents(phong_bsdf, n, seed):
     """256 random (wi, wo) per example, a quarter within 1/√n of the mirror direction, where cosⁿα matters."""

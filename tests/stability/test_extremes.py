@@ -10,6 +10,7 @@ import math
 
 import numpy as np
 import pytest
+from environment_support import require_llvm
 
 from harness.scene import loads
 from harness.scene import model as m
@@ -31,10 +32,9 @@ def raster(scene_toml: str, points, precision: str) -> np.ndarray:
 @pytest.fixture(scope="module")
 def mitsuba():
     """``mitsuba(scene_toml, points)``: the integrator's terms at the rays' hits; skipped without LLVM."""
-    from harness.mitsuba.variant import configure_llvm, select_variant
+    from harness.mitsuba.variant import select_variant
 
-    if not configure_llvm().usable:
-        pytest.skip("no usable libLLVM for Dr.Jit's llvm variants")
+    require_llvm()
     select_variant("llvm_ad_rgb")
 
     def run(scene_toml: str, points) -> dict:

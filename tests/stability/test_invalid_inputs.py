@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from environment_support import require_llvm
 
 from harness.errors import SceneError
 from harness.raster import shaders
@@ -52,10 +53,9 @@ def test_a_zero_light_direction_in_a_scene_built_in_code_is_an_error_naming_the_
 
 
 def test_mitsuba_refuses_a_zero_light_direction_naming_the_plugin_and_node():
-    from harness.mitsuba.variant import configure_llvm, select_variant
+    from harness.mitsuba.variant import select_variant
 
-    if not configure_llvm().usable:
-        pytest.skip("no usable libLLVM for Dr.Jit's llvm variants")
+    require_llvm()
     select_variant("llvm_ad_rgb")
     from plugins import load_dict
 
