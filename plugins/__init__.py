@@ -363,6 +363,21 @@ def norm(v):
     return big * dr.norm(v * dr.rcp(dr.select(big > 0, big, 1)))
 
 
+def cone_edge(cutoff: float) -> float:
+    """``1 - cos(cutoff)`` for a cone half-angle in degrees, exact at 0, 90 and 180 degrees.
+
+    The one definition of the spot cone's edge, shared by the plugin, the float64 oracle and the rasterizer
+    (a point is inside when ``1 - cos(psi) = |axis + to_light|^2 / 2 <= cone_edge(cutoff)``, so that
+    ``psi = cutoff`` is inside in every backend). ``2 sin^2(cutoff / 2)`` below 90 degrees (no cancellation
+    for narrow cones), ``1 + sin(cutoff - 90)`` from 90 on: ``radians(90)`` is below pi/2, so
+    ``2 sin^2(radians(45)) = 1 - 2e-16`` would put points exactly 90 degrees off the axis outside a 90-degree
+    cone in float64 arithmetic (scalar variants evaluate Python plugins in float64).
+    """
+    if cutoff < 90.0:
+        return 2.0 * math.sin(math.radians(cutoff) / 2) ** 2
+    return 1.0 + math.sin(math.radians(cutoff - 90.0))
+
+
 def cos_power(one_minus_cos, exponent):
     """``cos^exponent`` of an angle given ``1 - cos`` (computed without cancellation by the caller).
 

@@ -10,8 +10,9 @@ multiplied by
 - 0 outside the cone (``psi > cutoff``).
 
 ``cos^e`` is evaluated as ``exp(e log1p(-h))`` with ``h = 1 - cos(psi) = |axis + to_light|^2 / 2``, and
-the cone test is ``h <= 1 - cos(cutoff)`` with ``1 - cos(cutoff) = 2 sin^2(cutoff / 2)`` from float64,
-so narrow cones stay accurate in float32 and nothing produces NaN.
+the cone test is ``h <= 1 - cos(cutoff)`` with ``1 - cos(cutoff)`` from :func:`plugins.cone_edge` (float64,
+without cancellation; exact at 90 and 180 degrees), so narrow cones stay accurate in float32, ``psi = cutoff``
+is inside in every variant, and nothing produces NaN.
 
 Parameters
 ----------
@@ -46,14 +47,13 @@ rounding of the cutoff (Mitsuba tests ``cos(psi) > cos(cutoff)`` after its own t
 
 from __future__ import annotations
 
-import math
-
 import drjit as dr
 import mitsuba as mi
 
 from . import (
     check_direction,
     check_range,
+    cone_edge,
     cos_power,
     float_parameter,
     float_value,
@@ -87,9 +87,9 @@ def _define_class() -> type:
         def _update(self) -> None:
             super()._update()
             self._axis = mi.Vector3f(check_direction(NAME, "direction", scalars(self.direction)))
-            cutoff = math.radians(check_range(NAME, "cutoff", scalars(self.cutoff)[0], low=0.0, high=180.0))
+            cutoff = check_range(NAME, "cutoff", scalars(self.cutoff)[0], low=0.0, high=180.0)
             exponent = check_range(NAME, "exponent", scalars(self.exponent)[0], low=0.0)
-            self._cone_h = mi.Float(2 * math.sin(cutoff / 2) ** 2)
+            self._cone_h = mi.Float(cone_edge(cutoff))
             self._zero_power = 1.0 if exponent == 0 else 0.0
             self._exponent = float_value(self.exponent)
             make_opaque(self._axis, self._cone_h, self._exponent)

@@ -20,13 +20,13 @@ against this module.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
 from harness.scene import model as m
+from plugins import cone_edge  # the one definition of the cone's edge, shared with the plugin and the kernels
 
 
 def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -45,18 +45,6 @@ def specular_power(r: np.ndarray, v: np.ndarray, n: float) -> np.ndarray:
     with np.errstate(divide="ignore"):
         out[lobe] = np.exp(n * np.log1p(-half_sq[lobe])) if n > 0 else 1.0
     return out
-
-
-def cone_edge(cutoff: float) -> float:
-    """1 − cos(cutoff) for a cutoff in degrees, exact at 0°, 90° and 180° (so that ψ = cutoff is inside).
-
-    2·sin²(cutoff/2) below 90° (no cancellation for narrow cones), 1 + sin(cutoff − 90°) from 90° on:
-    radians(90) is below π/2, so 2·sin²(radians(45)) = 1 − 2e-16 and 1 − cos(radians(90)) = 1 − 1e-16
-    would put points exactly 90° off the axis outside a 90° cone.
-    """
-    if cutoff < 90.0:
-        return 2.0 * math.sin(math.radians(cutoff) / 2) ** 2
-    return 1.0 + math.sin(math.radians(cutoff - 90.0))
 
 
 def _cone_power(one_minus_cos: np.ndarray, exponent: float) -> np.ndarray:

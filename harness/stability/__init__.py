@@ -8,16 +8,17 @@
   surface or 1e30 away, spot cones of 0°, 90°, 180°, intensities from 1e-30 to float32 overflow, degenerate
   geometry, a camera inside an object, the near plane, scenes far from the origin) on Mitsuba (float32)
   and the rasterizer (float32 and float64), each compared with the oracle at its own inputs;
-- :mod:`harness.stability.judge`: the tolerance law, the model's bound and the threshold band.
+- :mod:`harness.stability.judge`: each value against the interval of the error model
+  (:mod:`harness.shading.error_model`), the model's bound, and the verdict: accurate, bounded only or failed.
 
 >>> from harness.stability import run_sweep
 >>> rows = run_sweep()  # doctest: +SKIP
->>> all(r.passed for r in rows)  # doctest: +SKIP
-True
+>>> {r.status for r in rows}  # doctest: +SKIP
+{'accurate', 'bounded only'}
 """
 
 from harness.stability.cosn import CosPowerRow, cos_power_table, issue_example
-from harness.stability.judge import Verdict, tolerance
+from harness.stability.judge import Verdict
 from harness.stability.sweep import Row, run_sweep
 
-__all__ = ["CosPowerRow", "Row", "Verdict", "cos_power_table", "issue_example", "run_sweep", "tolerance"]
+__all__ = ["CosPowerRow", "Row", "Verdict", "cos_power_table", "issue_example", "run_sweep"]

@@ -2,9 +2,11 @@
 
 Near α = 0, R·V rounds to a float32 within half an ulp (3e-8) of its value, and pow turns that absolute
 error into a relative error of n·3e-8 in cosⁿα: 2.3 % for cos(1e-3)^1e6, and above 1 (the model's bound)
-where R = V. For unit vectors, 1 − cosα = |R − V|²/2 exactly; in float32 the components of R − V subtract
-exactly when α is small (Sterbenz), so the stable form only rounds h = |R − V|²/2 (a few ulps, relative),
-log1p and exp, and its relative error stays below :data:`STABLE_ULPS` ulps times (1 + n·h), whatever n.
+where R = V. For unit vectors, 1 − cosα = |R − V|²/2 exactly; in float32 the components of R − V carry a
+relative rounding of u each (none when α is small: Sterbenz), so the stable form only rounds
+h = |R − V|²/2 relatively, then log1p and exp: its bound (:func:`stable_bound`) is the error model's
+(:func:`harness.shading.error_model.power_interval`) for h known to (2 + DOT_ULPS)·u relative — about
+u·(few + n·h), whatever n.
 
 Both are measured against the oracle's float64 :func:`harness.shading.specular_power` *on the same float32
 vectors*, so the tables show the error of each formula, not the rounding of the inputs.
@@ -17,13 +19,10 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from harness.shading import specular_power
+from harness.shading.error_model import DOT_ULPS, UNIT_ROUNDOFF, power_interval
 
 #: float32 unit roundoff (half the spacing of float32 numbers just above 1).
-EPS32 = 2.0**-24
-#: The stable form's relative error bound in ulps of (1 + n·h): h = |R−V|²/2 carries ~3 (the subtraction
-#: is exact, the squares and their sum round), log1p and the product with n one each, and exp turns an
-#: absolute error δ of n·log1p(−h) into a relative one; 8 leaves a margin over the ~5 measured.
-STABLE_ULPS = 8.0
+EPS32 = UNIT_ROUNDOFF["float32"]
 #: Where cosⁿα is below this it is (numerically) 0 and a relative error means nothing.
 NEGLIGIBLE = 1e-30
 
@@ -61,8 +60,14 @@ def stable_float32(r: np.ndarray, v: np.ndarray, n: float) -> np.ndarray:
 
 
 def stable_bound(h: np.ndarray, n: float) -> np.ndarray:
-    """The stable form's relative error bound at 1 − cosα = h: STABLE_ULPS·ε·(1 + n·h)."""
-    return STABLE_ULPS * EPS32 * (1.0 + n * np.asarray(h, dtype=np.float64))
+    """The stable form's relative error bound at 1 − cosα = h (module docstring), from the error model."""
+    h = np.asarray(h, dtype=np.float64)
+    u = EPS32 + UNIT_ROUNDOFF["float64"]  # the reference is float64 too
+    spread = (2 + DOT_ULPS) * u * h
+    low, high = power_interval(h - spread, h + spread, n, u)
+    value = np.exp(n * np.log1p(-h))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(value > 0, np.maximum(1 - low / value, high / value - 1), 0.0)
 
 
 @dataclass(frozen=True)

@@ -1,74 +1,39 @@
-"""How a backend's terms are judged against the float64 oracle: the tolerance, the bound, the threshold band.
+"""How a backend's terms are judged against the float64 oracle: the error model's intervals, the bound, the verdict.
 
-Tolerance (:func:`tolerance`): the largest error a backend may have is ``TOLERANCE_ULPS · u · (1 + √n)``
-of the case's *scale*, with ``u`` the unit roundoff of the backend's precision and ``n`` the largest
-specular or spot exponent of the scene. The scale is the largest value a term could reach at the compared
-points, the largest :func:`upper_bound` (Ip·att·kd with cosθ = 1, …): the errors are absolute ones of O(1)
-quantities (a dot product of float32 unit vectors is off by a few u however small it is), scaled by
-Ip·att·k. Why √n: a float32 backend computes L, V and R from its inputs with absolute errors of a few u,
-which moves 1 − cosα by ~u·α and cosⁿα by n·α·u·cosⁿα in absolute terms; over α that peaks at α = 1/√n,
-at √n·u·e^(−½).
+Every value must lie in the interval that :mod:`harness.shading.error_model` derives for its precision at its
+inputs (:func:`harness.shading.error_model.term_bounds`), which follows the conditioning of each term: narrow
+where the model is well conditioned, as wide as the model allows at its decision thresholds (cosθ = 0, the spot
+cone's edge, cosα = 0 for n < 1, a light at the point) and where the precision cannot aim (cosⁿα of huge n).
 
-Threshold band (:func:`near_threshold`): the model has discontinuities where a decision flips: cosθ = 0
-(below it a light adds nothing, so ks·cosⁿα jumps to 0), the spot cone's edge ψ = cutoff, cosα = 0 for
-n < 1 (0⁰ = 1, and a steep rise for 0 < n < 1), and a light at the point itself (no direction). A point
-within rounding of such a threshold may land on either side in any backend, and both answers are right;
-those points are only required to be finite and within the bound, not to match the oracle.
+Points whose interval is narrower than ``ACCURATE_FRACTION`` of the case's *scale* (the largest
+:func:`upper_bound` at the compared points) are *accurate*. The others are held to their interval only, and
+counted in two columns of their own: *at a threshold* (within rounding of one of the model's decisions, where
+any precision may land on either side) and *beyond precision* (the model is continuous there, but the
+backend's precision cannot pin the value down: cosⁿα of huge n, points far from the origin). A row with a point
+beyond precision passes as "bounded only", never as accurate: accuracy is claimed only where it is true.
 
-Bound (:func:`upper_bound`): per term, ka·Ia, Σ Ip·att·kd and Σ Ip·att·ks (cosθ, cosⁿα and the spot
-factor are at most 1; att without the cone). No term may be negative or exceed it.
+Bound (:func:`upper_bound`): per term, ka·Ia, Σ Ip·att·kd and Σ Ip·att·ks (cosθ, cosⁿα and the spot factor are
+at most 1; att without the cone). No term may be negative or exceed it.
 
-Non-finite values: NaN is never acceptable; ±inf only where the oracle's value exceeds the largest number
-of the backend's output type (a float32 term above 3.4e38 rounds to inf, correctly). One exception, an
-interface limit: Mitsuba's emitters return Ip·att in float32 before the BSDF scales it, so where Ip·att
-alone exceeds 3.4e38 a positive term is inf even if it would fit (:func:`arriving_overflows`); the
-rasterizer multiplies the small factors first and has no such limit.
+Non-finite values: NaN is never acceptable; ±inf only where the oracle's value exceeds the largest number of
+the backend's output type (a float32 term above 3.4e38 rounds to inf, correctly). One exception, an interface
+limit: Mitsuba's emitters return Ip·att in float32 before the BSDF scales it, so where Ip·att alone exceeds
+3.4e38 a positive term is inf even if it would fit (:func:`arriving_overflows`); the rasterizer multiplies the
+small factors first and has no such limit.
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from harness.scene import model as m
-from harness.shading import light_at
-from harness.shading.phong import cone_edge
+from harness.shading.error_model import ACCURATE_FRACTION, OUTPUT_MAX, UNIT_ROUNDOFF, TermBounds
 
-#: Unit roundoff of each precision.
-UNIT_ROUNDOFF = {"float32": 2.0**-24, "float64": 2.0**-53}
-#: Largest finite value of each output type.
-OUTPUT_MAX = {"float32": float(np.finfo(np.float32).max), "float64": float(np.finfo(np.float64).max)}
-#: Tolerance in units of u·(1 + √n) of the peak (module docstring). A dozen roundings of O(1) quantities
-#: (lengths, normalisations, dot products, log1p, exp) feed every term; measured at most 12 over the
-#: sweep (Mitsuba, whose directions come from its own float32 hit points), so 64 leaves a factor of 5.
-TOLERANCE_ULPS = 64.0
-#: Half-width of the threshold band, in units of u (module docstring). cosθ, cosψ and cosα are dot
-#: products of vectors the backend normalised itself from float32 positions: a few u each, 64 is ample,
-#: and it is still 1e-5 wide in float32, far narrower than any feature a test or the sweep looks at.
-BAND_ULPS = 64.0
-
-
-def exponent_of(scene: m.Scene) -> float:
-    """The largest specular exponent n of the scene's materials or falloff exponent of its spot lights."""
-    exponents = [mat.n for mat in scene.materials.values()]
-    exponents += [light.exponent for light in scene.lights if isinstance(light, m.SpotLight)]
-    return max(exponents, default=0.0)
-
-
-def tolerance(precision: str, exponent: float) -> float:
-    """The allowed error as a fraction of the peak: ``TOLERANCE_ULPS · u · (1 + √exponent)``, at most 1.
-
-    At 1 (float32 and n beyond ~1e11, where a highlight is narrower than float32 can aim) nothing is
-    claimed about accuracy; finiteness and the bound are still checked.
-    """
-    return min(1.0, TOLERANCE_ULPS * UNIT_ROUNDOFF[precision] * (1.0 + math.sqrt(exponent)))
-
-
-def _unit(v: np.ndarray) -> np.ndarray:
-    length = np.linalg.norm(v, axis=-1, keepdims=True)
-    return np.divide(v, length, out=np.zeros_like(v), where=length > 0)
+#: Values below this many times the output's smallest normal number are compared absolutely: products of
+#: numbers near underflow lose relative precision in subnormal arithmetic (intensity 1e-30 × kd × att…).
+UNDERFLOW_ULPS = 16.0
 
 
 def _attenuation(light: m.Light, dist: np.ndarray) -> np.ndarray:
@@ -77,35 +42,6 @@ def _attenuation(light: m.Light, dist: np.ndarray) -> np.ndarray:
     c0, c1, c2 = light.attenuation
     with np.errstate(divide="ignore"):
         return 1.0 / (c0 + c1 * dist + c2 * dist * dist)
-
-
-def near_threshold(scene: m.Scene, p_world: np.ndarray, n_world: np.ndarray, object_index: np.ndarray,
-                   band: float) -> np.ndarray:
-    """(N,) bool: points within ``band`` of one of the model's decision thresholds (module docstring)."""
-    p = np.asarray(p_world, dtype=np.float64)
-    normal = _unit(np.asarray(n_world, dtype=np.float64))
-    view = _unit(np.asarray(scene.camera.origin, dtype=np.float64) - p)
-    exponent = np.array([scene.material_of(scene.objects[i]).n for i in np.asarray(object_index)])
-    near = np.zeros(len(p), dtype=bool)
-    magnitude = np.abs(p).max(axis=1)
-    for light in scene.lights:
-        with np.errstate(invalid="ignore"):
-            to_light, _, dist = light_at(light, p)
-        if not isinstance(light, m.DirectionalLight):
-            # At the light, within the rounding of the coordinates: no direction, either answer is right.
-            near |= dist <= band * np.maximum(magnitude, np.abs(light.position).max())
-        to_light = np.nan_to_num(to_light)
-        cos_theta = np.einsum("ij,ij->i", normal, to_light)
-        near |= np.abs(cos_theta) <= band
-        mirror = 2.0 * cos_theta[:, None] * normal - to_light
-        near |= (exponent < 1) & (np.abs(np.einsum("ij,ij->i", mirror, view)) <= band)
-        if isinstance(light, m.SpotLight):
-            axis = _unit(np.asarray(light.direction, dtype=np.float64))
-            h = 0.5 * np.einsum("ij,ij->i", axis + to_light, axis + to_light)
-            edge = cone_edge(light.cutoff)
-            # h carries an absolute error ~ u·|axis + L| = u·√(2h): band·√edge, plus band² for a cone of 0°.
-            near |= np.abs(h - edge) <= band * (math.sqrt(edge) + edge) + band * band
-    return near
 
 
 def _arriving(scene: m.Scene, p: np.ndarray) -> np.ndarray:
@@ -140,47 +76,74 @@ def arriving_overflows(scene: m.Scene, p_world: np.ndarray) -> np.ndarray:
 class Verdict:
     """The outcome of one backend on one case.
 
-    ``max_error`` is the largest |value − oracle| over the compared points (finite values off the threshold
-    band, where the oracle's value fits the output type) as a fraction of the scale there (module docstring;
-    an absolute error where the scale is 0; None when every point lies in the band); ``finite``: no NaN,
-    and inf exactly where the oracle exceeds the output range (or where ``inf_allowed``); ``bounded``:
-    every finite value within [0, bound·(1 + tolerance)]; ``near_threshold``: points only checked for
-    finiteness and the bound.
+    ``max_error`` is the largest |value − oracle| at the accurate points as a fraction of the scale (None when
+    no point is accurate); ``tolerance`` the largest such error the intervals allow there; ``usage`` the largest
+    error / allowed ratio there (how much of its allowance a backend uses: below 1, and not far below, for a
+    bound that is both sound and tight). ``finite``: no NaN, and inf exactly where the oracle exceeds the output
+    range (or where ``inf_allowed``); ``within``: every finite value in its interval and in [0, bound];
+    ``accurate``, ``at_threshold``, ``beyond_precision``: how many points are accurate in every term, and how
+    many of the others lie at a threshold of the model or beyond what the precision can resolve (module
+    docstring).
     """
 
     max_error: float | None
-    tolerance: float
+    tolerance: float | None
+    usage: float | None
     finite: bool
-    bounded: bool
+    within: bool
     points: int
-    near_threshold: int
+    accurate: int
+    at_threshold: int
+    beyond_precision: int
 
     @property
     def passed(self) -> bool:
-        return self.finite and self.bounded and (self.max_error is None or self.max_error <= self.tolerance)
+        return self.finite and self.within
+
+    @property
+    def kind(self) -> str:
+        """``accurate``, ``bounded only`` (passed, with points beyond the precision) or ``FAIL``."""
+        if not self.passed:
+            return "FAIL"
+        return "bounded only" if self.beyond_precision or not self.accurate else "accurate"
 
 
-def judge(values: np.ndarray, expected: np.ndarray, bound: np.ndarray, near: np.ndarray, *, precision: str,
-          output: str, exponent: float, inf_allowed: np.ndarray | None = None) -> Verdict:
-    """Judge a backend's terms ``values`` (N, 3, 3) against the oracle's ``expected`` at the same points.
+def judge(values: np.ndarray, bounds: TermBounds, bound: np.ndarray, *, output: str,
+          inf_allowed: np.ndarray | None = None) -> Verdict:
+    """Judge a backend's terms ``values`` (N, 3, 3) against the error model's ``bounds`` at the same points.
 
-    ``near`` (N,) marks the points in the threshold band, ``bound`` (N, 3, 3) the per-term bounds;
-    ``precision`` sets the tolerance and ``output`` ("float32"/"float64") the type the values were stored in;
-    ``inf_allowed`` (N, 3, 3) where a positive term may also be inf (Mitsuba: :func:`arriving_overflows`).
+    ``bound`` (N, 3, 3) is :func:`upper_bound` there, ``output`` ("float32"/"float64") the type the values were
+    stored in, ``inf_allowed`` (N, 3, 3) where a positive term may also be inf (Mitsuba: :func:`arriving_overflows`).
     """
-    tol = tolerance(precision, exponent)
-    values, expected = np.asarray(values, dtype=np.float64), np.asarray(expected, dtype=np.float64)
+    values = np.asarray(values, dtype=np.float64)
+    expected = bounds.value
     overflow = np.abs(expected) > OUTPUT_MAX[output]
     allowed = overflow if inf_allowed is None else overflow | (inf_allowed & (expected > 0))
     infinite = np.isinf(values)
     finite = not np.isnan(values).any() and bool(np.all(infinite[overflow])) and bool(np.all(allowed[infinite]))
     ok = np.isfinite(values)
+    floor = UNDERFLOW_ULPS * float(np.finfo(np.dtype(output)).tiny)
+    compared = ~overflow & ok
     with np.errstate(invalid="ignore", over="ignore"):
-        bounded = bool(np.all(~ok | ((values >= 0) & (values <= bound * (1 + tol)))))
-    compared = ~near[:, None, None] & ~overflow & ok
-    max_error = None
-    if compared.any():
-        scale = bound[compared & np.isfinite(bound)].max(initial=0.0)
-        worst = np.abs(values - expected)[compared].max()
-        max_error = float(worst / scale) if scale > 0 else float(worst)
-    return Verdict(max_error, tol, finite, bounded, len(values), int(near.sum()))
+        in_bound = (values >= 0) & (values <= bound * (1 + 4 * UNIT_ROUNDOFF[output]) + floor)
+    within = bool(np.all(~compared | (bounds.contains(values, floor) & in_bound)))
+    finite_bound = bound[np.isfinite(bound) & ~overflow]
+    scale = float(finite_bound.max(initial=0.0))
+    accurate_terms = bounds.accurate(scale) | ~compared
+    accurate_points = accurate_terms.all(axis=(1, 2)) & compared.any(axis=(1, 2))
+    max_error = tolerance = usage = None
+    sel = compared & accurate_points[:, None, None]
+    if sel.any():
+        error = np.abs(values - expected)[sel]
+        reach = np.maximum(bounds.high - expected, expected - bounds.low)[sel] + floor
+        norm = scale if scale > 0 else 1.0
+        max_error, tolerance = float(error.max() / norm), float(reach.max() / norm)
+        usage = float((error / np.where(reach > 0, reach, np.inf)).max())
+    accurate = int(accurate_points.sum())
+    threshold = np.zeros(len(values), dtype=bool) if bounds.threshold is None else bounds.threshold
+    at_threshold = int((~accurate_points & threshold).sum())
+    return Verdict(max_error, tolerance, usage, finite, within, len(values), accurate, at_threshold,
+                   len(values) - accurate - at_threshold)
+
+
+__all__ = ["ACCURATE_FRACTION", "Verdict", "arriving_overflows", "judge", "upper_bound"]

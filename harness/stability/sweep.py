@@ -29,17 +29,22 @@ import numpy as np
 
 from harness.scene import loads
 from harness.scene import model as m
-from harness.shading import shade_pixels
+from harness.shading import error_model as E
 from harness.stability import judge as J
-from harness.stability.backends import mitsuba_terms, oracle_terms, raster_terms
+from harness.stability.backends import mitsuba_terms, raster_terms
 
 #: (backend, arithmetic precision, output type) of every row.
 BACKEND_PRECISIONS = (("mitsuba", "float32"), ("raster", "float32"), ("raster", "float64"))
 
 
+#: The error model's precision of each row's backend, for values it computed at the points the oracle is given.
+PRECISIONS = {("mitsuba", "float32"): E.MITSUBA, ("raster", "float32"): E.RASTER_FLOAT32,
+              ("raster", "float64"): E.RASTER_FLOAT64}
+
+
 @dataclass(frozen=True)
 class Row:
-    """One line of the sweep's table: a case on one backend in one precision."""
+    """One line of the sweep's table: a case on one backend in one precision (``verdict`` None: skipped)."""
 
     case: str
     what: str
@@ -49,15 +54,27 @@ class Row:
     note: str = ""
 
     @property
+    def skipped(self) -> bool:
+        return self.verdict is None
+
+    @property
     def passed(self) -> bool:
-        return self.verdict is None or self.verdict.passed  # None: skipped (see note)
+        """Ran and passed: a skipped row is not a passed one."""
+        return self.verdict is not None and self.verdict.passed
+
+    @property
+    def status(self) -> str:
+        """``accurate``, ``bounded only``, ``FAIL`` or ``skipped``."""
+        return "skipped" if self.verdict is None else self.verdict.kind
 
     def to_dict(self) -> dict:
         v = self.verdict
         return {"case": self.case, "what": self.what, "backend": self.backend, "precision": self.precision,
-                "max_error": v and v.max_error, "tolerance": v and v.tolerance, "finite": v and v.finite,
-                "bounded": v and v.bounded, "points": v and v.points, "near_threshold": v and v.near_threshold,
-                "passed": self.passed, "skipped": v is None, "note": self.note}
+                "status": self.status, "max_error": v and v.max_error, "tolerance": v and v.tolerance,
+                "usage": v and v.usage, "finite": v and v.finite, "within": v and v.within,
+                "points": v and v.points, "accurate": v and v.accurate, "at_threshold": v and v.at_threshold,
+                "beyond_precision": v and v.beyond_precision,
+                "passed": self.passed, "skipped": self.skipped, "note": self.note}
 
 
 # -------------------------------------------------------------------------------------------------------------
@@ -128,7 +145,6 @@ class ProbeCase:
 
     def rows(self) -> list[Row]:
         scene = loads(self.scene, f"<{self.name}>")
-        exponent = J.exponent_of(scene)
         normal = np.tile([0.0, 0.0, 1.0], (len(self.targets), 1))
         obj = np.zeros(len(self.targets), np.int64)
         rows = []
@@ -148,10 +164,8 @@ class ProbeCase:
                 n, o = normal, obj
                 values = raster_terms(scene, p, n, o, precision)
                 output, inf_allowed = precision, None
-            expected = oracle_terms(scene, p, n, o)
-            near = J.near_threshold(scene, p, n, o, J.BAND_ULPS * J.UNIT_ROUNDOFF[precision])
-            verdict = J.judge(values, expected, J.upper_bound(scene, p, o), near, precision=precision,
-                              output=output, exponent=exponent, inf_allowed=inf_allowed)
+            bounds = E.term_bounds(scene, p, n, o, PRECISIONS[backend, precision])
+            verdict = J.judge(values, bounds, J.upper_bound(scene, p, o), output=output, inf_allowed=inf_allowed)
             rows.append(Row(self.name, self.what, backend, precision, verdict))
         return rows
 
@@ -248,28 +262,38 @@ def _terms_of(aovs: dict) -> np.ndarray:
     return np.stack([aovs["ambient"], aovs["diffuse"], aovs["specular"]], axis=-2).astype(np.float64)
 
 
-def judge_render(scene: m.Scene, rgb_terms: np.ndarray, aovs: dict) -> J.Verdict:
+def render_precision(backend: str, precision: str) -> E.Precision:
+    """The error model's precision of a render read back from its float32 AOVs.
+
+    Mitsuba's AOVs are the float32 points and normals it shaded; the rasterizer shades its own (float32 or
+    float64) points and normals and stores them rounded to float32, which the model counts as input error.
+    """
+    if backend == "mitsuba":
+        return E.MITSUBA
+    u32 = E.UNIT_ROUNDOFF["float32"]
+    return E.Precision(precision, output="float32", position_error=u32, normal_error=u32)
+
+
+def judge_render(scene: m.Scene, rgb_terms: np.ndarray, aovs: dict, precision: E.Precision) -> J.Verdict:
     """Judge a rendered image's terms (H, W, 3, 3) against the oracle at its own AOVs (float32 output).
 
     Background pixels must be exactly 0. Where the AOV normal is zero (degenerate geometry) the renderers
-    shade ambient only, where the oracle has no normal to use.
+    shade ambient only, where the oracle has no normal to use (the error model says the same).
     """
-    ids = np.rint(aovs["object_id"]).astype(np.int64)
-    p, n = aovs["position"].astype(np.float64), aovs["normal"].astype(np.float64)
+    ids = np.rint(aovs["object_id"]).astype(np.int64).ravel()
+    p = aovs["position"].astype(np.float64).reshape(-1, 3)
+    n = aovs["normal"].astype(np.float64).reshape(-1, 3)
     covered = ids > 0
-    with np.errstate(invalid="ignore"):
-        oracle = shade_pixels(scene, p, n, ids)
-    expected = np.stack([oracle.ambient, oracle.diffuse, oracle.specular], axis=-2)
-    no_normal = covered & ~np.any(n, axis=-1)
-    expected[no_normal, 1:] = 0.0
-    sel = covered
-    near = np.zeros(ids.shape, bool)
-    bound = np.zeros(expected.shape)
-    if sel.any():
-        near[sel] = J.near_threshold(scene, p[sel], n[sel], ids[sel] - 1, J.BAND_ULPS * J.UNIT_ROUNDOFF["float32"])
-        bound[sel] = J.upper_bound(scene, p[sel], ids[sel] - 1)
-    return J.judge(rgb_terms.reshape(-1, 3, 3), expected.reshape(-1, 3, 3), bound.reshape(-1, 3, 3),
-                   near.ravel(), precision="float32", output="float32", exponent=J.exponent_of(scene))
+    values = rgb_terms.reshape(-1, 3, 3)
+    zero = np.zeros((len(ids), 3, 3))
+    bounds = E.TermBounds(zero, zero.copy(), zero.copy(), np.zeros(len(ids), dtype=bool))
+    bound = zero.copy()
+    if covered.any():
+        inside = E.term_bounds(scene, p[covered], n[covered], ids[covered] - 1, precision)
+        for name in ("value", "low", "high", "threshold"):
+            getattr(bounds, name)[covered] = getattr(inside, name)
+        bound[covered] = J.upper_bound(scene, p[covered], ids[covered] - 1)
+    return J.judge(values, bounds, bound, output="float32")
 
 
 @dataclass(frozen=True)
@@ -295,7 +319,8 @@ class RenderCase:
             else:
                 result = render(scene, shading="phong", dtype=precision)
             rows.append(Row(self.name, self.what, backend, precision,
-                            judge_render(scene, _terms_of(result.aovs), result.aovs)))
+                            judge_render(scene, _terms_of(result.aovs), result.aovs,
+                                         render_precision(backend, precision))))
         return rows
 
 
@@ -371,20 +396,24 @@ def render_cases() -> list[RenderCase]:
 # Far from the origin
 
 
-#: The far-from-origin law's constant: measured error / (u·|T|/D·(1 + √n)) is at most 0.75 (Mitsuba's
-#: float32 ray intersections; the float32 rasterizer 0.15), so 4 leaves a factor of 5.
+#: How far, in units of u·|T|, a pixel's hit point in the moved scene (less T) may lie from the same pixel's hit
+#: point at the origin: the camera origin, the ray's origin on the near plane and the hit point o + t·d are each
+#: rounded at magnitude |T| (three roundings), and T's own subtraction one.
 TRANSLATION_ULPS = 4.0
 
 
 @dataclass(frozen=True)
 class TranslationCase:
-    """A sphere scene rendered at the origin and moved by ``offset`` along (1, 1, 1): same image expected.
+    """A sphere scene rendered at the origin and moved by ``offset`` along (1, 1, 1): the same image expected.
 
-    A float32 position |T| = √3·offset from the origin is rounded by u·|T|, i.e. by u·|T|/D relative to the
-    eye–object distance D, and L, V and R inherit that; through cosⁿα it is amplified like an evaluation
-    error (judge module). So a float32 renderer may differ by the usual tolerance plus
-    TRANSLATION_ULPS·u·(|T|/D)·(1 + √n) of the peak; the float64 rasterizer (float64 geometry and shading,
-    float32 output) by the usual tolerance only.
+    Exactly, the moved scene's model at the moved hit point p₁ equals the origin scene's at p₁ − T. The two
+    renders find each pixel's hit point to within δ = TRANSLATION_ULPS·u·|T| of each other (after removing T),
+    where the normal of the unit sphere moves by δ as well. So every moved pixel must lie in the error model's
+    interval of the *origin* scene at the origin render's AOVs with that extra uncertainty, widened by the moved
+    render's own interval (its float32 AOVs at magnitude |T| and its arithmetic there): a float32 renderer far
+    from the origin is allowed exactly what its precision at that magnitude costs, and a float64 one (float32
+    output) little more than its output rounding. Pixels covered in only one of the two renders (a silhouette may
+    move by δ) are not compared.
     """
 
     offset: float
@@ -406,8 +435,7 @@ class TranslationCase:
         from harness.raster import render
 
         near, far = self.scene(0.0), self.scene(self.offset)
-        exponent = J.exponent_of(near)
-        distance = 4.0  # eye to the sphere's surface
+        shift = np.full(3, self.offset)
         rows = []
         for backend, precision in BACKEND_PRECISIONS:
             if backend == "mitsuba":
@@ -417,14 +445,27 @@ class TranslationCase:
                     continue
             else:
                 images = [render(s, shading="phong", dtype=precision) for s in (near, far)]
-            reference, moved = (r.rgb.astype(np.float64) for r in images)
-            tol = J.tolerance("float32", exponent)  # float32 output, whatever the arithmetic
-            if precision == "float32":
-                tol += TRANSLATION_ULPS * J.UNIT_ROUNDOFF["float32"] * math.sqrt(3) * self.offset / distance \
-                    * (1 + math.sqrt(exponent))
-            error = float(np.abs(moved - reference).max() / reference.max())
-            finite = bool(np.isfinite(moved).all())
-            verdict = J.Verdict(error, tol, finite, bool((moved >= 0).all()), moved.size // 3, 0)
+            origin, moved = images
+            ids = np.rint(origin.aovs["object_id"]).astype(np.int64).ravel()
+            same = (ids > 0) & (ids == np.rint(moved.aovs["object_id"]).astype(np.int64).ravel())
+            model = render_precision(backend, precision)
+            p_far = moved.aovs["position"].astype(np.float64).reshape(-1, 3)[same]
+            n_far = moved.aovs["normal"].astype(np.float64).reshape(-1, 3)[same]
+            own = E.term_bounds(far, p_far, n_far, ids[same] - 1, model)
+            delta = TRANSLATION_ULPS * E.UNIT_ROUNDOFF[precision] * float(np.linalg.norm(shift))
+            p_near = origin.aovs["position"].astype(np.float64).reshape(-1, 3)[same]
+            n_near = origin.aovs["normal"].astype(np.float64).reshape(-1, 3)[same]
+            # A ray moved sideways by delta hits a surface delta / |cos| further along it (|cos|: between the ray
+            # and the normal), and the unit sphere's normal moves as its point does.
+            to_eye = np.asarray(near.camera.origin) - p_near
+            cos_view = np.abs(np.einsum("ij,ij->i", n_near, to_eye)) / np.linalg.norm(to_eye, axis=1)
+            moved_by = delta / np.maximum(cos_view, delta)
+            there = E.term_bounds(near, p_near, n_near, ids[same] - 1, model, position_error=moved_by,
+                                  normal_error=moved_by)
+            widened = E.TermBounds(there.value, there.low - own.width, there.high + own.width,
+                                   there.threshold | own.threshold)
+            verdict = J.judge(_terms_of(moved.aovs).reshape(-1, 3, 3)[same], widened,
+                              J.upper_bound(far, p_far, ids[same] - 1), output="float32")
             rows.append(Row(self.name, self.what, backend, precision, verdict))
         return rows
 

@@ -116,6 +116,28 @@ def test_wide_spot_uses_zero_to_the_zero_equals_one_beyond_ninety_degrees(varian
     assert np.isfinite(record["spec"]).all()
 
 
+@pytest.mark.parametrize(("cutoff", "axis", "point"), [
+    (90.0, (1.0, 0.0, 0.0), (0.0, 0.0, -1.0)),  # ψ = 90°: the point lies in the plane through the light ⟂ its axis
+    (180.0, (0.0, 0.0, 1.0), (0.0, 0.0, -1.0)),  # ψ = 180°: straight behind the spot
+])
+def test_a_point_exactly_on_the_cone_edge_is_inside_in_every_variant(variant, cutoff, axis, point):
+    """ψ = cutoff is inside (ψ <= cutoff) in the JIT (float32) and the scalar variant, whose Python plugin code runs
+    in float64: with 2·sin²(45°) = 1 − 2e-16 as the edge a 90° cone would leave ψ = 90° out there. The plugin, the
+    oracle and the rasterizer share one edge, :func:`plugins.cone_edge` (exact: 1 at 90°, 2 at 180°)."""
+    from harness.scene import SpotLight
+    from harness.shading import light_at
+    from plugins import cone_edge
+
+    assert (cone_edge(90.0), cone_edge(180.0)) == (1.0, 2.0)
+    light = mi.load_dict({"type": "phong_spot", "direction": list(axis), "cutoff": cutoff, "exponent": 0.0,
+                          "intensity": 3.0})
+    record = sample_direction(light, np.array([point]))
+    np.testing.assert_array_equal(record["spec"], [[3.0] * 3])  # 0⁰ = 1 with exponent 0: the whole intensity
+    spot = SpotLight(intensity=(3.0,) * 3, shadows=False, position=(0.0, 0.0, 0.0), attenuation=(1.0, 0.0, 0.0),
+                     direction=axis, cutoff=cutoff, exponent=0.0)
+    np.testing.assert_array_equal(light_at(spot, np.array([point]))[1], [[3.0] * 3])  # the oracle agrees
+
+
 def test_spot_with_zero_cutoff_lights_nothing_off_axis(variant):
     light = mi.load_dict({"type": "phong_spot", "direction": [0, 0, -1], "cutoff": 0.0})
     record = sample_direction(light, spot_points(np.array([1e-3, 0.1, 5.0]), 1.0, (0, 0, 0), (0, 0, -1)))

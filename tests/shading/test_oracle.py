@@ -52,6 +52,45 @@ def test_specular_falls_off_as_cos_alpha_to_the_n():
     np.testing.assert_allclose(t.specular[0, 0], 0.25 * math.cos(alpha) ** 8, rtol=1e-13)
 
 
+def _in_plane(angle_deg: float, distance: float = 1.0) -> np.ndarray:
+    """The point at ``angle_deg`` from the normal +z in the xz-plane (positive angles towards +x)."""
+    a = math.radians(angle_deg)
+    return np.array([math.sin(a), 0.0, math.cos(a)]) * distance
+
+
+def test_specular_peak_sits_at_the_mirror_direction_of_a_light_off_the_normal():
+    """L at 30° on one side: R = 2(N·L)N − L lies at 30° on the *other* side, so the viewer there sees ks·Ip
+    and a viewer along L itself (where an oracle that skipped the reflection would put the peak) sees
+    cos(60°)ⁿ of it."""
+    light = _sun(-_in_plane(30.0), intensity=2.0)
+    mirror = shade(ORIGIN, UP, _in_plane(-30.0, 4.0), MAT, (light,), np.zeros(3))
+    along_light = shade(ORIGIN, UP, _in_plane(30.0, 4.0), MAT, (light,), np.zeros(3))
+    np.testing.assert_allclose(mirror.specular, [[2 * 0.25] * 3], rtol=1e-14)
+    np.testing.assert_allclose(along_light.specular, [[2 * 0.25 * math.cos(math.radians(60)) ** 8] * 3], rtol=1e-13)
+    np.testing.assert_allclose(mirror.diffuse, [[2 * 0.5 * math.cos(math.radians(30))] * 3], rtol=1e-14)
+
+
+@pytest.mark.parametrize("view_deg", [-50.0, -30.0, -10.0, 0.0, 45.0, 80.0])
+def test_specular_off_the_normal_is_cos_of_the_angle_to_the_mirror_direction_to_the_n(view_deg):
+    """L at 30°, the viewer anywhere in the plane: α = |view − (−30°)|, cosⁿα where α < 90°, else 0."""
+    light = _sun(-_in_plane(30.0))
+    t = shade(ORIGIN, UP, _in_plane(view_deg, 3.0), MAT, (light,), np.zeros(3))
+    alpha = math.radians(abs(view_deg + 30.0))
+    expected = 0.25 * math.cos(alpha) ** 8 if alpha < math.pi / 2 else 0.0
+    np.testing.assert_allclose(t.specular[0], [expected] * 3, rtol=1e-13, atol=1e-300)
+    np.testing.assert_allclose(t.diffuse[0], [0.5 * math.cos(math.radians(30))] * 3, rtol=1e-14)
+
+
+def test_point_light_off_the_normal_combines_attenuation_cos_theta_and_the_mirror_direction():
+    """A point light at 30° and distance 2 with 1/(1 + d²) attenuation, the viewer at the mirror direction."""
+    light = PointLight(intensity=(5.0,) * 3, shadows=False, position=tuple(_in_plane(30.0, 2.0)),
+                       attenuation=(1.0, 0.0, 1.0))
+    t = shade(ORIGIN, UP, _in_plane(-30.0, 3.0), MAT, (light,), np.zeros(3))
+    arriving = 5.0 / (1.0 + 4.0)
+    np.testing.assert_allclose(t.diffuse, [[arriving * 0.5 * math.cos(math.radians(30))] * 3], rtol=1e-14)
+    np.testing.assert_allclose(t.specular, [[arriving * 0.25] * 3], rtol=1e-14)
+
+
 def test_specular_is_zero_beyond_ninety_degrees_from_the_mirror_direction():
     r = np.array([[0, 0, 1.0]])
     v = np.array([[1.0, 0, -0.01]]) / np.linalg.norm([1.0, 0, -0.01])

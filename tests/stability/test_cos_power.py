@@ -11,14 +11,14 @@ import math
 import numpy as np
 import pytest
 from environment_support import examples, require_llvm
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from harness.raster import shaders
 from harness.scene import model as m
+from harness.shading import error_model as E
 from harness.shading import specular_power
 from harness.stability import judge as J
-from harness.stability.backends import oracle_terms
 from harness.stability.cosn import (
     ANGLES,
     EPS32,
@@ -95,23 +95,29 @@ def _specular_scene(to_light: np.ndarray, view: np.ndarray, n: float) -> m.Scene
     return m.Scene("cosn", "cosn", camera, (0.0,) * 3, {"m": material}, (sphere,), (light,))
 
 
+def _unit(*v: float) -> np.ndarray:
+    return np.asarray(v) / np.linalg.norm(v)
+
+
 @pytest.mark.property
 @settings(max_examples=examples(300), suppress_health_check=[HealthCheck.too_slow])
 @given(normal=unit_vectors, to_light=unit_vectors, view=unit_vectors, n=exponents)
-def test_raster_kernel_specular_equals_the_oracle_for_random_vectors_and_exponents(normal, to_light, view, n):
-    """Finite, in [0, 1] and within tolerance, in float32 and float64; either side is right at a threshold."""
-    for precision in ("float32", "float64"):
+# Found on a fresh clone (issue "Verdicts you can trust"): n < 1 with cosα = 2e-5, where d(cosⁿα)/d(cosα) =
+# n·cosⁿ⁻¹α ≈ 836 turns float32's rounding of the vectors into 2.3e-5 of the peak.
+@example(normal=_unit(-1e-5, 0.0, 1.0), to_light=_unit(0.0, 0.0, 1.0), view=_unit(-1.0, 0.0, 0.0), n=0.25)
+def test_raster_kernel_terms_lie_in_the_error_models_interval_for_random_vectors_and_exponents(
+        normal, to_light, view, n):
+    """Finite, in [0, 1] and in the interval of the error model, in float32 and float64."""
+    for precision, model in (("float32", E.RASTER_FLOAT32), ("float64", E.RASTER_FLOAT64)):
         # The kernel sees these inputs in its precision: the oracle gets the same rounded vectors.
         nrm, light, eye = (x.astype(precision).astype(np.float64) for x in (normal, to_light, view))
         scene = _specular_scene(light, eye, n)
         p, nn, obj = np.zeros((1, 3)), nrm[None], np.zeros(1, np.int64)
         inputs = shaders.shading_inputs(scene, np.dtype(precision), None)
         value = shaders.shade_points(p, nn, nn, obj, inputs).astype(np.float64).reshape(1, 3, 3)
-        expected = oracle_terms(scene, p, nn, obj)
-        near = J.near_threshold(scene, p, nn, obj, J.BAND_ULPS * J.UNIT_ROUNDOFF[precision])
-        verdict = J.judge(value, expected, J.upper_bound(scene, p, obj), near, precision=precision,
-                          output=precision, exponent=n)
-        assert verdict.passed, (precision, value[0, 2, 0], expected[0, 2, 0], verdict)
+        bounds = E.term_bounds(scene, p, nn, obj, model)
+        verdict = J.judge(value, bounds, J.upper_bound(scene, p, obj), output=precision)
+        assert verdict.passed, (precision, value[0, 2, 0], bounds.low[0, 2, 0], bounds.high[0, 2, 0])
         assert 0.0 <= value[0, 2, 0] <= 1.0
 
 
@@ -153,8 +159,7 @@ def test_phong_bsdf_specular_equals_the_oracle_for_random_directions_and_exponen
     mirror = wo * [-1.0, -1.0, 1.0]
     expected = np.where(wo[:, 2] > 0, specular_power(mirror, wi, n), 0.0)
     assert np.isfinite(value).all() and (value >= 0).all() and (value <= 1.0).all()
-    # Thresholds: the light's horizon (cosθ = 0) and, for n < 1, cosα = 0.
-    cos_alpha = np.einsum("ij,ij->i", mirror, wi)
-    off = (np.abs(wo[:, 2]) > J.BAND_ULPS * EPS32) & ((n >= 1) | (np.abs(cos_alpha) > J.BAND_ULPS * EPS32))
-    error = np.abs(value - expected)[off].max(initial=0.0)
-    assert error <= J.tolerance("float32", n), (error, J.tolerance("float32", n))
+    low, high, _ = E.local_specular_bounds(wi, wo, n)
+    assert np.all((low <= expected) & (expected <= high))
+    outside = np.flatnonzero((value < low) | (value > high))
+    assert not len(outside), (n, value[outside[:3]], low[outside[:3]], high[outside[:3]])

@@ -1,4 +1,5 @@
-"""``harness stability``: the table (or JSON) of the sweep and the cosⁿα study; exit 1 when a case fails."""
+"""``harness stability``: the table (or JSON) of the sweep and the cosⁿα study; exit 1 on a failure, and on a
+skipped row with ``--strict``."""
 
 from __future__ import annotations
 
@@ -11,22 +12,41 @@ from harness.stability import sweep
 
 def test_stability_json_lists_every_case_on_every_backend_and_passes(sweep_rows, monkeypatch, capsys):
     monkeypatch.setattr(sweep, "run_sweep", lambda progress=None: sweep_rows)  # the session's sweep, run once
-    assert main(["stability", "--json"]) == 0
+    assert main(["stability", "--strict", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
-    assert out["passed"] is True
+    assert out["passed"] is True and out["skipped"] == 0
     assert {(c["backend"], c["precision"]) for c in out["cases"]} == set(sweep.BACKEND_PRECISIONS)
     assert len(out["cases"]) == len(sweep_rows)
+    assert set(out["summary"]) == {f"{b} {p}" for b, p in sweep.BACKEND_PRECISIONS}
+    for counts in out["summary"].values():
+        assert counts["FAIL"] == counts["skipped"] == 0
+        assert counts["accurate"] + counts["bounded only"] == len(sweep_rows) // 3
+    assert 1e6 <= out["accurate_up_to_n"]["float32"] < 1e7
     naive_1e6 = [r for r in out["cos_power"] if r["n"] == 1e6 and r["alpha"] == 1e-3][0]
     assert naive_1e6["naive_error"] > 100 * naive_1e6["stable_error"]
     assert round(out["cos_power_example"]["naive_float32"], 3) == 0.621
 
 
-def test_stability_table_names_each_column_and_exits_1_on_a_failing_case(sweep_rows, monkeypatch, capsys):
+def test_stability_table_names_each_column_and_exits_1_on_a_failing_row(sweep_rows, monkeypatch, capsys):
     row = sweep_rows[0]
-    failing = replace(row, verdict=replace(row.verdict, max_error=2 * row.verdict.tolerance))
+    failing = replace(row, verdict=replace(row.verdict, within=False))
     monkeypatch.setattr(sweep, "run_sweep", lambda progress=None: [failing, *sweep_rows[1:]])
     assert main(["stability"]) == 1
     out = capsys.readouterr().out
-    for column in ("case", "backend", "precision", "max error", "finite?", "verdict", "naive pow"):
-        assert column in out
+    for column in ("case", "backend", "precision", "max error", "allowed", "accurate", "at threshold",
+                   "beyond precision", "in interval?", "verdict", "naive pow", "skipped", "bounded only"):
+        assert column in out, column
     assert "FAIL" in out and "1 failed" in out
+    assert "float32: a highlight is accurate" in out
+
+
+def test_a_skipped_row_is_not_passed_and_fails_under_strict(sweep_rows, monkeypatch, capsys):
+    skipped = replace(sweep_rows[0], verdict=None, note="skipped: no JIT variant")
+    assert not skipped.passed and skipped.status == "skipped"
+    monkeypatch.setattr(sweep, "run_sweep", lambda progress=None: [skipped, *sweep_rows[1:]])
+    assert main(["stability"]) == 0  # not a failure of the model, but reported
+    assert "1 skipped" in capsys.readouterr().out
+    assert main(["stability", "--strict"]) == 1
+    assert "--strict: a skipped row fails the run" in capsys.readouterr().out
+    assert main(["stability", "--strict", "--json"]) == 1
+    assert json.loads(capsys.readouterr().out)["skipped"] == 1
