@@ -32,13 +32,14 @@ quantities, each widened by the rounding that the backend's arithmetic adds at t
    NORMALIZE_ULPS·u·d, widened by ATTENUATION_ULPS·u. A point within Δd of a point light may be "at" it
    (no direction, no light): the interval reaches down to 0, and up to inf where c0 = 0.
 7. cosθ <= 0 adds no light (neither term): where cosθ ± Δc straddles 0 the interval reaches down to 0.
-   A shadow ray whose answer is uncertain (:func:`harness.shading.visibility.scene_visibility` says which)
+   A shadow ray whose answer is uncertain (:func:`harness.shading.visibility.uncertain_visibility` says which)
    likewise.
 8. Products and sums of non-negative factors: relative PRODUCT_ULPS·u per light, u per light summed, and one
-   rounding to the output type. A product whose partial result falls below the smallest normal number s loses
-   its relative precision (subnormals; Dr.Jit flushes them to 0); whatever the order of the products, that
-   error is at most PRODUCT_ULPS·s times the product of the factors greater than 1 that follow, so each
-   light's term is also widened by PRODUCT_ULPS·s·max(1, Ip)·max(1, att)·max(1, k).
+   rounding to the output type (whose values below its smallest normal number may come back as 0). A product
+   whose partial result falls below the smallest normal number s loses its relative precision (subnormals;
+   Dr.Jit flushes them to 0); whatever the order of the products, that error is at most PRODUCT_ULPS·s times
+   the product of the factors greater than 1 that follow, so each light's term is also widened by
+   PRODUCT_ULPS·s·max(1, Ip)·max(1, att)·max(1, k).
 
 The oracle itself computes in float64: u is the backend's unit roundoff plus float64's, so a float64 backend
 is judged against float64 rounding of the oracle too.
@@ -57,7 +58,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -142,10 +143,23 @@ class Precision:
         return NORMALIZE_ULPS + (FRAME_ULPS if self.frame else 0.0)
 
 
-#: Precisions of the backends: Mitsuba (float32, local shading frames) and the rasterizer's two.
+#: Precisions of the backends at the points they were asked to shade: Mitsuba (float32, local shading frames)
+#: and the rasterizer's two.
 MITSUBA = Precision("float32", frame=True)
 RASTER_FLOAT32 = Precision("float32")
 RASTER_FLOAT64 = Precision("float64")
+
+
+def render_precision(backend: str, arithmetic: str = "float32") -> Precision:
+    """The precision of a render judged at its own float32 AOVs (position, normal).
+
+    Mitsuba's AOVs are the float32 points and normals it shaded; the rasterizer shades its own float32 or
+    float64 points and normals and stores them rounded to float32, which counts as input error.
+    """
+    if backend == "mitsuba":
+        return MITSUBA
+    u32 = UNIT_ROUNDOFF["float32"]
+    return Precision(arithmetic, output="float32", position_error=u32, normal_error=u32)
 
 
 @dataclass(frozen=True)
@@ -234,21 +248,43 @@ def _norm(v: np.ndarray) -> np.ndarray:
     return np.linalg.norm(v, axis=-1)
 
 
-def _light_bounds(light: m.Light, p: np.ndarray, normal: np.ndarray, view: np.ndarray, view_error: np.ndarray,
-                  normal_error: np.ndarray, material: m.Material, precision: Precision, position_error: np.ndarray):
-    """Per point (N, 3): (diffuse low, diffuse high, specular low, specular high) of one light, ignoring shadows,
-    and the (N,) cosθ interval (low, high) (the caller decides about shadows)."""
+@dataclass(frozen=True)
+class Arriving:
+    """What one light delivers at points (N): the interval of att × cone (``scale_low``, ``scale_high``), the
+    oracle's unit direction to the light and distance with their errors, and the threshold mask."""
+
+    scale_low: np.ndarray
+    scale_high: np.ndarray
+    to_light: np.ndarray
+    dist: np.ndarray
+    light_error: np.ndarray
+    dist_error: np.ndarray
+    threshold: np.ndarray
+
+    def intensity_bounds(self, light: m.Light) -> tuple[np.ndarray, np.ndarray]:
+        """(N, 3) low and high of Ip·att·cone (an emitter's value there), with one product's rounding."""
+        intensity = np.asarray(light.intensity, dtype=np.float64)
+        with np.errstate(invalid="ignore", over="ignore"):
+            return (_times(self.scale_low[:, None], intensity[None]),
+                    np.where(intensity > 0, self.scale_high[:, None] * intensity, 0.0))
+
+
+def arriving(light: m.Light, p_world: np.ndarray, precision: Precision = MITSUBA,
+             position_error: float | np.ndarray = 0.0) -> Arriving:
+    """Steps 1, 5 and 6 of the module docstring for one light at points (N, 3): attenuation, cone, direction."""
+    p = np.asarray(p_world, dtype=np.float64).reshape(-1, 3)
+    position_error = precision.position_error * _norm(p) + np.asarray(position_error, dtype=np.float64)
     u = precision.u
     unit = precision.unit_ulps * u
     tiny = _tiny(precision)
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
         to_light, _, dist = light_at(light, p)
-    intensity = np.asarray(light.intensity, dtype=np.float64)
     count = len(p)
     scale_low, scale_high = np.ones(count), np.ones(count)
     threshold = np.zeros(count, dtype=bool)
     if isinstance(light, m.DirectionalLight):
         light_error = np.full(count, unit)
+        d_error = np.zeros(count)
         at_light = np.zeros(count, dtype=bool)
     else:
         q = np.asarray(light.position, dtype=np.float64)
@@ -282,7 +318,21 @@ def _light_bounds(light: m.Light, p: np.ndarray, normal: np.ndarray, view: np.nd
             scale_high = scale_high * np.where(maybe_in, fall_high, 0.0)
         scale_low = np.where(at_light, 0.0, scale_low)
         threshold |= at_light
-    to_light = np.nan_to_num(to_light)
+    product = 1 + u  # the product att × cone
+    return Arriving(scale_low / product, scale_high * product, np.nan_to_num(to_light), dist,
+                    np.broadcast_to(light_error, (count,)), d_error, threshold)
+
+
+def _light_bounds(light: m.Light, p: np.ndarray, normal: np.ndarray, view: np.ndarray, view_error: np.ndarray,
+                  normal_error: np.ndarray, material: m.Material, precision: Precision, position_error: np.ndarray):
+    """Per point (N, 3): (diffuse low, diffuse high, specular low, specular high) of one light, ignoring shadows,
+    the (N,) threshold mask, and the oracle's direction to the light and distance (for shadow rays)."""
+    u = precision.u
+    tiny = _tiny(precision)
+    intensity = np.asarray(light.intensity, dtype=np.float64)
+    light_part = arriving(light, p, replace(precision, position_error=0.0), position_error)
+    scale_low, scale_high, to_light = light_part.scale_low, light_part.scale_high, light_part.to_light
+    light_error, threshold, dist = light_part.light_error, light_part.threshold.copy(), light_part.dist
     cos_theta = np.einsum("ij,ij->i", normal, to_light)
     cos_error = normal_error + light_error + DOT_ULPS * u
     c_low, c_high = cos_theta - cos_error, cos_theta + cos_error
@@ -322,10 +372,10 @@ def _times(a: np.ndarray, b: np.ndarray) -> np.ndarray:
         return np.where((a > 0) & (b > 0), a * b, 0.0)
 
 
-#: ``visibility(light, p_world, to_light, dist) -> (lit, certain)``: per point whether the light is visible and
-#: whether that answer is certain (:func:`harness.shading.visibility.scene_visibility`). A callable returning a
-#: bare bool array is taken as certain.
-Visibility = Callable[[m.Light, np.ndarray, np.ndarray, np.ndarray], object]
+#: ``visibility(light, p_world, to_light, dist) -> (N,) bool``, the oracle's shadow test; when it also has
+#: ``uncertain(light, p_world, to_light, dist, normal) -> (lit, certain)``
+#: (:func:`harness.shading.visibility.uncertain_visibility`), the bounds leave the uncertain answers open.
+Visibility = Callable[[m.Light, np.ndarray, np.ndarray, np.ndarray], np.ndarray]
 
 
 def term_bounds(scene: m.Scene, p_world: np.ndarray, n_world: np.ndarray, object_index: np.ndarray,
@@ -344,7 +394,7 @@ def term_bounds(scene: m.Scene, p_world: np.ndarray, n_world: np.ndarray, object
     precision
         How the backend computed (:class:`Precision`).
     visibility
-        For lights with ``shadows = true`` (see :data:`Visibility`); None: no shadows.
+        For lights with ``shadows = true`` (see :data:`Visibility`); None: no shadow rays.
     position_error, normal_error
         Absolute uncertainties of the points and normals (scalars or (N,)) on top of ``precision``'s, e.g. the
         points of another render that the oracle is evaluated at instead.
@@ -381,8 +431,7 @@ def term_bounds(scene: m.Scene, p_world: np.ndarray, n_world: np.ndarray, object
         if not sel.any():
             continue
         material = scene.material_of(obj)
-        terms = shade(p[sel], raw_normal[sel], eye, material, scene.lights, ambient,
-                      visibility=_certain_visibility(visibility))
+        terms = shade(p[sel], raw_normal[sel], eye, material, scene.lights, ambient, visibility=visibility)
         value[sel] = np.stack([terms.ambient, terms.diffuse, terms.specular], axis=1)
         amb = np.asarray(material.ka, dtype=np.float64) * ambient
         low[sel, 0] = amb * (1 - 3 * u)
@@ -392,7 +441,11 @@ def term_bounds(scene: m.Scene, p_world: np.ndarray, n_world: np.ndarray, object
                 light, p[sel], normal[sel], view[sel], view_error[sel], normal_error[sel], material, precision,
                 position_error[sel])
             if light.shadows and visibility is not None:
-                lit, certain = _visibility_answer(visibility(light, p[sel], to_light, dist))
+                if hasattr(visibility, "uncertain"):
+                    lit, certain = visibility.uncertain(light, p[sel], to_light, dist, normal[sel])
+                else:
+                    lit = np.asarray(visibility(light, p[sel], to_light, dist), dtype=bool).reshape(-1)
+                    certain = np.ones_like(lit)
                 near = near | ~certain
                 keep_low = (lit & certain)[:, None]
                 keep_high = (lit | ~certain)[:, None]
@@ -412,31 +465,14 @@ def term_bounds(scene: m.Scene, p_world: np.ndarray, n_world: np.ndarray, object
             threshold[rows] = False
     lights = max(1, len(scene.lights))
     out_u = UNIT_ROUNDOFF[precision.output_type]
+    # Stored in the output type: rounded, and below its smallest normal number possibly flushed to 0.
+    out_tiny = float(np.finfo(np.dtype(precision.output_type)).tiny)
     with np.errstate(over="ignore", invalid="ignore"):
-        low = low * (1 - lights * u) * (1 - out_u)
-        high = high * (1 + lights * u) * (1 + out_u)
+        low = np.maximum(low * (1 - lights * u) * (1 - out_u) - out_tiny, 0.0)
+        high = np.where(high > 0, high * (1 + lights * u) * (1 + out_u) + out_tiny, 0.0)
     low = np.minimum(np.nan_to_num(low, nan=0.0), value)
     high = np.maximum(np.nan_to_num(high, nan=np.inf), value)
     return TermBounds(value, low, high, threshold)
-
-
-def _visibility_answer(answer) -> tuple[np.ndarray, np.ndarray]:
-    if isinstance(answer, tuple):
-        lit, certain = answer
-        return np.asarray(lit, dtype=bool).reshape(-1), np.asarray(certain, dtype=bool).reshape(-1)
-    lit = np.asarray(answer, dtype=bool).reshape(-1)
-    return lit, np.ones_like(lit)
-
-
-def _certain_visibility(visibility: Visibility | None):
-    """The oracle's own visibility: the (lit, certain) answer's ``lit``."""
-    if visibility is None:
-        return None
-
-    def lit_only(light, p, to_light, dist):
-        return _visibility_answer(visibility(light, p, to_light, dist))[0].reshape(np.shape(dist))
-
-    return lit_only
 
 
 def local_specular_bounds(wi: np.ndarray, wo: np.ndarray, exponent: float, precision: Precision = MITSUBA):

@@ -31,10 +31,6 @@ import numpy as np
 from harness.scene import model as m
 from harness.shading.error_model import ACCURATE_FRACTION, OUTPUT_MAX, UNIT_ROUNDOFF, TermBounds
 
-#: Values below this many times the output's smallest normal number are compared absolutely: products of
-#: numbers near underflow lose relative precision in subnormal arithmetic (intensity 1e-30 × kd × att…).
-UNDERFLOW_ULPS = 16.0
-
 
 def _attenuation(light: m.Light, dist: np.ndarray) -> np.ndarray:
     if isinstance(light, m.DirectionalLight):
@@ -122,11 +118,12 @@ def judge(values: np.ndarray, bounds: TermBounds, bound: np.ndarray, *, output: 
     infinite = np.isinf(values)
     finite = not np.isnan(values).any() and bool(np.all(infinite[overflow])) and bool(np.all(allowed[infinite]))
     ok = np.isfinite(values)
-    floor = UNDERFLOW_ULPS * float(np.finfo(np.dtype(output)).tiny)
+    # The bound is exact arithmetic's: a few roundings above it, and the output's underflow, are allowed.
+    floor = float(np.finfo(np.dtype(output)).tiny)
     compared = ~overflow & ok
     with np.errstate(invalid="ignore", over="ignore"):
         in_bound = (values >= 0) & (values <= bound * (1 + 4 * UNIT_ROUNDOFF[output]) + floor)
-    within = bool(np.all(~compared | (bounds.contains(values, floor) & in_bound)))
+    within = bool(np.all(~compared | (bounds.contains(values) & in_bound)))
     finite_bound = bound[np.isfinite(bound) & ~overflow]
     scale = float(finite_bound.max(initial=0.0))
     accurate_terms = bounds.accurate(scale) | ~compared
@@ -135,7 +132,7 @@ def judge(values: np.ndarray, bounds: TermBounds, bound: np.ndarray, *, output: 
     sel = compared & accurate_points[:, None, None]
     if sel.any():
         error = np.abs(values - expected)[sel]
-        reach = np.maximum(bounds.high - expected, expected - bounds.low)[sel] + floor
+        reach = np.maximum(bounds.high - expected, expected - bounds.low)[sel]
         norm = scale if scale > 0 else 1.0
         max_error, tolerance = float(error.max() / norm), float(reach.max() / norm)
         usage = float((error / np.where(reach > 0, reach, np.inf)).max())

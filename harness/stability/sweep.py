@@ -262,18 +262,6 @@ def _terms_of(aovs: dict) -> np.ndarray:
     return np.stack([aovs["ambient"], aovs["diffuse"], aovs["specular"]], axis=-2).astype(np.float64)
 
 
-def render_precision(backend: str, precision: str) -> E.Precision:
-    """The error model's precision of a render read back from its float32 AOVs.
-
-    Mitsuba's AOVs are the float32 points and normals it shaded; the rasterizer shades its own (float32 or
-    float64) points and normals and stores them rounded to float32, which the model counts as input error.
-    """
-    if backend == "mitsuba":
-        return E.MITSUBA
-    u32 = E.UNIT_ROUNDOFF["float32"]
-    return E.Precision(precision, output="float32", position_error=u32, normal_error=u32)
-
-
 def judge_render(scene: m.Scene, rgb_terms: np.ndarray, aovs: dict, precision: E.Precision) -> J.Verdict:
     """Judge a rendered image's terms (H, W, 3, 3) against the oracle at its own AOVs (float32 output).
 
@@ -320,7 +308,7 @@ class RenderCase:
                 result = render(scene, shading="phong", dtype=precision)
             rows.append(Row(self.name, self.what, backend, precision,
                             judge_render(scene, _terms_of(result.aovs), result.aovs,
-                                         render_precision(backend, precision))))
+                                         E.render_precision(backend, precision))))
         return rows
 
 
@@ -448,7 +436,7 @@ class TranslationCase:
             origin, moved = images
             ids = np.rint(origin.aovs["object_id"]).astype(np.int64).ravel()
             same = (ids > 0) & (ids == np.rint(moved.aovs["object_id"]).astype(np.int64).ravel())
-            model = render_precision(backend, precision)
+            model = E.render_precision(backend, precision)
             p_far = moved.aovs["position"].astype(np.float64).reshape(-1, 3)[same]
             n_far = moved.aovs["normal"].astype(np.float64).reshape(-1, 3)[same]
             own = E.term_bounds(far, p_far, n_far, ids[same] - 1, model)

@@ -2,7 +2,10 @@
 
 The oracle is evaluated at the reference's own hit points and normals (its AOVs), so this checks the
 plugins' shading, lights, attenuation, spot cone, ambient term and shadow rays end to end, for the exact
-analytic shapes and for the rasterizer's meshes.
+analytic shapes and for the rasterizer's meshes. Every term of every pixel must lie in the error model's
+interval for Mitsuba's float32 arithmetic (:mod:`harness.shading.error_model`), shadows included: a shadow ray
+whose answer a float32 backend may legitimately flip (it grazes an occluder, or leaves the surface nearly
+tangentially) leaves that light's terms open, and such pixels must be rare.
 """
 
 from __future__ import annotations
@@ -12,16 +15,12 @@ import pytest
 
 from harness.cli import CANONICAL_SCENES
 from harness.scene import loads
-from harness.shading import shade_pixels
-from harness.shading.visibility import scene_visibility
+from harness.shading import error_model as E
+from harness.shading.visibility import uncertain_visibility
 
-# float32 rendering against float64: measured max relative difference 5.5e-7 over all canonical scenes
-# (a few float32 ulps through the exp/log1p chain); 5e-6 leaves 10x headroom and still catches any
-# wrong term. The absolute 1e-6 x peak only matters for values near zero.
-RTOL, ATOL_OF_PEAK = 5e-6, 1e-6
-# Shadow rays that graze an occluder can flip between float32 (Mitsuba) and float64 (oracle): at most
-# this fraction of the covered pixels may disagree in visibility.
-MAX_SHADOW_FLIP_FRACTION = 0.005
+#: Shadow answers a float32 backend may flip lie within its spawn offset of an occluder's edge or of grazing:
+#: a thin band. More than this share of the covered pixels would mean the uncertainty swallows the shadows.
+MAX_UNCERTAIN_SHADOW_SHARE = 0.02
 
 
 def small_scene(scenes_dir, name, width=64, height=48):
@@ -31,29 +30,33 @@ def small_scene(scenes_dir, name, width=64, height=48):
 
 @pytest.mark.parametrize("geometry", ["analytic", "mesh"])
 @pytest.mark.parametrize("name", CANONICAL_SCENES)
-def test_reference_equals_oracle_at_its_own_hit_points(scenes_dir, name, geometry):
+def test_reference_lies_in_the_error_models_interval_at_its_own_hit_points(scenes_dir, name, geometry,
+                                                                           record_property):
     from harness.mitsuba.render import render_scene
 
     scene = small_scene(scenes_dir, name)
     ref = render_scene(scene, geometry=geometry)
-    covered = ref.aovs["object_id"] > 0
+    ids = np.rint(ref.aovs["object_id"]).astype(np.int64)
+    covered = ids > 0
     assert covered.sum() > 0.05 * covered.size
-    vis = scene_visibility(scene, geometry=geometry)
-    terms = shade_pixels(scene, ref.aovs["position"].astype(np.float64), ref.aovs["normal"].astype(np.float64),
-                         ref.aovs["object_id"], visibility=vis)
-    expected = terms.total
-    peak = expected.max()
-    close = np.isclose(ref.rgb, expected, rtol=RTOL, atol=ATOL_OF_PEAK * peak).all(axis=-1)
-    bad = covered & ~close
-    if any(light.shadows for light in scene.lights):
-        # Only pixels whose oracle visibility is borderline may differ: check they are few.
-        assert bad.sum() <= MAX_SHADOW_FLIP_FRACTION * covered.sum(), f"{bad.sum()} pixels differ"
-    else:
-        assert not bad.any(), f"{bad.sum()} pixels differ; worst {np.abs(ref.rgb - expected)[bad].max():.3g}"
+    vis = uncertain_visibility(scene, geometry=geometry)
+    bounds = E.term_bounds(scene, ref.aovs["position"][covered], ref.aovs["normal"][covered], ids[covered] - 1,
+                           E.MITSUBA, visibility=vis)
+    terms = np.stack([ref.aovs[t][covered] for t in ("ambient", "diffuse", "specular")], axis=1)
+    inside = bounds.contains(terms)
+    assert inside.all(), f"{(~inside.all(axis=(1, 2))).sum()} pixels outside; e.g. {terms[~inside][:3]} not in " \
+        f"[{bounds.low[~inside][:3]}, {bounds.high[~inside][:3]}]"
+    # The image is the sum of its terms, rounded: within the sum of the intervals.
+    rounding = 1 + 2 * E.UNIT_ROUNDOFF["float32"]
+    total_low, total_high = bounds.low.sum(axis=1) / rounding, bounds.high.sum(axis=1) * rounding
+    assert np.all((ref.rgb[covered] >= total_low) & (ref.rgb[covered] <= total_high))
     np.testing.assert_array_equal(ref.rgb[~covered], 0.0)
-    for term in ("ambient", "diffuse", "specular"):
-        np.testing.assert_allclose(ref.aovs[term][covered & close], getattr(terms, term)[covered & close],
-                                   rtol=RTOL, atol=ATOL_OF_PEAK * peak)
+    error = np.abs(terms - bounds.value)
+    reach = np.maximum(bounds.high - bounds.value, bounds.value - bounds.low)
+    usage = float((error / np.where(reach > 0, reach, np.inf)).max())
+    record_property("max_error_over_allowed", usage)
+    if any(light.shadows for light in scene.lights):
+        assert bounds.threshold.mean() <= MAX_UNCERTAIN_SHADOW_SHARE, bounds.threshold.mean()
 
 
 def test_mesh_and_analytic_references_agree_where_the_sphere_is_finely_tessellated(scenes_dir):

@@ -7,8 +7,15 @@ import mitsuba as mi
 import numpy as np
 import pytest
 
-# float32 evaluation against float64 closed forms on float32-representable inputs
-RTOL = 1e-6
+from harness.scene import model as m
+from harness.shading import error_model as E
+
+#: A value computed from float32 inputs by a dozen float32 operations or fewer, each rounding once: the closed
+#: forms of emitter quantities that the error model does not cover (directions, distances, weights).
+RTOL = 16 * E.UNIT_ROUNDOFF["float32"]
+#: Our emitters against Mitsuba's built-in ones: the same float32 operations, perhaps in another order (a few u
+#: relative; and absolute, of the O(1) terms, where they nearly cancel).
+SAME_OPERATIONS = dict(rtol=8 * E.UNIT_ROUNDOFF["float32"], atol=2 * E.UNIT_ROUNDOFF["float32"])
 FIELDS = ("p", "d", "dist", "pdf", "delta")
 
 
@@ -45,6 +52,20 @@ def reference_points(count: int, seed: int = 0) -> np.ndarray:
     return points.astype(np.float32).astype(np.float64)
 
 
+def assert_emits_in_model(light: m.Light, points: np.ndarray, record: dict, closed_form=None) -> E.Arriving:
+    """The emitter's ``spec`` (and a test's own ``closed_form``) in the error model's interval of Ip·att·cone at
+    ``points``; its direction and distance within the model's errors of the oracle's."""
+    model = E.arriving(light, points, E.MITSUBA)
+    low, high = model.intensity_bounds(light)
+    assert np.all((low <= record["spec"]) & (record["spec"] <= high)), "emitted value outside the error model"
+    if closed_form is not None:
+        assert np.all((low <= closed_form) & (closed_form <= high)), "closed form outside the error model"
+    assert np.all(np.linalg.norm(record["d"] - model.to_light, axis=-1) <= model.light_error)
+    if not isinstance(light, m.DirectionalLight):
+        assert np.all(np.abs(record["dist"] - model.dist) <= model.dist_error)
+    return model
+
+
 def attenuated(position, intensity, attenuation, points):
     """float64: unit directions to the light, distances, ``Ip / (c0 + c1 d + c2 d^2)``."""
     offset = np.asarray(position) - points
@@ -60,14 +81,13 @@ def test_point_light_sample_direction_is_intensity_times_attenuation(variant):
                           "attenuation": list(attenuation)})
     points = reference_points(1000)
     record = sample_direction(light, points)
-    to_light, distance, expected = attenuated(position, intensity, attenuation, points)
-    np.testing.assert_allclose(record["d"], to_light, rtol=RTOL, atol=1e-7)
-    np.testing.assert_allclose(record["dist"], distance, rtol=RTOL)
+    _, _, expected = attenuated(position, intensity, attenuation, points)
+    model = m.PointLight(intensity=intensity, shadows=False, position=position, attenuation=attenuation)
+    assert_emits_in_model(model, points, record, closed_form=expected)
     np.testing.assert_allclose(record["p"], np.broadcast_to(position, points.shape), rtol=0)
-    np.testing.assert_allclose(record["spec"], expected, rtol=RTOL)
     np.testing.assert_array_equal(record["pdf"], 1.0)
     np.testing.assert_array_equal(record["delta"], 1.0)
-    np.testing.assert_allclose(record["eval"], record["spec"], rtol=RTOL)  # as Mitsuba's point.cpp
+    np.testing.assert_allclose(record["eval"], record["spec"], **SAME_OPERATIONS)  # as Mitsuba's point.cpp
     np.testing.assert_array_equal(record["pdf_direction"], 0.0)
     assert light.flags() == +mi.EmitterFlags.DeltaPosition
 
@@ -80,7 +100,7 @@ def test_point_light_with_inverse_square_attenuation_equals_builtin_point(varian
     points = reference_points(1000, seed=1)
     a, b = sample_direction(ours, points), sample_direction(theirs, points)
     for name in ("p", "d", "dist", "spec"):
-        np.testing.assert_allclose(a[name], b[name], rtol=RTOL, atol=1e-7, err_msg=name)
+        np.testing.assert_allclose(a[name], b[name], **SAME_OPERATIONS, err_msg=name)
 
 
 def spot_points(angles_degrees, distance: float, position, axis) -> np.ndarray:
@@ -102,9 +122,12 @@ def test_spot_is_zero_outside_cutoff_and_cos_power_inside(variant):
     to_light = (position - points) / np.linalg.norm(position - points, axis=-1, keepdims=True)
     cos_psi = -to_light @ (axis / np.linalg.norm(axis))
     expected = np.where(angles <= cutoff, cos_psi**exponent, 0.0) * 2.0  # attenuation default: none
-    np.testing.assert_allclose(record["spec"], np.repeat(expected[:, None], 3, axis=1), rtol=1e-5, atol=1e-7)
+    spot = m.SpotLight(intensity=(2.0,) * 3, shadows=False, position=tuple(position), attenuation=(1.0, 0.0, 0.0),
+                       direction=tuple(axis * 7), cutoff=cutoff, exponent=exponent)
+    model = assert_emits_in_model(spot, points, record, closed_form=np.repeat(expected[:, None], 3, axis=1))
+    assert not model.threshold.any()  # no probe within rounding of the edge: each answer below is decided
     assert (record["spec"][angles < cutoff] > 0).all() and (record["spec"][angles > cutoff] == 0).all()
-    np.testing.assert_allclose(record["eval"], record["spec"], rtol=RTOL)
+    np.testing.assert_allclose(record["eval"], record["spec"], **SAME_OPERATIONS)
 
 
 @pytest.mark.parametrize(("exponent", "lit_behind"), [(0.0, 1.0), (2.0, 0.0)])
@@ -176,7 +199,7 @@ def test_light_tracing_rays_start_at_the_light_with_their_weights(jit_variant):
     cos_psi = rows(ray.d, count)[:, 2]
     assert (cos_psi >= np.cos(np.radians(30.0)) - 1e-6).all()
     cone_solid_angle = 2 * np.pi * (1 - np.cos(np.radians(30.0)))
-    np.testing.assert_allclose(rows(weight, count)[:, 0], cos_psi**2 * cone_solid_angle, rtol=1e-4)
+    np.testing.assert_allclose(rows(weight, count)[:, 0], cos_psi**2 * cone_solid_angle, rtol=RTOL)
     sun = mi.load_dict({"type": "phong_directional", "direction": [0, 0, -1], "scene_radius": 2.0})
     ray, weight = sun.sample_ray(0.0, 0.5, sample, sample)
     np.testing.assert_allclose(rows(ray.d, count), np.broadcast_to([0, 0, -1.0], (count, 3)), atol=1e-7)
@@ -230,7 +253,7 @@ BUILTIN_EQUIVALENTS = {
 def test_lights_render_like_builtin_emitters_under_direct(variant, camera, render_image, light):
     ours, theirs = (render_image(floor_scene(camera, spec)) for spec in BUILTIN_EQUIVALENTS[light])
     assert (theirs > 0).mean() > 0.3 and (theirs == 0).any()  # lit, with a shadow or the sky
-    np.testing.assert_allclose(ours, theirs, rtol=RTOL, atol=1e-7)
+    np.testing.assert_allclose(ours, theirs, **SAME_OPERATIONS)
 
 
 def test_hard_spot_renders_like_builtin_spot_with_beam_width_equal_to_cutoff(variant, camera, render_image):

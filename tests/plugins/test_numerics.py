@@ -5,7 +5,10 @@ from __future__ import annotations
 import mitsuba as mi
 import numpy as np
 
+from harness.shading import error_model as E
 from plugins import cos_power, expm1, log1p
+
+U32 = E.UNIT_ROUNDOFF["float32"]
 
 
 def evaluate(function, x: np.ndarray, *args) -> np.ndarray:
@@ -14,13 +17,15 @@ def evaluate(function, x: np.ndarray, *args) -> np.ndarray:
 
 def test_log1p_is_accurate_for_tiny_and_large_arguments(jit_variant):
     x = -np.concatenate([np.geomspace(1e-12, 0.999, 500), [0.0]]).astype(np.float32).astype(np.float64)
-    # a few float32 ulps of the result; the naive log(1 + x) loses everything below x ~ 6e-8
-    np.testing.assert_allclose(evaluate(log1p, x), np.log1p(x), rtol=4e-7, atol=0)
+    # as many float32 ulps of the result as the error model allows it; the naive log(1 + x) loses everything
+    # below x ~ 6e-8
+    np.testing.assert_allclose(evaluate(log1p, x), np.log1p(x), rtol=E.LOG1P_ULPS * U32, atol=0)
 
 
 def test_expm1_is_accurate_for_tiny_and_large_arguments(jit_variant):
     x = -np.concatenate([np.geomspace(1e-12, 80, 500), [0.0]]).astype(np.float32).astype(np.float64)
-    np.testing.assert_allclose(evaluate(expm1, x), np.expm1(x), rtol=4e-7, atol=0)
+    # Kahan's trick has the structure of Goldberg's log1p (a log, a product, a quotient): the same few ulps
+    np.testing.assert_allclose(evaluate(expm1, x), np.expm1(x), rtol=E.LOG1P_ULPS * U32, atol=0)
     np.testing.assert_array_equal(evaluate(expm1, np.array([-np.inf])), -1.0)
 
 
@@ -32,9 +37,12 @@ def test_cos_power_matches_float64_and_never_produces_nan(jit_variant):
         positive = one_minus_cos < 1
         expected = np.where(positive, np.exp(exponent * np.log1p(-np.where(positive, one_minus_cos, 0))), 0.0)
         assert np.isfinite(values).all()
-        # error of log1p (~1e-7 relative) times the exponent's magnitude in the exponent
-        tolerance = 4e-7 * max(1.0, exponent * one_minus_cos.max(initial=0, where=positive & (expected > 1e-30)))
-        np.testing.assert_allclose(values, expected, rtol=tolerance, atol=1e-30)
+        # The inputs are exact float32 numbers: only the evaluation's error counts (the error model's cosⁿα
+        # for h known exactly, and its float32 flush of values below the smallest normal).
+        low, high = E.power_interval(one_minus_cos, one_minus_cos, exponent, U32 + E.UNIT_ROUNDOFF["float64"],
+                                     tiny=float(np.finfo(np.float32).tiny))
+        assert np.all((low <= values) & (values <= high)), exponent
+        assert np.all((low <= expected) & (expected <= high))  # the float64 closed form too
     np.testing.assert_array_equal(evaluate(cos_power, np.array([0.5, 1.0]), 0.0), [1.0, 0.0])
 
 

@@ -7,9 +7,17 @@ import mitsuba as mi
 import numpy as np
 import pytest
 
-# float32 evaluation of float32 inputs against float64 on the same (rounded) inputs: a few ulps per
-# operation, amplified by the exponent in cos^n (n <= 50 here; the huge-n test states its own).
-RTOL, ATOL = 1e-5, 1e-7
+from harness.shading import error_model as E
+
+U32 = E.UNIT_ROUNDOFF["float32"]
+#: The BSDF's own roundings on top of the error model's cosⁿα (:func:`harness.shading.error_model.
+#: local_specular_bounds`): kd·cosθ, ks·s and their sum (3); normalized mode adds 1/π, (n + 2)/(2π) and the
+#: product with cosθ (3 more), with kd and ks rounded to float32 (1).
+BSDF_ULPS = {"classic": 4.0, "normalized": 7.0}
+#: Values the BSDF computes from float32 inputs by a few float32 operations (a pdf, a sample's weight, a norm).
+RTOL = 16 * U32
+#: Ours against Mitsuba's ``diffuse``: the same float32 operations, perhaps in another order.
+SAME_OPERATIONS = dict(rtol=8 * U32, atol=2 * U32)
 
 KD, KS = (0.5, 0.4, 0.3), (0.3, 0.35, 0.4)
 
@@ -62,6 +70,22 @@ def specular_factor(wi: np.ndarray, wo: np.ndarray, n: float) -> np.ndarray:
     return np.where(positive, np.exp(n * np.log1p(-np.where(positive, h, 0))), 0.0)
 
 
+def assert_in_model(values, wi, wo, kd=KD, ks=KS, n=20.0, mode="classic", closed_form=None):
+    """``eval`` (N, 3) and a test's own ``closed_form`` within the error model's bounds of the BSDF's value."""
+    s_low, s_high, _ = E.local_specular_bounds(wi, wo, n)
+    cos_theta = np.where(wo[:, 2:3] > 0, wo[:, 2:3], 0.0)
+    if mode == "classic":
+        diffuse, specular = np.multiply(kd, cos_theta), np.asarray(ks, dtype=np.float64)
+    else:
+        diffuse, specular = np.multiply(kd, cos_theta) / np.pi, np.multiply(ks, (n + 2) / (2 * np.pi)) * cos_theta
+    slack = 1 + BSDF_ULPS[mode] * U32
+    low = (diffuse + specular * s_low[:, None]) / slack
+    high = (diffuse + specular * s_high[:, None]) * slack
+    assert np.all((low <= values) & (values <= high)), "BSDF value outside the error model"
+    if closed_form is not None:
+        assert np.all((low <= closed_form) & (closed_form <= high)), "closed form outside the error model"
+
+
 def classic_closed_form(wi, wo, kd=KD, ks=KS, n=20.0) -> np.ndarray:
     cos_theta = wo[:, 2:3]
     value = np.multiply(kd, cos_theta) + np.multiply(ks, specular_factor(wi, wo, n)[:, None])
@@ -79,7 +103,7 @@ def test_classic_eval_matches_closed_form_at_random_directions(variant):
     count = count_for_variant(4000)
     wi, wo = random_directions(rng, count), random_directions(rng, count)  # no condition on N.V
     values = call(phong(kd=KD, ks=KS, n=20.0), "eval", wi, wo)
-    np.testing.assert_allclose(values, classic_closed_form(wi, wo), rtol=RTOL, atol=ATOL)
+    assert_in_model(values, wi, wo, closed_form=classic_closed_form(wi, wo))
     assert (values[:, 0] > 0).sum() > count // 3
 
 
@@ -88,7 +112,8 @@ def test_normalized_eval_matches_closed_form_at_random_directions(variant):
     count = count_for_variant(4000)
     wi, wo = random_directions(rng, count), random_directions(rng, count)
     values = call(phong(kd=KD, ks=(0.3, 0.3, 0.3), n=50.0, mode="normalized"), "eval", wi, wo)
-    np.testing.assert_allclose(values, normalized_closed_form(wi, wo, ks=(0.3,) * 3, n=50.0), rtol=RTOL, atol=ATOL)
+    assert_in_model(values, wi, wo, ks=(0.3,) * 3, n=50.0, mode="normalized",
+                    closed_form=normalized_closed_form(wi, wo, ks=(0.3,) * 3, n=50.0))
 
 
 @pytest.mark.parametrize("mode", ["classic", "normalized"])
@@ -119,8 +144,7 @@ def test_huge_exponent_is_finite_and_matches_the_stable_formula(variant):
     expected = specular_factor(wi, wo, n)
     assert np.isfinite(values).all()
     assert ((expected > 1e-3) & (expected < 0.999)).sum() > count // 4  # the probes resolve the lobe
-    # 1 - cos(alpha) ~ 1e-6 carries float32 rounding ~1e-13, times n = 1e6: ~1e-7 relative in s
-    np.testing.assert_allclose(values, expected, rtol=1e-4, atol=1e-12)
+    assert_in_model(values[:, None], wi, wo, kd=(0.0,), ks=(1.0,), n=n, closed_form=expected[:, None])
 
 
 def test_exponent_zero_gives_one_on_the_lobe_hemisphere(variant):
@@ -139,7 +163,7 @@ def test_grazing_light_gives_finite_values_continuous_with_the_formula(variant):
     bsdf = phong(kd=KD, ks=KS, n=3.0)
     values = call(bsdf, "eval", wi, wo)
     assert np.isfinite(values).all()
-    np.testing.assert_allclose(values, classic_closed_form(wi, wo, n=3.0), rtol=RTOL, atol=1e-12)
+    assert_in_model(values, wi, wo, n=3.0, closed_form=classic_closed_form(wi, wo, n=3.0))
 
 
 def test_components_evaluate_the_diffuse_and_specular_terms_separately(variant):
@@ -149,10 +173,10 @@ def test_components_evaluate_the_diffuse_and_specular_terms_separately(variant):
     bsdf = phong(kd=KD, ks=KS, n=5.0)
     diffuse, specular = mi.BSDFContext(), mi.BSDFContext()
     diffuse.component, specular.component = 0, 1
-    np.testing.assert_allclose(call(bsdf, "eval", wi, wo, diffuse), classic_closed_form(wi, wo, ks=(0, 0, 0)),
-                               rtol=RTOL, atol=ATOL)
-    np.testing.assert_allclose(call(bsdf, "eval", wi, wo, specular), classic_closed_form(wi, wo, kd=(0, 0, 0), n=5.0),
-                               rtol=RTOL, atol=ATOL)
+    assert_in_model(call(bsdf, "eval", wi, wo, diffuse), wi, wo, ks=(0, 0, 0), n=5.0,
+                    closed_form=classic_closed_form(wi, wo, ks=(0, 0, 0)))
+    assert_in_model(call(bsdf, "eval", wi, wo, specular), wi, wo, kd=(0, 0, 0), n=5.0,
+                    closed_form=classic_closed_form(wi, wo, kd=(0, 0, 0), n=5.0))
     by_type = mi.BSDFContext(mi.TransportMode.Radiance, +mi.BSDFFlags.Glossy)
     np.testing.assert_array_equal(call(bsdf, "eval", wi, wo, by_type), call(bsdf, "eval", wi, wo, specular))
     assert bsdf.component_count() == 2
@@ -183,10 +207,10 @@ def test_sample_returns_eval_over_pdf_and_the_pdf_of_its_direction(variant, mode
         wo, pdf, weight = (np.array(x, dtype=np.float64) for x in zip(*samples, strict=True))
     valid = pdf > 0
     assert valid.mean() > 0.8  # only specular samples below the surface are rejected
-    np.testing.assert_allclose(np.linalg.norm(wo, axis=-1), 1.0, rtol=1e-6)
-    np.testing.assert_allclose(pdf, call(bsdf, "pdf", wi, wo), rtol=1e-6)
+    np.testing.assert_allclose(np.linalg.norm(wo, axis=-1), 1.0, rtol=RTOL)
+    np.testing.assert_allclose(pdf, call(bsdf, "pdf", wi, wo), rtol=RTOL)
     expected = call(bsdf, "eval", wi, wo)[valid] / pdf[valid, None]
-    np.testing.assert_allclose(weight[valid], expected, rtol=1e-5)
+    np.testing.assert_allclose(weight[valid], expected, rtol=RTOL)
     np.testing.assert_array_equal(weight[~valid], 0.0)
 
 
@@ -239,7 +263,7 @@ def test_normalized_brdf_is_reciprocal(variant):
     bsdf = phong(kd=KD, ks=(0.4,) * 3, n=30.0, mode="normalized")
     forward = call(bsdf, "eval", a, b) / b[:, 2:3]
     backward = call(bsdf, "eval", b, a) / a[:, 2:3]
-    np.testing.assert_allclose(forward, backward, rtol=1e-5)
+    np.testing.assert_allclose(forward, backward, rtol=RTOL)
 
 
 def test_classic_with_kd_r_over_pi_evaluates_like_builtin_diffuse(variant):
@@ -250,7 +274,7 @@ def test_classic_with_kd_r_over_pi_evaluates_like_builtin_diffuse(variant):
     ours = call(phong(kd=tuple(reflectance / np.pi), ks=0.0), "eval", wi, wo)
     theirs = call(mi.load_dict({"type": "diffuse", "reflectance": {"type": "rgb", "value": list(reflectance)}}),
                   "eval", wi, wo)
-    np.testing.assert_allclose(ours, theirs, rtol=1e-6, atol=1e-8)
+    np.testing.assert_allclose(ours, theirs, **SAME_OPERATIONS)
 
 
 def test_classic_with_kd_r_over_pi_renders_like_builtin_diffuse_under_direct(variant, camera, render_image):
@@ -263,7 +287,7 @@ def test_classic_with_kd_r_over_pi_renders_like_builtin_diffuse_under_direct(var
                        "light": {"type": "point", "position": [1.0, -2.0, 2.0], "intensity": 8.0}})
     ours, theirs = (render_image(scene) for scene in scenes)
     assert (theirs > 0).mean() > 0.1
-    np.testing.assert_allclose(ours, theirs, rtol=1e-6, atol=1e-8)
+    np.testing.assert_allclose(ours, theirs, **SAME_OPERATIONS)
 
 
 def test_attributes_return_ka_kd_ks_n_and_object_id(variant):
@@ -271,8 +295,8 @@ def test_attributes_return_ka_kd_ks_n_and_object_id(variant):
     si = dr.zeros(mi.SurfaceInteraction3f)
     for name, value in (("ka", (0.1, 0.2, 0.3)), ("kd", KD), ("ks", KS)):
         assert dr.all(bsdf.has_attribute(name))
-        np.testing.assert_allclose(np.ravel(bsdf.eval_attribute_3(name, si)), value, rtol=1e-7)
-        np.testing.assert_allclose(np.ravel(bsdf.eval_attribute(name, si)), value, rtol=1e-7)
+        np.testing.assert_allclose(np.ravel(bsdf.eval_attribute_3(name, si)), value, rtol=U32)  # stored as float32
+        np.testing.assert_allclose(np.ravel(bsdf.eval_attribute(name, si)), value, rtol=U32)
     np.testing.assert_array_equal(np.ravel(bsdf.eval_attribute_1("object_id", si)), 5.0)
     np.testing.assert_array_equal(np.ravel(bsdf.eval_attribute_1("n", si)), 7.0)
     assert not dr.any(bsdf.has_attribute("roughness"))
@@ -291,7 +315,7 @@ def test_attributes_dispatch_per_lane_through_bsdf_pointers(jit_variant):
     ka = to_numpy(pointers.eval_attribute_3("ka", si, True))
     object_id = to_numpy(pointers.eval_attribute_1("object_id", si, True))
     table_ka = np.array([[0.1, 0.2, 0.3], [0.7, 0.8, 0.9], [0.0, 0.0, 0.0]])
-    np.testing.assert_allclose(ka, table_ka[[0, 1, 2, 1, 0]], rtol=1e-7)
+    np.testing.assert_allclose(ka, table_ka[[0, 1, 2, 1, 0]], rtol=U32)  # stored as float32
     np.testing.assert_array_equal(object_id, [2.0, 9.0, 0.0, 9.0, 2.0])
 
 
@@ -304,8 +328,8 @@ def test_traverse_exposes_the_parameters_and_applies_updates(variant):
     params.update()
     rng = np.random.default_rng(10)
     wi, wo = random_directions(rng, 30, upper=True), random_directions(rng, 30, upper=True)
-    np.testing.assert_allclose(call(bsdf, "eval", wi, wo), classic_closed_form(wi, wo, kd=(0.2,) * 3, n=5.0),
-                               rtol=RTOL, atol=ATOL)
+    assert_in_model(call(bsdf, "eval", wi, wo), wi, wo, kd=(0.2,) * 3, n=5.0,
+                    closed_form=classic_closed_form(wi, wo, kd=(0.2,) * 3, n=5.0))
     with pytest.raises(ValueError, match="'n'"):
         params["n"] = -1.0
         params.update()

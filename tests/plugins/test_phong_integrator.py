@@ -1,8 +1,11 @@
 """``phong_integrator`` against the seed's model in float64 NumPy, and against Mitsuba's integrators.
 
-The oracle takes the hit positions and shading normals from the integrator's AOVs and the view
-directions from the camera model (float64), and evaluates
+The closed forms here take the hit positions and shading normals from the integrator's AOVs and the view
+directions from the camera model (float64), and evaluate
 ``I = ka Ia + sum Ip att (kd max(N.L, 0) + ks s)`` with ``s = cos^n(alpha)`` for ``cos(alpha) > 0``.
+Tolerances come from the error model (:mod:`harness.shading.error_model`, Mitsuba's float32 precision) at the
+same hit points: the film, each term's AOV and the closed form must all lie in its intervals
+(:func:`assert_in_model`).
 """
 
 from __future__ import annotations
@@ -11,11 +14,16 @@ import mitsuba as mi
 import numpy as np
 import pytest
 
+from harness.scene import model as m
+from harness.shading import error_model as E
+from harness.shading.visibility import uncertain_visibility
 from plugins.phong_integrator import aov_names, channel_names
 
-# The renderer computes in float32 from float32 inputs: relative errors of a few 1e-7 per operation,
-# amplified ~n times in cos^n (n = 20 here), and absolute errors ~1e-7 where terms nearly cancel.
-RTOL, ATOL = 1e-5, 1e-6
+#: The film is the sum of the three terms in float32: two more roundings of the total.
+SUM_ROUNDING = 1 + 2 * E.UNIT_ROUNDOFF["float32"]
+#: Where the same float32 operations run in a different order (Mitsuba's ``direct`` integrator against ours,
+#: the AOV-free path against the AOV one): a few float32 roundings of each value.
+SAME_OPERATIONS = dict(rtol=8 * E.UNIT_ROUNDOFF["float32"], atol=2 * E.UNIT_ROUNDOFF["float32"])
 
 MATERIAL = {"ka": (0.1, 0.2, 0.3), "kd": (0.5, 0.4, 0.3), "ks": (0.3, 0.35, 0.4), "n": 20.0}
 AMBIENT = (0.2, 0.25, 0.3)
@@ -63,6 +71,43 @@ def phong_oracle(normal, view, lights, ka=MATERIAL["ka"], kd=MATERIAL["kd"], ks=
     return result
 
 
+def _rgb(value) -> tuple[float, float, float]:
+    return tuple(float(v) for v in np.broadcast_to(np.asarray(value, dtype=np.float64), 3))
+
+
+def model_scene(camera, lights, *, ka=MATERIAL["ka"], kd=MATERIAL["kd"], ks=MATERIAL["ks"], n=MATERIAL["n"],
+                ambient=AMBIENT, floor: m.Rectangle | None = None) -> m.Scene:
+    """The test's scene in the harness's model (for the error model): the unit sphere, optionally a floor with
+    the same material, the lights given as model lights."""
+    cam = m.Camera(origin=tuple(camera.origin), target=tuple(camera.target), up=tuple(camera.up), fov=camera.fov,
+                   width=camera.width, height=camera.height, near=camera.near_clip)
+    material = m.Material("m", ka=_rgb(ka), kd=_rgb(kd), ks=_rgb(ks), n=float(n))
+    objects = (m.Sphere(name="sphere", material="m", smooth=True, index=0),) + ((floor,) if floor else ())
+    return m.Scene("plugin test", "plugin test", cam, _rgb(ambient), {"m": material}, objects, tuple(lights))
+
+
+def assert_in_model(channels: dict, scene: m.Scene, where=None, closed_form=None, visibility=None) -> E.TermBounds:
+    """The film, each term's AOV and the test's own ``closed_form`` (H, W, 3) in the error model's intervals at
+    the render's hit points (``where``: default every covered pixel; the object from ``object_id``)."""
+    where = channels["depth"] > 0 if where is None else where
+    ids = np.rint(channels["object_id"][where]).astype(np.int64) - 1
+    mono = "Y" in channels
+    bounds = E.term_bounds(scene, stack(channels, "position", "XYZ")[where], stack(channels, "normal", "XYZ")[where],
+                           ids, E.MITSUBA, visibility=visibility)
+    low, high = bounds.low.sum(axis=1) / SUM_ROUNDING, bounds.high.sum(axis=1) * SUM_ROUNDING
+    film = channels["Y"][where][:, None] if mono else film_rgb(channels)[where]
+    channel = slice(0, 1) if mono else slice(None)
+    assert np.all((low[:, channel] <= film) & (film <= high[:, channel])), "film outside the error model"
+    for k, term in enumerate(("ambient", "diffuse", "specular")):
+        if f"{term}.{'Y' if mono else 'R'}" in channels:
+            value = stack(channels, term, "Y" if mono else "RGB")[where]
+            assert np.all((bounds.low[:, k, channel] <= value) & (value <= bounds.high[:, k, channel])), term
+    if closed_form is not None:
+        expected = closed_form[where][:, channel]
+        assert np.all((low[:, channel] <= expected) & (expected <= high[:, channel])), "closed form outside"
+    return bounds
+
+
 def directional_light(direction, intensity, points):
     """float64 ``(L, Ip)`` of a directional light at ``points`` (H, W, 3)."""
     direction = np.asarray(direction, dtype=np.float64)
@@ -85,7 +130,8 @@ def test_directional_light_on_sphere_matches_phong_closed_form(variant, camera, 
     expected = phong_oracle(normal, view, [directional_light(direction, intensity, position)])
     image = film_rgb(channels)
     assert covered.any() and not covered.all()
-    np.testing.assert_allclose(image[covered], expected[covered], rtol=RTOL, atol=ATOL)
+    sun = m.DirectionalLight(intensity=intensity, shadows=False, direction=direction)
+    assert_in_model(channels, model_scene(camera, [sun]), closed_form=expected)
     np.testing.assert_array_equal(image[~covered], 0.0)
 
 
@@ -96,7 +142,8 @@ def test_point_light_attenuation_matches_closed_form(variant, camera, render_pho
     channels = render_phong(sphere_scene(camera, lights), ambient=list(AMBIENT))
     covered, points, normal, view = hit_geometry(channels, camera)
     expected = phong_oracle(normal, view, [point_light(position, intensity, attenuation, points)])
-    np.testing.assert_allclose(film_rgb(channels)[covered], expected[covered], rtol=RTOL, atol=ATOL)
+    lamp = m.PointLight(intensity=intensity, shadows=False, position=position, attenuation=attenuation)
+    assert_in_model(channels, model_scene(camera, [lamp]), closed_form=expected)
 
 
 def test_spot_light_is_zero_outside_cutoff_and_falls_off_inside(variant, camera, render_phong):
@@ -114,12 +161,16 @@ def test_spot_light_is_zero_outside_cutoff_and_falls_off_inside(variant, camera,
     inside = psi <= cutoff
     expected = phong_oracle(normal, view, [(to_light, irradiance * np.where(inside, cos_psi**exponent, 0))],
                             ambient=(0, 0, 0))
-    # pixels whose angle is within float32 rounding of the cutoff may fall on either side
-    clear = covered & (np.abs(psi[..., 0] - cutoff) > 1e-3)
+    spot = m.SpotLight(intensity=intensity, shadows=False, position=tuple(position), attenuation=attenuation,
+                       direction=tuple(target - position), cutoff=cutoff, exponent=exponent)
+    # Pixels within float32 rounding of the cone's edge are the model's threshold: either side is right there.
+    bounds = assert_in_model(channels, model_scene(camera, [spot], ambient=0.0), closed_form=expected)
+    clear = np.zeros_like(covered)
+    clear[covered] = ~bounds.threshold
     lit = film_rgb(channels).sum(axis=-1) > 0
     assert (clear & inside[..., 0] & lit).any() and (clear & ~inside[..., 0]).any()
+    assert bounds.threshold.sum() <= 0.02 * covered.sum()
     np.testing.assert_array_equal(film_rgb(channels)[clear & ~inside[..., 0]], 0.0)
-    np.testing.assert_allclose(film_rgb(channels)[clear], expected[clear], rtol=RTOL, atol=ATOL)
 
 
 def test_ambient_only_image_is_ka_times_ia_on_covered_pixels(variant, camera, render_phong):
@@ -137,46 +188,48 @@ SHADOW_LIGHTS = {
 }
 
 
-def light_geometry(light: dict, points):
-    """float64 ``(L, Ip att, distance to the light)`` at ``points`` for a light of SHADOW_LIGHTS."""
+def model_light(light: dict, shadows: bool) -> m.Light:
+    """A light of SHADOW_LIGHTS in the harness's model."""
     if light["type"] == "phong_directional":
-        return (*directional_light(light["direction"], light["intensity"], points), np.inf)
-    distance = np.linalg.norm(np.asarray(light["position"]) - points, axis=-1)
-    return (*point_light(light["position"], light["intensity"], light["attenuation"], points), distance)
-
-
-def sphere_blocks(points, to_light, distance, margin: float):
-    """float64 ray-sphere test of the unit sphere at the origin along the shadow rays.
-
-    Returns (surely blocked, surely clear): ``margin`` (in units of radius^2 on the discriminant)
-    leaves out rays that graze the sphere, where float32 may decide either way.
-    """
-    b = np.sum(points * to_light, axis=-1)
-    discriminant = b**2 - (np.sum(points**2, axis=-1) - 1)
-    t_near = -b - np.sqrt(np.maximum(discriminant, 0))
-    ahead = (t_near > 0) & (t_near < distance)
-    return ahead & (discriminant > margin), ~ahead | (discriminant < -margin)
+        return m.DirectionalLight(intensity=_rgb(light["intensity"]), shadows=shadows, direction=light["direction"])
+    return m.PointLight(intensity=_rgb(light["intensity"]), shadows=shadows, position=light["position"],
+                        attenuation=light["attenuation"])
 
 
 @pytest.mark.parametrize("kind", sorted(SHADOW_LIGHTS))
 def test_shadows_block_light_only_when_enabled(variant, camera, render_phong, kind):
+    """Without shadows every floor pixel is lit; with them, the floor is in the error model's interval with the
+    oracle's shadow rays, and where the sphere surely blocks the light it is exactly ka·Ia."""
     light = SHADOW_LIGHTS[kind]
     camera.origin = np.array([0.0, -5.0, 3.0])
     floor = {"type": "rectangle", "to_world": mi.ScalarTransform4f().translate([0, 0, -1.5]).scale(4),
              "bsdf": phong_bsdf(object_id=1)}
     unshadowed, shadowed = (render_phong(sphere_scene(camera, {"light": dict(light, shadows=flag)}, floor=floor),
                                          ambient=list(AMBIENT)) for flag in (False, True))
-    _, points, normal, view = hit_geometry(unshadowed, camera)
     on_floor = unshadowed["object_id"] == 2
-    to_light, irradiance, distance = light_geometry(light, points)
-    blocked, clear = sphere_blocks(points, to_light, distance, margin=0.02)
-    in_shadow, in_light = on_floor & blocked, on_floor & clear
-    assert in_shadow.sum() > 3 and in_light.sum() > 3
-    expected_lit = phong_oracle(normal, view, [(to_light, irradiance)])
-    np.testing.assert_allclose(film_rgb(unshadowed)[on_floor], expected_lit[on_floor], rtol=RTOL, atol=ATOL)
-    np.testing.assert_allclose(film_rgb(shadowed)[in_light], expected_lit[in_light], rtol=RTOL, atol=ATOL)
+    plane = m.Rectangle(name="floor", material="m", smooth=True, index=1, center=(0.0, 0.0, -1.5),
+                        normal=(0.0, 0.0, 1.0), size=(8.0, 8.0))
+    lit_scene = model_scene(camera, [model_light(light, False)], floor=plane)
+    assert_in_model(unshadowed, lit_scene, where=on_floor)
+    shadow_scene = model_scene(camera, [model_light(light, True)], floor=plane)
+    visibility = uncertain_visibility(shadow_scene)
+    bounds = assert_in_model(shadowed, shadow_scene, where=on_floor, visibility=visibility)
+    points = stack(shadowed, "position", "XYZ")[on_floor]
+    lit, certain = visibility.uncertain(shadow_scene.lights[0], points, *_to_light(shadow_scene.lights[0], points),
+                                        stack(shadowed, "normal", "XYZ")[on_floor])
+    in_shadow, in_light = certain & ~lit, certain & lit
+    assert in_shadow.sum() > 3 and in_light.sum() > 3 and bounds.threshold.mean() < 0.05
     ambient_only = np.float32(MATERIAL["ka"]) * np.float32(AMBIENT)
-    np.testing.assert_array_equal(film_rgb(shadowed)[in_shadow], np.broadcast_to(ambient_only, (in_shadow.sum(), 3)))
+    np.testing.assert_array_equal(film_rgb(shadowed)[on_floor][in_shadow],
+                                  np.broadcast_to(ambient_only, (in_shadow.sum(), 3)))
+
+
+def _to_light(light: m.Light, points: np.ndarray):
+    """(unit direction to the light, distance) at ``points``, as the oracle's shadow test takes them."""
+    from harness.shading import light_at
+
+    to_light, _, dist = light_at(light, points)
+    return to_light, dist
 
 
 def test_camera_rays_pass_through_pixel_centres(variant, camera, render_phong):
@@ -198,14 +251,21 @@ def test_image_is_the_sum_of_ambient_diffuse_and_specular_aovs(variant, camera, 
     channels = render_phong(sphere_scene(camera, lights), ambient=list(AMBIENT))
     covered, points, normal, view = hit_geometry(channels, camera)
     terms = [stack(channels, term) for term in ("ambient", "diffuse", "specular")]
-    np.testing.assert_allclose(film_rgb(channels), sum(terms), rtol=1e-6, atol=1e-7)  # float32 re-association
+    total = sum(terms)
+    # The film is that sum, rounded twice in float32 (in whatever order the integrator adds).
+    assert np.all(np.abs(film_rgb(channels) - total) <= 2 * E.UNIT_ROUNDOFF["float32"] * np.abs(total) + 1e-45)
     zero = (0, 0, 0)
     sources = [directional_light((-1.0, 2.0, -1.5), 1.5, points), point_light((1.5, -2, 2), 3.0, (1, 0, 0), points)]
     expected = {"ambient": phong_oracle(normal, view, []),
                 "diffuse": phong_oracle(normal, view, sources, ks=zero, ambient=zero),
                 "specular": phong_oracle(normal, view, sources, kd=zero, ambient=zero)}
-    for term, value in zip(("ambient", "diffuse", "specular"), terms, strict=True):
-        np.testing.assert_allclose(value[covered], expected[term][covered], rtol=RTOL, atol=ATOL, err_msg=term)
+    scene = model_scene(camera, [m.DirectionalLight(intensity=_rgb(1.5), shadows=False, direction=(-1.0, 2.0, -1.5)),
+                                 m.PointLight(intensity=_rgb(3.0), shadows=False, position=(1.5, -2.0, 2.0),
+                                              attenuation=(1.0, 0.0, 0.0))])
+    bounds = assert_in_model(channels, scene)
+    for k, term in enumerate(("ambient", "diffuse", "specular")):
+        closed = expected[term][covered]
+        assert np.all((bounds.low[:, k] <= closed) & (closed <= bounds.high[:, k])), term
 
 
 def test_geometry_aovs_give_depth_normal_position_and_object_id(variant, camera, render_phong):
@@ -252,7 +312,7 @@ def test_aovs_false_returns_only_the_film_channels(variant, camera, render_phong
     with_aovs = render_phong(sphere_scene(camera, lights), ambient=list(AMBIENT))
     without = render_phong(sphere_scene(camera, lights), ambient=list(AMBIENT), aovs=False)
     assert list(without) == ["R", "G", "B"]
-    np.testing.assert_allclose(film_rgb(without), film_rgb(with_aovs), rtol=1e-6, atol=1e-7)
+    np.testing.assert_allclose(film_rgb(without), film_rgb(with_aovs), **SAME_OPERATIONS)
 
 
 def direct_comparison_scene(camera, emitter: dict, bsdf: dict) -> dict:
@@ -278,7 +338,7 @@ def test_phong_integrator_equals_builtin_direct_on_diffuse_scene(variant, camera
     ours = film_rgb(render_phong(scene))
     theirs = render_image(dict(scene, integrator={"type": "direct"}))
     assert (theirs > 0).any()
-    np.testing.assert_allclose(ours, theirs, rtol=1e-6, atol=1e-7)  # same float32 operations
+    np.testing.assert_allclose(ours, theirs, **SAME_OPERATIONS)
 
 
 def test_path_mode_with_depth_two_equals_phong_mode_without_ambient(variant, camera, render_phong):
@@ -289,7 +349,7 @@ def test_path_mode_with_depth_two_equals_phong_mode_without_ambient(variant, cam
     phong = render_phong(scene)
     path = render_phong(scene, mode="path", max_depth=2)
     assert list(path) == channel_names("path")
-    np.testing.assert_allclose(film_rgb(path), film_rgb(phong), rtol=1e-6, atol=1e-7)
+    np.testing.assert_allclose(film_rgb(path), film_rgb(phong), **SAME_OPERATIONS)
     for name in aov_names("path"):
         np.testing.assert_array_equal(path[name], phong[name], err_msg=name)
 
@@ -327,7 +387,8 @@ def test_mono_variant_renders_a_grey_scene_by_the_closed_form(mono_variant, came
     covered, points, normal, view = hit_geometry(mono, camera)
     expected = phong_oracle(normal, view, [point_light((1.5, -2.0, 2.0), 3.0, (0.5, 0.3, 0.1), points)],
                             ka=0.2, kd=0.5, ks=0.3, ambient=0.5)
-    np.testing.assert_allclose(mono["Y"][covered], expected[covered][:, 0], rtol=RTOL, atol=ATOL)
+    lamp = m.PointLight(intensity=_rgb(3.0), shadows=False, position=(1.5, -2.0, 2.0), attenuation=(0.5, 0.3, 0.1))
+    assert_in_model(mono, model_scene(camera, [lamp], ka=0.2, kd=0.5, ks=0.3, ambient=0.5), closed_form=expected)
 
 
 def test_non_delta_emitters_are_rejected(variant, camera, render_phong):

@@ -2,6 +2,11 @@
 
 Mitsuba interpolates vertex normals with the hit point's barycentric coordinates, i.e. perspective-
 correctly, so the rasterizer is compared with ``interp="perspective"``.
+
+The two find each pixel's surface point and normal independently, so they agree to within how far those lie
+apart (read off both renders' AOVs), as the error model propagates it: the oracle at the rasterizer's point is
+in the model's interval at Mitsuba's point with that uncertainty, and the rasterizer's value within its own
+interval's width of the oracle there. Mitsuba's own values are held to the oracle in tests/mitsuba.
 """
 
 from __future__ import annotations
@@ -12,10 +17,12 @@ import pytest
 from harness.mitsuba import render as render_module
 from harness.raster import render
 from harness.scene import loads
+from harness.shading import error_model as E
+from harness.shading.visibility import uncertain_visibility
 
-#: Both render the same float32 model at the same points (the rasterizer's positions are exact in float64,
-#: Mitsuba's in float32): measured max interior difference 5.2e-6 of the peak (teapot), 1.3e-6 elsewhere.
-INTERIOR_OF_PEAK = 1e-4
+#: Off the silhouettes both hit the same triangle at the same pixel centre: their points may differ by a few
+#: float32 roundings of the coordinates (Mitsuba's ray–triangle test, the rasterizer's float32 AOV).
+POSITION_ULPS = 16.0
 
 
 def small(scenes_dir, name, width=64, height=48):
@@ -51,4 +58,20 @@ def test_phong_equals_mitsuba_off_the_silhouettes(scenes_dir, name, record_prope
     record_property("silhouette_max_error_of_peak", float(error[band].max() / peak))
     assert (ref.aovs["object_id"] > 0).mean() > 0.05
     np.testing.assert_array_equal(ours.aovs["object_id"][~band], ref.aovs["object_id"][~band])
-    assert error[~band].max() < INTERIOR_OF_PEAK * peak
+    ids = np.rint(ref.aovs["object_id"]).astype(np.int64)
+    inner = ~band & (ids > 0)
+    p_ref, p_ours = ref.aovs["position"][inner].astype(np.float64), ours.aovs["position"][inner].astype(np.float64)
+    apart = np.linalg.norm(p_ours - p_ref, axis=1)
+    magnitude = np.abs(p_ref).max(axis=1) + np.abs(scene.camera.origin).max()
+    assert (apart <= POSITION_ULPS * E.UNIT_ROUNDOFF["float32"] * magnitude).all()
+    turned = np.linalg.norm(ours.aovs["normal"][inner].astype(np.float64) - ref.aovs["normal"][inner], axis=1)
+    shadows = uncertain_visibility(scene, geometry="mesh")
+    at_ref = E.term_bounds(scene, p_ref, ref.aovs["normal"][inner], ids[inner] - 1,
+                           E.render_precision("raster", "float32"), position_error=apart, normal_error=turned,
+                           visibility=shadows)
+    own = E.term_bounds(scene, p_ours, ours.aovs["normal"][inner], ids[inner] - 1, E.render_precision("raster"),
+                        visibility=shadows)
+    values = np.stack([ours.aovs[t][inner] for t in ("ambient", "diffuse", "specular")], axis=1)
+    outside = (values < at_ref.low - own.width) | (values > at_ref.high + own.width)
+    assert not outside.any(), f"{outside.any(axis=(1, 2)).sum()} pixels differ beyond the error model"
+    record_property("interior_max_error_of_peak", float(error[~band].max() / peak))

@@ -1,4 +1,9 @@
-"""Flat, Gouraud and Phong shading against independent evaluations of the seed's formulas."""
+"""Flat, Gouraud and Phong shading against independent evaluations of the seed's formulas.
+
+Every comparison with the float64 oracle uses the error model (:mod:`harness.shading.error_model`): the oracle's
+terms at the points each method shades lie in intervals that any correct float32 or float64 evaluation must hit,
+and an interpolation with non-negative weights keeps a value between the interpolations of the intervals' ends.
+"""
 
 from __future__ import annotations
 
@@ -7,9 +12,9 @@ import pytest
 from raster_support import PLACEHOLDER
 
 from harness.raster import projection, ray_directions, render
-from harness.raster.render import SceneGeometry
 from harness.scene import loads
-from harness.shading import shade, shade_pixels
+from harness.shading import error_model as E
+from harness.shading.visibility import uncertain_visibility
 
 LIGHTS = """
 [[lights]]
@@ -30,19 +35,12 @@ direction = [0.3, -0.5, -1.0]
 intensity = 0.4
 """
 
-#: float32 against the float64 oracle: the model's exp/log1p chain loses a few float32 ulps, amplified
-#: by the specular exponent: measured max error 7.2e-7 of the peak (Phong on the canonical scenes;
-#: Gouraud 3.8e-7, flat less); 1e-5 (the brief's rtol) leaves >10x.
-F32_OF_PEAK = 1e-5
-#: float64 evaluation against float64: the rasterizer's outputs are float32 arrays, so they agree to the
-#: output's rounding (half an ulp, 2⁻²⁴ relative; 2⁻²³ allows for the oracle's own rounding).
-F64_RTOL = 2.0**-23
-TOLERANCES = {"float32": dict(rtol=0, of_peak=F32_OF_PEAK), "float64": dict(rtol=F64_RTOL, of_peak=1e-12)}
-
-
-def assert_terms_close(actual, expected, dtype):
-    tol = TOLERANCES[dtype]
-    np.testing.assert_allclose(actual, expected, rtol=tol["rtol"], atol=tol["of_peak"] * np.abs(expected).max())
+#: The kernel's precision at points it is given (vertices, centroids) per dtype.
+PRECISIONS = {"float32": E.RASTER_FLOAT32, "float64": E.RASTER_FLOAT64}
+#: Interpolating vertex values with barycentric weights: the weights (float64 edge functions) and the weighted sum
+#: in the varyings' dtype (three products, two sums), then the float32 output: a few u of the largest vertex value.
+INTERPOLATION_ULPS = 8.0
+U32 = E.UNIT_ROUNDOFF["float32"]
 
 
 def _terms(result):
@@ -51,6 +49,31 @@ def _terms(result):
 
 def _oracle_terms(terms):
     return np.stack([terms.ambient, terms.diffuse, terms.specular])
+
+
+def point_bounds(scene, p, normals, dtype, object_index=None) -> E.TermBounds:
+    """The error model at points (N, 3) the kernel shades itself, as (3 terms, N, RGB) arrays' bounds."""
+    object_index = np.zeros(len(p), np.int64) if object_index is None else object_index
+    return E.term_bounds(scene, p, normals, object_index, PRECISIONS[dtype])
+
+
+def assert_between(actual, low, high, slack=0.0):
+    """``low - slack <= actual <= high + slack`` elementwise, with the worst offender in the message."""
+    below, above = low - slack - actual, actual - high - slack
+    worst = np.maximum(below, above)
+    assert (worst <= 0).all(), f"{(worst > 0).sum()} values outside; worst by {worst.max():.3g}"
+
+
+def assert_in_render_bounds(scene, result, dtype, visibility=None):
+    """Every pixel's terms in the error model's interval at the render's own AOVs."""
+    a = result.aovs
+    ids = np.rint(a["object_id"]).astype(np.int64)
+    covered = ids > 0
+    bounds = E.term_bounds(scene, a["position"][covered], a["normal"][covered], ids[covered] - 1,
+                           E.render_precision("raster", dtype), visibility=visibility)
+    terms = _terms(result)[:, covered].transpose(1, 0, 2)
+    assert_between(terms, bounds.low, bounds.high)
+    return bounds
 
 
 # ---------------------------------------------------------------------------------------------------------
@@ -94,21 +117,26 @@ def _single_triangle(make_scene, triangle_mesh, name):
     return scene, p, mesh
 
 
-@pytest.mark.parametrize("dtype", TOLERANCES)
+@pytest.mark.parametrize("dtype", PRECISIONS)
 @pytest.mark.parametrize("name", TRIANGLES)
 def test_gouraud_is_the_seeds_scanline_interpolation(make_scene, triangle_mesh, name, dtype):
+    """Each pixel between the scanline interpolations of its vertices' intervals (the weights are >= 0)."""
     scene, p, mesh = _single_triangle(make_scene, triangle_mesh, name)
     result = render(scene, shading="gouraud", dtype=dtype, meshes=[mesh])
-    vertex = shade(p, mesh.n_world, np.asarray(scene.camera.origin), scene.material_of(scene.objects[0]),
-                   scene.lights, np.asarray(scene.ambient))
-    vertex_terms = _oracle_terms(vertex)  # (3 terms, 3 vertices, RGB)
+    vertex = point_bounds(scene, p.astype(dtype).astype(np.float64), mesh.n_world, dtype)  # (3 vertices, terms, RGB)
     xy = projection(scene.camera).world_to_screen(p)
     covered = np.argwhere(result.aovs["coverage"] > 0)
     assert len(covered) >= 10
-    expected = np.array([[scanline_intensity(xy, vertex_terms[t], col + 0.5, row + 0.5) for t in range(3)]
+
+    def scanline(values):
+        return np.array([[scanline_intensity(xy, values[:, t], col + 0.5, row + 0.5) for t in range(3)]
                          for row, col in covered])
+
     actual = _terms(result)[:, covered[:, 0], covered[:, 1]].transpose(1, 0, 2)
-    assert_terms_close(actual, expected, dtype)
+    low, high = scanline(vertex.low), scanline(vertex.high)
+    assert_between(actual, low, high, INTERPOLATION_ULPS * E.UNIT_ROUNDOFF[dtype] * vertex.high.max(axis=0)
+                   + U32 * high)
+    assert np.abs(actual - scanline(vertex.value)).max() > 0 or dtype == "float64"  # not trivially equal
 
 
 def _ray_barycentrics(scene, p):
@@ -127,12 +155,12 @@ def _ray_barycentrics(scene, p):
 def test_perspective_gouraud_is_linear_in_world_space(make_scene, triangle_mesh, name):
     scene, p, mesh = _single_triangle(make_scene, triangle_mesh, name)
     result = render(scene, shading="gouraud", interp="perspective", dtype="float64", meshes=[mesh])
-    vertex = _oracle_terms(shade(p, mesh.n_world, np.asarray(scene.camera.origin),
-                                 scene.material_of(scene.objects[0]), scene.lights, np.asarray(scene.ambient)))
+    vertex = point_bounds(scene, p, mesh.n_world, "float64")
     beta = _ray_barycentrics(scene, p)
-    expected = np.einsum("hwv,tvc->thwc", beta, vertex)
     covered = result.aovs["coverage"] > 0
-    assert_terms_close(_terms(result)[:, covered], expected[:, covered], "float64")
+    low, high = (np.einsum("hwv,vtc->thwc", beta, v)[:, covered] for v in (vertex.low, vertex.high))
+    slack = INTERPOLATION_ULPS * E.UNIT_ROUNDOFF["float64"] * vertex.high.max(axis=0)[:, None] + U32 * high
+    assert_between(_terms(result)[:, covered], low, high, slack)
 
 
 def test_screen_and_perspective_gouraud_differ_on_a_slanted_triangle(make_scene, triangle_mesh):
@@ -163,8 +191,8 @@ def test_flat_gives_every_pixel_of_a_face_the_model_at_its_centroid(make_scene, 
     if winding == "cw":
         faces, smooth = faces[:, ::-1], smooth[:, ::-1]
     result = render(scene, shading="flat", meshes=[triangle_mesh(faces, n_world=smooth)])
-    expected = _oracle_terms(shade(faces.mean(axis=1), outward, np.asarray(scene.camera.origin),
-                                   scene.material_of(scene.objects[0]), scene.lights, np.asarray(scene.ambient)))
+    centroids = faces.mean(axis=1).astype(np.float32).astype(np.float64)  # what the float32 kernel shades
+    expected = point_bounds(scene, centroids, outward, "float32")
     normal = result.aovs["normal"]
     covered = result.aovs["coverage"] > 0
     face_of_pixel = np.argmax(normal[covered] @ outward.T, axis=1)
@@ -174,7 +202,7 @@ def test_flat_gives_every_pixel_of_a_face_the_model_at_its_centroid(make_scene, 
         mine = terms[:, face_of_pixel == f]
         assert mine.shape[1] > 10
         assert (mine == mine[:, :1]).all()  # one value per polygon, bit for bit
-        np.testing.assert_allclose(mine[:, 0], expected[:, f], rtol=0, atol=F32_OF_PEAK * expected.max())
+        assert_between(mine[:, 0], expected.low[f], expected.high[f])
 
 
 # ---------------------------------------------------------------------------------------------------------
@@ -188,17 +216,14 @@ def small(scenes_dir, name, width=64, height=48):
 
 
 @pytest.mark.parametrize("interp", ["screen", "perspective"])
-@pytest.mark.parametrize("dtype", TOLERANCES)
+@pytest.mark.parametrize("dtype", PRECISIONS)
 @pytest.mark.parametrize("name", ["example", "spot_floor", "specular_sphere", "lowpoly_sphere"])
 def test_phong_is_the_model_at_each_pixels_normal_and_position(scenes_dir, name, dtype, interp):
+    """The oracle sees the float32 AOVs, not the float64 values shaded: the model counts that as input error."""
     scene = small(scenes_dir, name)
     result = render(scene, shading="phong", dtype=dtype, interp=interp)
-    a = result.aovs
-    oracle = _oracle_terms(shade_pixels(scene, a["position"].astype(np.float64), a["normal"].astype(np.float64),
-                                        a["object_id"]))
-    assert (a["object_id"] > 0).mean() > 0.1
-    # Both dtypes to float32 precision: the oracle sees the float32 AOVs, not the float64 values shaded.
-    assert_terms_close(_terms(result), oracle, "float32")
+    assert (result.aovs["object_id"] > 0).mean() > 0.1
+    assert_in_render_bounds(scene, result, dtype)
 
 
 def test_phong_position_is_on_the_pixel_ray_and_depth_along_the_axis(scenes_dir):
@@ -226,34 +251,6 @@ def test_phong_normal_is_the_renormalised_interpolated_vertex_normal(scenes_dir)
 
 # ---------------------------------------------------------------------------------------------------------
 # Shadows: ray casts against the scene's triangles
-
-
-def brute_force_visibility(scene, eps=1e-6):
-    """``visibility`` for the oracle: Möller–Trumbore against every triangle, rays start ``eps`` × scene
-    size off the point (independent of the rasterizer's BVH)."""
-    geometry = SceneGeometry.from_scene(scene)
-    a, b, c = (geometry.p_world[geometry.faces[:, k]] for k in range(3))
-    e1, e2 = b - a, c - a
-    _, radius = scene.bounding_sphere()
-
-    def visibility(light, p_world, to_light, dist):
-        o, d = np.asarray(p_world).reshape(-1, 3), np.asarray(to_light).reshape(-1, 3)
-        tmax = np.where(np.isfinite(dist), np.asarray(dist).reshape(-1) * (1 - eps), np.inf)
-        blocked = np.zeros(len(o), bool)
-        for s in range(0, len(a), 128):
-            ea, eb, ec = a[s:s + 128], e1[s:s + 128], e2[s:s + 128]
-            pvec = np.cross(d[:, None], ec[None])
-            det = np.einsum("rtk,tk->rt", pvec, eb)
-            with np.errstate(divide="ignore", invalid="ignore"):
-                tvec = o[:, None] - ea[None]
-                u = np.einsum("rtk,rtk->rt", tvec, pvec) / det
-                qvec = np.cross(tvec, eb[None])
-                v = np.einsum("rk,rtk->rt", d, qvec) / det
-                t = np.einsum("rtk,tk->rt", qvec, ec) / det
-            blocked |= ((u >= 0) & (v >= 0) & (u + v <= 1) & (t > eps * radius) & (t < tmax[:, None])).any(axis=1)
-        return ~blocked.reshape(np.shape(dist))
-
-    return visibility
 
 
 SHADOW_SCENE = """
@@ -285,20 +282,22 @@ shadows = true
 
 @pytest.mark.parametrize("shading", ["phong", "gouraud", "flat"])
 def test_shadowed_floor_pixels_are_those_whose_light_is_blocked(make_scene, shading):
+    """Phong: every pixel in the error model's interval with the oracle's own shadow rays against the same
+    triangles (independent of the rasterizer's BVH), uncertain only where a ray grazes an occluder."""
     scene = make_scene(SHADOW_SCENE, origin=(0.0, 2.5, 5.0), width=64, height=48)
     result = render(scene, shading=shading, dtype="float64")
     a = result.aovs
-    floor = a["object_id"] == 1
-    unshadowed = _oracle_terms(shade_pixels(scene, a["position"].astype(float), a["normal"].astype(float),
-                                            a["object_id"]))
-    in_shadow = (_terms(result)[1] < unshadowed[1] - 1e-9).any(axis=-1) & floor
+    ids = np.rint(a["object_id"]).astype(np.int64)
+    floor = ids == 1
+    unshadowed = E.term_bounds(scene, a["position"][floor], a["normal"][floor], ids[floor] - 1,
+                               E.render_precision("raster", "float64"))
+    in_shadow = (_terms(result)[1][floor] < unshadowed.low[:, 1]).any(axis=-1)
     if shading != "phong":
         assert in_shadow.sum() > 20  # flat and Gouraud shadow whole faces or blend vertex shadows
         return
-    shadowed = _oracle_terms(shade_pixels(scene, a["position"].astype(float), a["normal"].astype(float),
-                                          a["object_id"], visibility=brute_force_visibility(scene)))
     assert in_shadow.sum() > 50
-    np.testing.assert_allclose(_terms(result)[:, floor], shadowed[:, floor], rtol=0, atol=1e-6 * shadowed.max())
+    bounds = assert_in_render_bounds(scene, result, "float64", uncertain_visibility(scene, geometry="mesh"))
+    assert bounds.threshold.mean() < 0.02  # the shadow rays' uncertainty does not swallow the shadows
 
 
 # ---------------------------------------------------------------------------------------------------------
@@ -338,7 +337,14 @@ def test_ssaa_object_id_is_the_majority_of_its_samples_ties_to_the_centre(scenes
 
 
 def test_float32_and_float64_renders_agree_to_float32_precision(scenes_dir):
+    """The float32 render lies in the float32 intervals at the float64 render's AOVs, widened by how far its own
+    float32 positions and normals may lie from those (the rounding of each, twice)."""
     scene = small(scenes_dir, "example")
     single, double = render(scene), render(scene, dtype="float64")
-    np.testing.assert_allclose(single.rgb, double.rgb, rtol=0, atol=F32_OF_PEAK * double.rgb.max())
+    ids = np.rint(double.aovs["object_id"]).astype(np.int64)
+    covered = (ids > 0) & (ids == np.rint(single.aovs["object_id"]))
+    model = E.Precision("float32", position_error=2 * U32, normal_error=2 * U32)
+    bounds = E.term_bounds(scene, double.aovs["position"][covered], double.aovs["normal"][covered],
+                           ids[covered] - 1, model)
+    assert_between(_terms(single)[:, covered].transpose(1, 0, 2), bounds.low, bounds.high)
     assert not np.array_equal(single.rgb, double.rgb)
