@@ -1,5 +1,8 @@
 #!/usr/bin/env python3
-"""The harness's own rasterizer behind the external-renderer protocol of ``harness validate``.
+"""The harness's own rasterizer behind the external-renderer protocol of ``harness validate``: a protocol check.
+
+It passes ``harness validate`` by construction (the default thresholds are calibrated on this rasterizer with
+these defaults), so it tests the export, the command runner and the image readers end to end, not accuracy.
 
     harness validate --cmd "python examples/harness_raster.py {scene} {out} --shading {shading}"
 
