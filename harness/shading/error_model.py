@@ -35,11 +35,11 @@ quantities, each widened by the rounding that the backend's arithmetic adds at t
    A shadow ray whose answer is uncertain (:func:`harness.shading.visibility.uncertain_visibility` says which)
    likewise.
 8. Products and sums of non-negative factors: relative PRODUCT_ULPS·u per light, u per light summed, and one
-   rounding to the output type (whose values below its smallest normal number may come back as 0). A product
-   whose partial result falls below the smallest normal number s loses its relative precision (subnormals;
-   Dr.Jit flushes them to 0); whatever the order of the products, that error is at most PRODUCT_ULPS·s times
-   the product of the factors greater than 1 that follow, so each light's term is also widened by
-   PRODUCT_ULPS·s·max(1, Ip)·max(1, att)·max(1, k).
+   rounding to the output type (whose values below its smallest normal number may come back as 0). A partial
+   product that falls below the smallest normal number s loses its relative precision (subnormals; Dr.Jit
+   flushes them to 0). Whatever the order of the products, no partial product is smaller than the product of
+   the factors below 1; only where that is below s may the term come back as 0, or as much as
+   PRODUCT_ULPS·s × (the product of the factors above 1) too large.
 
 The oracle itself computes in float64: u is the backend's unit roundoff plus float64's, so a float64 backend
 is judged against float64 rounding of the oracle too.
@@ -261,12 +261,14 @@ class Arriving:
     dist_error: np.ndarray
     threshold: np.ndarray
 
-    def intensity_bounds(self, light: m.Light) -> tuple[np.ndarray, np.ndarray]:
+    def intensity_bounds(self, light: m.Light, precision: Precision = None) -> tuple[np.ndarray, np.ndarray]:
         """(N, 3) low and high of Ip·att·cone (an emitter's value there), with one product's rounding."""
         intensity = np.asarray(light.intensity, dtype=np.float64)
         with np.errstate(invalid="ignore", over="ignore"):
-            return (_times(self.scale_low[:, None], intensity[None]),
-                    np.where(intensity > 0, self.scale_high[:, None] * intensity, 0.0))
+            low = _times(self.scale_low[:, None], intensity[None])
+            high = np.where(intensity > 0, self.scale_high[:, None] * intensity, 0.0)
+        return _underflow(low, high, _tiny(precision or MITSUBA),
+                          [(intensity[None], intensity[None]), (self.scale_low[:, None], self.scale_high[:, None])])
 
 
 def arriving(light: m.Light, p_world: np.ndarray, precision: Precision = MITSUBA,
@@ -298,8 +300,7 @@ def arriving(light: m.Light, p_world: np.ndarray, precision: Precision = MITSUBA
         with np.errstate(divide="ignore", over="ignore", invalid="ignore"):
             scale_low = 1.0 / ((c0 + c1 * d_high + c2 * d_high * d_high) * (1 + ATTENUATION_ULPS * u))
             denominator = (c0 + c1 * d_low + c2 * d_low * d_low) * (1 - ATTENUATION_ULPS * u)
-            scale_high = np.where(denominator > 0, 1.0 / denominator, np.inf) + tiny
-            scale_low = np.maximum(scale_low - tiny, 0.0)
+            scale_high = np.where(denominator > 0, 1.0 / denominator, np.inf)
         if isinstance(light, m.SpotLight):
             axis = np.asarray(light.direction, dtype=np.float64)
             axis = axis / np.linalg.norm(axis)
@@ -348,8 +349,6 @@ def _light_bounds(light: m.Light, p: np.ndarray, normal: np.ndarray, view: np.nd
         threshold |= (c_high > 0) & (h_low < 1) & (h_high >= 1)
     kd, ks = (np.asarray(c, dtype=np.float64) for c in (material.kd, material.ks))
     product_low, product_high = 1 - PRODUCT_ULPS * u, 1 + PRODUCT_ULPS * u
-    with np.errstate(over="ignore", invalid="ignore"):
-        underflow = PRODUCT_ULPS * tiny * np.maximum(1.0, intensity) * np.maximum(1.0, scale_high)[:, None]
     surely_lit = c_low > 0
     maybe_lit = c_high > 0
     with np.errstate(invalid="ignore", over="ignore"):
@@ -359,11 +358,30 @@ def _light_bounds(light: m.Light, p: np.ndarray, normal: np.ndarray, view: np.nd
         diffuse_high = _times(arriving_high, kd * np.clip(c_high, 0.0, 1.0)[:, None]) * product_high
         specular_low = _times(arriving_low, ks * spec_low[:, None]) * product_low
         specular_high = _times(arriving_high, ks * spec_high[:, None]) * product_high
-        diffuse_low = np.maximum(diffuse_low - underflow * np.maximum(1.0, kd), 0.0)
-        specular_low = np.maximum(specular_low - underflow * np.maximum(1.0, ks), 0.0)
-        diffuse_high = diffuse_high + np.where(kd > 0, underflow * np.maximum(1.0, kd), 0.0) * maybe_lit[:, None]
-        specular_high = specular_high + np.where(ks > 0, underflow * np.maximum(1.0, ks), 0.0) * maybe_lit[:, None]
+    factors = [(intensity[None], intensity[None]), (scale_low[:, None], scale_high[:, None])]
+    diffuse_low, diffuse_high = _underflow(diffuse_low, diffuse_high, tiny, factors + [
+        (kd[None], kd[None]), (np.maximum(c_low, 0.0)[:, None], np.clip(c_high, 0.0, 1.0)[:, None])])
+    specular_low, specular_high = _underflow(specular_low, specular_high, tiny, factors + [
+        (ks[None], ks[None]), (spec_low[:, None], spec_high[:, None])])
     return diffuse_low, diffuse_high, specular_low, specular_high, threshold, to_light, dist
+
+
+def _underflow(low, high, tiny: float, factors):
+    """Widen a product's interval where some order of its products may underflow (module docstring, step 8).
+
+    Whatever the order, no partial product is smaller than the product of the factors below 1; where even that
+    (of the smallest plausible non-zero values) is at least ``tiny``, nothing underflows. Elsewhere a partial
+    product may be flushed or rounded at ``tiny``'s scale and then scaled by the factors above 1: the result may
+    be 0, or up to ``tiny`` × their product more than exact.
+    """
+    with np.errstate(over="ignore", invalid="ignore", under="ignore"):
+        smallest, largest = 1.0, 1.0
+        for f_low, f_high in factors:
+            plausible = np.where(f_low > 0, f_low, f_high)  # an exact 0 stays 0; a straddle's other end is real
+            smallest = smallest * np.minimum(plausible, 1.0)
+            largest = largest * np.maximum(f_high, 1.0)
+        lost = (smallest < tiny) & (high > 0)
+        return np.where(lost, 0.0, low), np.where(lost, high + PRODUCT_ULPS * tiny * largest, high)
 
 
 def _times(a: np.ndarray, b: np.ndarray) -> np.ndarray:
