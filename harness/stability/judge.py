@@ -74,8 +74,8 @@ class Verdict:
 
     ``max_error`` is the largest |value − oracle| at the accurate points as a fraction of the scale (None when
     no point is accurate); ``tolerance`` the largest such error the intervals allow there; ``usage`` the largest
-    error / allowed ratio there (how much of its allowance a backend uses: below 1, and not far below, for a
-    bound that is both sound and tight). ``finite``: no NaN, and inf exactly where the oracle exceeds the output
+    error / allowed ratio there, on the side of the error (how much of its allowance a backend uses: below 1,
+    and not far below, for a bound that is both sound and tight). ``finite``: no NaN, and inf exactly where the oracle exceeds the output
     range (or where ``inf_allowed``); ``within``: every finite value in its interval and in [0, bound];
     ``accurate``, ``at_threshold``, ``beyond_precision``: how many points are accurate in every term, and how
     many of the others lie at a threshold of the model or beyond what the precision can resolve (module
@@ -135,7 +135,11 @@ def judge(values: np.ndarray, bounds: TermBounds, bound: np.ndarray, *, output: 
         reach = np.maximum(bounds.high - expected, expected - bounds.low)[sel]
         norm = scale if scale > 0 else 1.0
         max_error, tolerance = float(error.max() / norm), float(reach.max() / norm)
-        usage = float((error / np.where(reach > 0, reach, np.inf)).max())
+        # An interval reaching down to 0 allows a flush to 0 (or a threshold's other side): by design all of
+        # its allowance. The share used is taken over the values held to a relative precision.
+        side = np.where(values >= expected, bounds.high - expected, expected - bounds.low)[sel]
+        held = bounds.low[sel] > 0
+        usage = float((error / np.where(side > 0, side, np.inf))[held].max(initial=0.0))
     accurate = int(accurate_points.sum())
     threshold = np.zeros(len(values), dtype=bool) if bounds.threshold is None else bounds.threshold
     at_threshold = int((~accurate_points & threshold).sum())

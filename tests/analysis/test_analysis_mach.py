@@ -160,3 +160,18 @@ def test_band_response_needs_a_common_pixel():
     image = np.zeros((8, 8, 3))
     with pytest.raises(ValueError, match="valid"):
         band_response(image, image, np.zeros((8, 8), dtype=bool))
+
+
+@pytest.mark.parametrize("shading", ["flat", "gouraud", "phong"])
+def test_the_readmes_mach_table_is_what_the_analysis_measures(mach_cylinder_measures, shading):
+    from readme_support import assert_near, stated
+
+    measures = mach_cylinder_measures[shading]
+    label = {"flat": "flat", "gouraud": "Gouraud", "phong": "Phong"}[shading]
+    jump, band_mean, band_max = stated(rf"\| {label} \| ([\d.]+)(?: \(value jump [\d.]+\))? \| ([\d.]+) \| ([\d.]+) \|")
+    assert_near(float(jump), measures["gradient_jump"]["mean"])
+    assert_near(float(band_mean), measures["band"]["mean"])
+    assert_near(float(band_max), measures["band"]["max"])
+    if shading == "flat":
+        value_jump = stated(r"\| flat \| [\d.]+ \(value jump ([\d.]+)\)")[0]
+        assert_near(float(value_jump), measures["value_jump"]["mean"])

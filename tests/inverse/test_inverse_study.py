@@ -58,3 +58,38 @@ def test_study_material_fits_meet_the_brief(study):
     assert max(fits["LM, σ=0"][k] for k in ("kd_error", "ks_error", "n_error")) < 1e-5  # float32 rendering
     noisy = fits["LM, σ=0.01"]
     assert noisy["kd_error"] < 0.02 and noisy["ks_error"] < 0.05 and noisy["n_error"] < 0.10  # the brief
+
+
+@pytest.mark.slow
+def test_the_readmes_inverse_table_is_what_the_study_measures(study):
+    """Normal errors (mean / p95 over every recoverable pixel, flagged ones included) and the material fits."""
+    from readme_support import assert_near, stated
+
+    _, result = study
+
+    def check(pattern: str, *rows: dict) -> None:
+        numbers = [float(v) for v in stated(pattern)]
+        measured = [v for r in rows for v in (r["all_mean_deg"], r["all_p95_deg"])]
+        for readme_value, value in zip(numbers, measured, strict=True):
+            assert_near(readme_value, value)
+
+    number = r"([\d.e-]+)"
+    check(rf"\| noise-free, Lambertian \| {number} / {number} \|", _rows(result, "noise")[0.0])
+    noise = _rows(result, "noise")
+    check(rf"\| noise σ = 0.01 / 0.05 \| {number} / {number}, {number} / {number} \|", noise[0.01], noise[0.05])
+    lights = _rows(result, "lights")
+    check(rf"\| 3 / 12 lights \(σ = 0.01\) \| {number} / {number}, {number} / {number} \|", lights[3], lights[12])
+    check(rf"\| ks = 0.3, n = 20: robust / plain least squares \| {number} / {number}, {number} / {number} \|",
+          _rows(result, "ks (n=20)")[0.3], _rows(result, "ks (n=20)", "plain")[0.3])
+    check(rf"\| n = 1 \(a broad lobe looks diffuse\) \| {number} / {number} \|", _rows(result, "n (ks=0.3)")[1.0])
+    assert _rows(result, "coplanar tilt (deg), σ=0.01")[0.0]["valid_fraction"] == 0.0  # "every pixel flagged"
+    fits = {f["fit"]: f for f in result["fits"]}
+    kd, ks, n = (float(v) for v in stated(r"at σ = 0.01 kd within ([\d.]+) %, ks ([\d.]+) %, n ([\d.]+) %"))
+    noisy = fits["LM, σ=0.01"]
+    for readme_value, name in ((kd, "kd_error"), (ks, "ks_error"), (n, "n_error")):
+        assert_near(readme_value / 100, noisy[name])
+    assert stated(r"Material fit from a wrong start \(Levenberg–Marquardt, (\d+) iterations\)")[0] == str(
+        fits["LM, σ=0.01"]["iterations"])
+    width, height, lights_count = stated(r"On (\d+)×(\d+) renders of a sphere with (\d+) lights")
+    assert (int(width), int(height)) == (result["setup"]["width"], result["setup"]["height"])
+    assert int(lights_count) == result["setup"]["baseline"]["lights"]

@@ -10,6 +10,9 @@ tangentially) leaves that light's terms open, and such pixels must be rare.
 
 from __future__ import annotations
 
+import functools
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -21,6 +24,7 @@ from harness.shading.visibility import uncertain_visibility
 #: Shadow answers a float32 backend may flip lie within its spawn offset of an occluder's edge or of grazing:
 #: a thin band. More than this share of the covered pixels would mean the uncertainty swallows the shadows.
 MAX_UNCERTAIN_SHADOW_SHARE = 0.02
+SCENES = Path(__file__).resolve().parents[2] / "scenes"
 
 
 def small_scene(scenes_dir, name, width=64, height=48):
@@ -28,21 +32,37 @@ def small_scene(scenes_dir, name, width=64, height=48):
     return loads(text.replace("height = 120", f"height = {height}"), scenes_dir / f"{name}.toml")
 
 
-@pytest.mark.parametrize("geometry", ["analytic", "mesh"])
-@pytest.mark.parametrize("name", CANONICAL_SCENES)
-def test_reference_lies_in_the_error_models_interval_at_its_own_hit_points(scenes_dir, name, geometry,
-                                                                           record_property):
+@functools.cache
+def judged(name: str, geometry: str):
+    """The 64×48 reference of a canonical scene, the error model's bounds at its hit points, its terms there."""
     from harness.mitsuba.render import render_scene
 
-    scene = small_scene(scenes_dir, name)
+    scene = small_scene(SCENES, name)
     ref = render_scene(scene, geometry=geometry)
     ids = np.rint(ref.aovs["object_id"]).astype(np.int64)
     covered = ids > 0
-    assert covered.sum() > 0.05 * covered.size
     vis = uncertain_visibility(scene, geometry=geometry)
     bounds = E.term_bounds(scene, ref.aovs["position"][covered], ref.aovs["normal"][covered], ids[covered] - 1,
                            E.MITSUBA, visibility=vis)
     terms = np.stack([ref.aovs[t][covered] for t in ("ambient", "diffuse", "specular")], axis=1)
+    return scene, ref, covered, bounds, terms
+
+
+def usage(bounds: E.TermBounds, terms: np.ndarray) -> float:
+    """The largest |value − oracle| as a share of what the interval allows on that side, over the values held
+    to a relative precision (an interval reaching down to 0 allows a flush to 0 or a threshold's other side:
+    all of its allowance, by design)."""
+    normal = bounds.low > 0
+    error = np.abs(terms - bounds.value)[normal]
+    reach = np.where(terms >= bounds.value, bounds.high - bounds.value, bounds.value - bounds.low)[normal]
+    return float((error / np.where(reach > 0, reach, np.inf)).max())
+
+
+@pytest.mark.parametrize("geometry", ["analytic", "mesh"])
+@pytest.mark.parametrize("name", CANONICAL_SCENES)
+def test_reference_lies_in_the_error_models_interval_at_its_own_hit_points(name, geometry, record_property):
+    scene, ref, covered, bounds, terms = judged(name, geometry)
+    assert covered.sum() > 0.05 * covered.size
     inside = bounds.contains(terms)
     assert inside.all(), f"{(~inside.all(axis=(1, 2))).sum()} pixels outside; e.g. {terms[~inside][:3]} not in " \
         f"[{bounds.low[~inside][:3]}, {bounds.high[~inside][:3]}]"
@@ -51,12 +71,16 @@ def test_reference_lies_in_the_error_models_interval_at_its_own_hit_points(scene
     total_low, total_high = bounds.low.sum(axis=1) / rounding, bounds.high.sum(axis=1) * rounding
     assert np.all((ref.rgb[covered] >= total_low) & (ref.rgb[covered] <= total_high))
     np.testing.assert_array_equal(ref.rgb[~covered], 0.0)
-    error = np.abs(terms - bounds.value)
-    reach = np.maximum(bounds.high - bounds.value, bounds.value - bounds.low)
-    usage = float((error / np.where(reach > 0, reach, np.inf)).max())
-    record_property("max_error_over_allowed", usage)
+    record_property("max_error_over_allowed", usage(bounds, terms))
     if any(light.shadows for light in scene.lights):
         assert bounds.threshold.mean() <= MAX_UNCERTAIN_SHADOW_SHARE, bounds.threshold.mean()
+
+
+def test_the_readmes_reference_figure_is_the_largest_share_of_the_allowance_used():
+    from readme_support import assert_near, stated_number
+
+    largest = max(usage(*judged(name, geometry)[3:]) for name in CANONICAL_SCENES for geometry in ("analytic", "mesh"))
+    assert_near(stated_number(r"its own hit points, using at most ([\d.]+) of the allowance"), largest)
 
 
 def test_mesh_and_analytic_references_agree_where_the_sphere_is_finely_tessellated(scenes_dir):

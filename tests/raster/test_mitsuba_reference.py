@@ -11,6 +11,9 @@ interval's width of the oracle there. Mitsuba's own values are held to the oracl
 
 from __future__ import annotations
 
+import functools
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -42,18 +45,25 @@ def silhouette_band(object_id: np.ndarray) -> np.ndarray:
     return band
 
 
+SCENE_DIR = Path(__file__).resolve().parents[2] / "scenes"
 SCENES = ["ambient_sphere", "diffuse_sphere", "directional_scene", "example", "lowpoly_sphere", "mach_cylinder",
           "specular_sphere", "spot_floor", "teapot"]
 
 
-@pytest.mark.parametrize("name", SCENES)
-def test_phong_equals_mitsuba_off_the_silhouettes(scenes_dir, name, record_property):
-    scene = small(scenes_dir, name)
+@functools.cache
+def pair(name: str):
+    """(scene, Mitsuba's same-mesh render, ours perspective-correct, the silhouette band, |ours − Mitsuba|)."""
+    scene = small(SCENE_DIR, name)
     ref = render_module.render_scene(scene, geometry="mesh")
     ours = render(scene, shading="phong", interp="perspective")
     band = silhouette_band(ref.aovs["object_id"]) | silhouette_band(ours.aovs["object_id"])
+    return scene, ref, ours, band, np.abs(ours.rgb - ref.rgb).max(axis=-1)
+
+
+@pytest.mark.parametrize("name", SCENES)
+def test_phong_equals_mitsuba_off_the_silhouettes(name, record_property):
+    scene, ref, ours, band, error = pair(name)
     peak = ref.rgb.max()
-    error = np.abs(ours.rgb - ref.rgb).max(axis=-1)
     record_property("silhouette_pixels", int(band.sum()))
     record_property("silhouette_max_error_of_peak", float(error[band].max() / peak))
     assert (ref.aovs["object_id"] > 0).mean() > 0.05
@@ -75,3 +85,10 @@ def test_phong_equals_mitsuba_off_the_silhouettes(scenes_dir, name, record_prope
     outside = (values < at_ref.low - own.width) | (values > at_ref.high + own.width)
     assert not outside.any(), f"{outside.any(axis=(1, 2)).sum()} pixels differ beyond the error model"
     record_property("interior_max_error_of_peak", float(error[~band].max() / peak))
+
+
+def test_the_readmes_raster_against_mitsuba_figure_is_the_largest_interior_difference():
+    from readme_support import assert_near, stated_number
+
+    largest = max(float(error[~band].max() / ref.rgb.max()) for _, ref, _, band, error in map(pair, SCENES))
+    assert_near(stated_number(r"the largest difference off the silhouettes is ([\d.e-]+) of the peak"), largest)

@@ -348,3 +348,23 @@ def test_float32_and_float64_renders_agree_to_float32_precision(scenes_dir):
                            ids[covered] - 1, model)
     assert_between(_terms(single)[:, covered].transpose(1, 0, 2), bounds.low, bounds.high)
     assert not np.array_equal(single.rgb, double.rgb)
+
+
+def test_the_readmes_screen_against_perspective_range_is_what_the_canonical_scenes_show(scenes_dir):
+    """Max |screen − perspective| of Phong shading over each canonical scene's peak: the smallest and the largest
+    of the scenes where they differ at all, as the README states them."""
+    from readme_support import assert_near, stated
+
+    from harness.cli import CANONICAL_SCENES
+    from harness.scene import load_scene
+
+    differences = []
+    for name in CANONICAL_SCENES:
+        scene = load_scene(scenes_dir / f"{name}.toml")
+        screen = render(scene).rgb
+        perspective = render(scene, interp="perspective").rgb
+        differences.append(float(np.abs(screen - perspective).max() / perspective.max()))
+    differing = [d for d in differences if d > 0]
+    low, high = stated(r"of Phong shading differ by ([\d.e-]+) … ([\d.e-]+) of the peak on the canonical scenes")
+    assert_near(float(low), min(differing))
+    assert_near(float(high), max(differing))

@@ -50,3 +50,31 @@ def test_a_skipped_row_is_not_passed_and_fails_under_strict(sweep_rows, monkeypa
     assert "--strict: a skipped row fails the run" in capsys.readouterr().out
     assert main(["stability", "--strict", "--json"]) == 1
     assert json.loads(capsys.readouterr().out)["skipped"] == 1
+
+
+def test_the_readmes_stability_figures_are_what_the_sweep_measures(sweep_rows):
+    """Counts per row kind (deterministic: they follow from the model's bounds), the accuracy limits, the
+    largest share of its allowance any backend uses and the cosⁿα study, as the README states them."""
+    from readme_support import assert_near, stated, stated_number
+
+    from harness.shading.error_model import accurate_up_to
+    from harness.stability.cli import summary
+    from harness.stability.cosn import cos_power_row, issue_example
+
+    counts = summary(sweep_rows)
+    accurate = stated(r"Today (\d+), (\d+) and (\d+) rows are accurate")
+    bounded = stated(r"rows are accurate and (\d+), (\d+) and (\d+) bounded only")
+    rows = ("mitsuba float32", "raster float32", "raster float64")
+    assert [counts[r]["accurate"] for r in rows] == [int(v) for v in accurate]
+    assert [counts[r]["bounded only"] for r in rows] == [int(v) for v in bounded]
+    assert_near(stated_number(r"accurate in float32 up to n ≈ ([\d.e+]+),"), accurate_up_to("float32"), 1.05)
+    assert_near(stated_number(r"in float64 up to n ≈ ([\d.e+]+)\."), accurate_up_to("float64"), 1.05)
+    assert_near(stated_number(r"The largest error of any backend is ([\d.]+) of what the model allows"),
+                max(r.verdict.usage or 0.0 for r in sweep_rows if r.verdict is not None))
+    example = issue_example(1e-3, 1e6)
+    assert stated(r"cos\(1e-3\)\^1e6 is ([\d.]+) \(exact ([\d.]+)\) where the naive pow gives ([\d.]+);") == (
+        f"{example['stable_float32']:.6f}", f"{example['exact']:.6f}", f"{example['naive_float32']:.6f}")
+    row = cos_power_row(1e6, 1e-3)
+    assert_near(stated_number(r"the naive form's relative error is ([\d.]+),"), row.naive_error)
+    assert_near(stated_number(r"the stable form's ([\d.e-]+) \(its bound"), row.stable_error)
+    assert_near(stated_number(r"\(its bound ([\d.e-]+)\)"), row.stable_bound)
