@@ -1,7 +1,9 @@
 """The ``harness`` command line: ``harness VERB [NOUN] …``.
 
-Exit status: 0 = ok, 1 = a threshold or a check failed, 2 = bad input or usage. User mistakes are
-printed as one line on stderr, without a traceback. ``--json`` prints machine-readable output on stdout.
+Exit status: 0 = ok, 1 = a threshold or a check failed, 2 = bad input or usage, 130 = interrupted (Ctrl-C),
+143 = terminated (SIGTERM, handled like Ctrl-C; see :mod:`harness.interrupts`). User mistakes are printed
+as one line on stderr, without a traceback, and so is an interrupt ("harness: interrupted", "harness:
+terminated"). ``--json`` prints machine-readable output on stdout.
 """
 
 from __future__ import annotations
@@ -532,15 +534,18 @@ table = _table
 
 
 def main(argv: list[str] | None = None) -> int:
+    from harness import interrupts
+
     try:
-        args = build_parser().parse_args(argv)
-        return args.func(args)
+        with interrupts.handled(), interrupts.unwrapped():
+            args = build_parser().parse_args(argv)
+            return args.func(args)
     except UserError as exc:
         print(str(exc), file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:
-        print("harness: interrupted", file=sys.stderr)
-        return 130
+        print(f"harness: {interrupts.describe()}", file=sys.stderr)
+        return interrupts.exit_status()
     except BrokenPipeError:  # e.g. `harness … --json | head`
         sys.stderr.close()
         return EXIT_OK
