@@ -79,17 +79,20 @@ def bench_mitsuba(*, size: int = 512, repeats: int = 5, variant: str = "auto") -
     import drjit as dr
     import mitsuba as mi
 
+    from harness.mitsuba.render import interruptible
     from harness.mitsuba.variant import select_variant
 
     chosen = select_variant(variant)
     cases = {}
     for name, desc in _mitsuba_cases(size).items():
-        scene = mi.load_dict(desc)
+        with interruptible():
+            scene = mi.load_dict(desc)
 
         def render(scene=scene):
-            img = mi.render(scene, spp=1)
-            dr.eval(img)
-            dr.sync_thread()
+            with interruptible():
+                img = mi.render(scene, spp=1)
+                dr.eval(img)
+                dr.sync_thread()
 
         cases[name] = _time_renders(render, repeats)
     t = {k: v["median_s"] for k, v in cases.items()}

@@ -71,6 +71,8 @@ def register() -> None:
 
 
 _PLUGIN_ERROR = re.compile(r"^ValueError: (phong\w*: .*)$", re.MULTILINE)
+# The last line of the traceback text of a constructor that Ctrl-C (or the CLI's SIGTERM handler) stopped.
+_INTERRUPTED = re.compile(r"^KeyboardInterrupt(: .*)?$", re.MULTILINE)
 _DICT_NODE = re.compile(r'At dictionary node "([^"]*)"')
 
 
@@ -84,6 +86,8 @@ def load_dict(scene: dict, **kwargs):
     ------
     ValueError
         ``"<plugin>: <problem> (scene node '<path>')"`` when one of our plugins rejected a parameter.
+    KeyboardInterrupt
+        When Ctrl-C stopped a plugin's constructor.
     RuntimeError
         Any other loading error, unchanged.
     """
@@ -93,6 +97,8 @@ def load_dict(scene: dict, **kwargs):
         return mi.load_dict(scene, **kwargs)
     except RuntimeError as error:
         text = str(error)
+        if _INTERRUPTED.search(text):
+            raise KeyboardInterrupt from None
         found = _PLUGIN_ERROR.search(text)
         if found is None:
             raise

@@ -216,7 +216,10 @@ class _Scenes:
     def render(self, k: int):
         import mitsuba as mi
 
-        return mi.render(self.loaded[k], self.scene_params[k], spp=1)
+        from harness.mitsuba.render import interruptible
+
+        with interruptible():
+            return mi.render(self.loaded[k], self.scene_params[k], spp=1)
 
     def final(self, values: dict) -> np.ndarray:
         """Renders (K, H, W, 3) with ``values`` (detached)."""
@@ -234,7 +237,9 @@ class _Scenes:
         import drjit as dr
         import mitsuba as mi
 
-        with dr.suspend_grad():
+        from harness.mitsuba.render import interruptible
+
+        with dr.suspend_grad(), interruptible():
             self.assign(0, values, mi.traverse(self.with_aovs))
             return np.asarray(mi.render(self.with_aovs, spp=1), dtype=np.float64)[..., self.normal_channels]
 

@@ -1,12 +1,21 @@
-"""Render a scene model with Mitsuba 3 and our plugins into arrays (RGB + AOVs)."""
+"""Render a scene model with Mitsuba 3 and our plugins into arrays (RGB + AOVs).
+
+Ctrl-C (or SIGTERM, which the CLI turns into the same ``KeyboardInterrupt``) stops a render promptly and
+raises ``KeyboardInterrupt``, whatever Mitsuba and Dr.Jit wrap it in: see :func:`interruptible` and
+:func:`render_array`. Every call of ``mi.render`` in the harness goes through one of them.
+"""
 
 from __future__ import annotations
 
+import contextlib
+import hashlib
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from harness.interrupts import deferred, unwrapped
 from harness.mitsuba.scene import scene_dict
 from harness.mitsuba.variant import select_variant
 from harness.plan import Plan, resolve_plan
@@ -14,6 +23,73 @@ from harness.scene import model as m
 
 #: The model's terms, whose AOVs are colours.
 _TERM_AOVS = ("ambient", "diffuse", "specular")
+#: Samples (pixels x samples per pixel) that one ``mi.render`` call of :func:`render_array` takes at most. A
+#: call is one Dr.Jit kernel, which Ctrl-C cannot stop: Python handles the signal when the kernel returns.
+#: Path mode costs about 0.35 us a sample here (2 shared cores), so a call of 2^20 samples ends within about
+#: half a second; each call traces the integrator again (about 20 ms), a few per cent at that size.
+SAMPLES_PER_CALL = 1 << 20
+
+
+@contextlib.contextmanager
+def interruptible() -> Iterator[None]:
+    """Inside the block Ctrl-C in Mitsuba raises ``KeyboardInterrupt`` itself, silently, once the block ends.
+
+    While ``Integrator.render`` runs, Mitsuba replaces the SIGINT handler with its own, which logs the
+    warning "Received interrupt signal, winding down.." on stdout and passes the signal on to Python's
+    handler. Python would raise the ``KeyboardInterrupt`` in the Python code running next: usually our
+    integrator as Dr.Jit traces it, inside ``mi.render``'s ``dr.custom`` operation, which re-raises it as the
+    cause of a ``RuntimeError``. So inside the block Mitsuba logs errors only, the interrupt waits for the
+    block's end (:func:`harness.interrupts.deferred`, under the CLI's handlers), and, under Python's own
+    handler, an exception caused by an interrupt is raised as the interrupt
+    (:func:`harness.interrupts.unwrapped`). (Warnings Mitsuba would log while rendering are lost with it;
+    it logs its scene-loading warnings before.)
+
+    Mitsuba's handler also cancels the integrator, which in scalar variants ends the render early with a
+    partial image: the interrupt, raised as the block ends, keeps anyone from using it.
+    """
+    import mitsuba as mi
+
+    level = mi.log_level()
+    mi.set_log_level(mi.LogLevel.Error)
+    try:
+        with deferred(), unwrapped():
+            yield
+    finally:
+        mi.set_log_level(level)
+
+
+def _call_seed(seed: int, call: int) -> int:
+    """The seed of call ``call`` of a render seeded ``seed``: ``seed`` itself for the first call, so that a
+    render of one call is exactly ``mi.render``'s; a 32-bit hash of both after, so that the calls of one
+    render, and those of renders with other seeds, draw independent samples."""
+    if call == 0:
+        return seed
+    return int.from_bytes(hashlib.blake2b(f"{seed}/{call}".encode(), digest_size=4).digest(), "little")
+
+
+def render_array(mi_scene, *, spp: int, seed: int = 0) -> np.ndarray:
+    """``mi.render(mi_scene, spp=spp, seed=seed)`` as an evaluated ``(H, W, channels)`` float32 array, in
+    calls of at most :data:`SAMPLES_PER_CALL` samples, so that Ctrl-C stops it within one call.
+
+    The calls' images are averaged with their sample counts as weights. The film's ``box`` filter gives
+    each sample the whole of its pixel, so that is the mean of all the samples of each pixel, as one call
+    would compute it; the samples themselves differ from one call's, since each call is seeded anew
+    (:func:`_call_seed`).
+    """
+    film = mi_scene.sensors()[0].film()
+    width, height = film.crop_size()
+    per_call = max(1, SAMPLES_PER_CALL // (int(width) * int(height)))
+    import mitsuba as mi
+
+    total, done, call = None, 0, 0
+    while done < spp:
+        count = min(per_call, spp - done)
+        with interruptible():  # one block a call: an interrupt is raised between two calls
+            # np.array evaluates the kernel.
+            image = np.array(mi.render(mi_scene, spp=count, seed=_call_seed(seed, call)), dtype=np.float64)
+        total = image * count if total is None else total + image * count
+        done, call = done + count, call + 1
+    return (total / spp).astype(np.float32)
 
 
 @dataclass
@@ -71,7 +147,8 @@ def _load(scene: m.Scene, *, geometry: str, mode: str, spp: int, variant: str, m
                            reasons=resolved.reasons + (f"{flavour}: rendered in {chosen} ({why})",))
     from plugins import load_dict
 
-    mi_scene = load_dict(scene_dict(scene, geometry=geometry, mode=mode, spp=spp, plan=resolved))
+    with interruptible():  # Ctrl-C in a plugin's constructor
+        mi_scene = load_dict(scene_dict(scene, geometry=geometry, mode=mode, spp=spp, plan=resolved))
     return mi_scene, chosen, resolved
 
 
@@ -95,16 +172,10 @@ def render_scene(scene: m.Scene, *, geometry: str = "analytic", mode: str = "pho
                          "centre) or mode = 'path'")
     mi_scene, chosen, rendered_plan = _load(scene, geometry=geometry, mode=mode, spp=spp, variant=variant,
                                             mono=mono, plan=plan)
-    import drjit as dr
-    import mitsuba as mi
-
     start = time.perf_counter()
-    mi.render(mi_scene, spp=spp, seed=seed)
-    film = mi_scene.sensors()[0].film()
-    bitmap = film.bitmap()
-    data = np.array(bitmap, copy=True)
-    dr.sync_thread()
+    data = render_array(mi_scene, spp=spp, seed=seed)
     render_s = time.perf_counter() - start
+    bitmap = mi_scene.sensors()[0].film().bitmap()
     names = [bitmap.struct_()[i].name for i in range(bitmap.channel_count())]
     channels = _group(names, data)
     rgb = channels.pop("<root>", None)

@@ -67,7 +67,9 @@ def _probe(path: str) -> bool:
     """Whether a JIT variant works with this libLLVM. Runs in a subprocess: a bad libLLVM aborts the process."""
     env = dict(os.environ, DRJIT_LIBLLVM_PATH=path)
     try:
-        res = subprocess.run([sys.executable, "-c", _PROBE], env=env, capture_output=True, text=True, timeout=120)
+        # In a session of its own: Ctrl-C at the terminal is not its business, and must not fail the probe.
+        res = subprocess.run([sys.executable, "-c", _PROBE], env=env, capture_output=True, text=True, timeout=120,
+                             start_new_session=True)
     except (OSError, subprocess.TimeoutExpired):
         return False
     return res.returncode == 0 and res.stdout.strip().endswith("6")
@@ -107,7 +109,17 @@ def select_variant(requested: str = "auto", *, mono: bool = False, ad: bool = Fa
     ``requested`` is a Mitsuba variant name or ``"auto"``: ``cuda_ad_*`` when a GPU is usable, else
     ``llvm_ad_*`` when a libLLVM works, else ``scalar_rgb`` with one warning. ``mono`` asks for the mono
     flavour of the JIT variants (there is no ``scalar_mono`` in the PyPI build).
+
+    Ctrl-C waits for the end (:func:`harness.interrupts.deferred`): importing Dr.Jit and Mitsuba runs Python
+    code inside their extensions' initialisation, which an interrupt there would break.
     """
+    from harness.interrupts import deferred
+
+    with deferred():
+        return _select_variant(requested, mono=mono)
+
+
+def _select_variant(requested: str, *, mono: bool) -> str:
     info = configure_llvm()
     import mitsuba as mi
 
@@ -150,7 +162,8 @@ def _cuda_usable() -> bool:
         return False  # no GPU driver: skip the probe's process start
     code = _PROBE.replace("llvm_ad_rgb", "cuda_ad_rgb")
     try:
-        res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+        res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120,
+                             start_new_session=True)  # as in _probe
     except (OSError, subprocess.TimeoutExpired):
         return False
     return res.returncode == 0 and res.stdout.strip().endswith("6")

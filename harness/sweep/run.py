@@ -192,7 +192,7 @@ def measure_config(scene: m.Scene, config: Config, references: References, repea
         family = "truth"
         triangles = sum(len(obj.triangulate(config.tessellation).faces) for obj in scaled.objects)
     else:
-        from harness.mitsuba.render import load
+        from harness.mitsuba.render import interruptible, load
 
         # The masks stay the truth's (path mode has no term AOVs). The references are rendered before the
         # config's variant is selected: they may select another one.
@@ -202,9 +202,10 @@ def measure_config(scene: m.Scene, config: Config, references: References, repea
         import drjit as dr
         import mitsuba as mi
 
-        def once():
-            image = np.array(mi.render(mi_scene, spp=config.spp, seed=0), copy=True)
-            dr.sync_thread()
+        def once():  # one mi.render call, as timed (not render_array's calls of bounded size)
+            with interruptible():
+                image = np.array(mi.render(mi_scene, spp=config.spp, seed=0), copy=True)
+                dr.sync_thread()
             return image[..., :3]  # the film's R, G, B come first, then the integrator's AOVs
 
         family, triangles = "path", None
