@@ -1,9 +1,10 @@
 """The ``harness`` command line: ``harness VERB [NOUN] …``.
 
 Exit status: 0 = ok, 1 = a threshold or a check failed, 2 = bad input or usage, 130 = interrupted (Ctrl-C),
-143 = terminated (SIGTERM, handled like Ctrl-C; see :mod:`harness.interrupts`). User mistakes are printed
-as one line on stderr, without a traceback, and so is an interrupt ("harness: interrupted", "harness:
-terminated"). ``--json`` prints machine-readable output on stdout.
+143 = terminated (SIGTERM, handled like Ctrl-C: worker processes stopped, temporaries removed; see
+:mod:`harness.interrupts`). User mistakes are printed as one line on stderr, without a traceback, and so is
+an interrupt ("harness: interrupted", "harness: terminated"). ``--json`` prints machine-readable output on
+stdout.
 """
 
 from __future__ import annotations

@@ -10,6 +10,12 @@ Two executors share one contract: ``fn(item, **kwargs)`` is called once per item
   running: they run again. An item whose worker died ``attempts`` times is given up; the other items are
   finished first, then :class:`WorkerLostError` names the items given up.
 
+- ``KeyboardInterrupt`` (Ctrl-C, or SIGTERM under :func:`harness.interrupts.handled`) in the caller, or from
+  an item whose worker was interrupted, stops the run: :func:`run_local` tells its workers to stop
+  (SIGTERM: each removes its temporaries and exits), kills those still there after :data:`STOP_GRACE_S` or
+  at a second interrupt, and raises the interrupt once none is left. So does a caller that stops early
+  (closes the iterator, as a ``with contextlib.closing(...)`` does on an exception).
+
 :func:`run_local` uses a :class:`~concurrent.futures.ProcessPoolExecutor` with the ``spawn`` start
 method (Dr.Jit's thread pool and JIT state do not survive ``fork``); a broken pool is replaced by a new
 one. :func:`run_dask` uses ``dask.distributed``: a ``LocalCluster`` of single-threaded worker processes,
@@ -21,8 +27,8 @@ from __future__ import annotations
 import contextlib
 import logging
 import multiprocessing as mp
-import os
 import threading
+import time
 from collections import deque
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
@@ -34,6 +40,10 @@ from harness.errors import UserError
 
 #: How many times an item may die with its worker before the run gives up on it.
 ATTEMPTS = 3
+#: Seconds that workers told to stop (SIGTERM) have to exit before they are killed. A worker's handler runs
+#: between two Python bytecodes, so one inside a render kernel answers when the kernel ends: a 1600x1200
+#: item's kernels take about a second here. What a killed worker leaves, the build removes.
+STOP_GRACE_S = 2.0
 
 log = logging.getLogger(__name__)
 
@@ -94,21 +104,29 @@ _started_queue = None
 
 
 def _init_worker(queue) -> None:
+    from harness import interrupts
+
     global _started_queue
     _started_queue = queue
+    interrupts.install_worker()
     threading.Thread(target=_exit_with_parent, name="exit-with-parent", daemon=True).start()
 
 
 def _exit_with_parent() -> None:
     """End this worker when the driver dies (``kill -9``): an idle pool worker would otherwise wait forever
-    for work, since it holds both ends of the pool's call queue itself."""
+    for work, since it holds both ends of the pool's call queue itself. Its writes in progress go with it."""
+    from harness import interrupts
+
     wait_for_ready([mp.parent_process().sentinel])
-    os._exit(1)
+    interrupts.exit_now(1)
 
 
 def _announce_and_call(fn: Callable, index: int, item: Any, kwargs: dict) -> Any:
+    from harness import interrupts
+
     _started_queue.put(index)
-    return fn(item, **kwargs)
+    with interrupts.worker_task():
+        return fn(item, **kwargs)
 
 
 def run_local(fn: Callable[..., Any], items: Sequence[ItemT], *, workers: int = 1, attempts: int = ATTEMPTS,
@@ -193,6 +211,7 @@ def _pool_round(fn: Callable, items: Sequence, batch: list[int], workers: int, k
 
     pool = ProcessPoolExecutor(max_workers=workers, mp_context=context, initializer=_init_worker,
                                initargs=(started,))
+    stopped = False
     try:
         futures = {}
         for index in batch:
@@ -212,13 +231,50 @@ def _pool_round(fn: Callable, items: Sequence, batch: list[int], workers: int, k
                     lost.append(index)
                     continue
                 yield items[index], result
+    except (KeyboardInterrupt, GeneratorExit):  # interrupted, here or in the caller (which closes us then)
+        _stop_workers(pool)
+        stopped = True
+        raise
     finally:
-        # On an exception (or when the caller stops early) the queued items are dropped and the running
-        # ones finish: their results are written atomically, so they are not wasted.
-        pool.shutdown(wait=True, cancel_futures=True)
-        drain()
-        started.close()
+        # On an exception of an item the queued items are dropped and the running ones finish: their results
+        # are written atomically, so they are not wasted. Unless interrupted meanwhile.
+        try:
+            pool.shutdown(wait=True, cancel_futures=True)
+        except KeyboardInterrupt:
+            if not stopped:
+                _stop_workers(pool)
+            raise
+        finally:
+            drain()
+            started.close()
     return sorted(lost), [i for i in order if i in lost]
+
+
+def _stop_workers(pool: ProcessPoolExecutor) -> None:
+    """End the pool's worker processes: SIGTERM, then SIGKILL for those left after :data:`STOP_GRACE_S` or
+    at a second ``KeyboardInterrupt``; returns once every one has exited."""
+    # The pool has no public way to its processes before Python 3.14 (terminate_workers); _processes is
+    # what that method uses.
+    processes = list((pool._processes or {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for process in processes:
+        process.terminate()
+    # Sentinels, not is_alive(): the pool's own thread may reap a process first, and is_alive() then errs.
+    alive = {process.sentinel: process for process in processes}
+    deadline = time.monotonic() + STOP_GRACE_S
+    try:
+        while alive and time.monotonic() < deadline:
+            for sentinel in wait_for_ready(list(alive), deadline - time.monotonic()):
+                del alive[sentinel]
+    except KeyboardInterrupt:  # a second Ctrl-C: no more waiting
+        pass
+    for process in alive.values():
+        log.info("worker process %d did not stop within %g s of SIGTERM; killing it", process.pid,
+                 STOP_GRACE_S)
+        process.kill()
+    while alive:
+        for sentinel in wait_for_ready(list(alive)):
+            del alive[sentinel]
 
 
 # -- dask.distributed ---------------------------------------------------------------------------------------

@@ -12,8 +12,14 @@ Layout of ``reference/NAME/``::
 An item is one scene in one configuration (geometry, mode, spp). Every file is written to a temporary
 name and renamed, and an item's record is written last, so an interrupted build loses at most the items
 in flight: ``build`` skips every item whose record, files and scene hash are intact, and merges the
-records into the manifest once at the end. ``verify`` detects missing, changed and corrupt files and
-scenes edited since their items were rendered.
+records into the manifest once at the end. ``verify`` detects missing, changed and corrupt files, scenes
+edited since their items were rendered, and temporaries left by killed processes.
+
+One build at a time writes a set: ``build`` holds an exclusive lock on ``.build.lock`` in it while it
+runs, and removes the set's stray temporaries (``.NAME.XXXXXXXX.tmp``, see :mod:`harness.imageio`) when it
+starts and when it ends, interrupted or not. Ctrl-C or SIGTERM stops the workers (:mod:`harness.executors`)
+before that, so a set interrupted in any way but SIGKILL is left without temporaries, and any set is left
+resumable.
 
 Items are rendered one after the other in this process, in a pool of spawned processes, or on a
 dask.distributed cluster (:mod:`harness.executors`); each worker writes its item's files and record, and
@@ -27,6 +33,8 @@ first time only (the file ``.items/KEY.killed`` records that it happened).
 
 from __future__ import annotations
 
+import contextlib
+import fcntl
 import hashlib
 import json
 import os
@@ -34,7 +42,7 @@ import platform
 import signal
 import tempfile
 import time
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -43,6 +51,8 @@ from harness.executors import ATTEMPTS
 
 MANIFEST = "manifest.json"
 ITEMS_DIR = ".items"
+#: The file a build locks (``flock``) while it writes the set.
+LOCK = ".build.lock"
 FORMAT_VERSION = 1
 #: Environment variable of the fault-injection hook (see the module docstring).
 KILL_ONCE_ENV = "HARNESS_TEST_KILL_ONCE"
@@ -226,12 +236,14 @@ def build(items: list[Item], out_dir: str | Path, *, variant: str = "auto", work
     ------
     harness.errors.UserError
         For two items of one key, a scene that does not load (a :class:`~harness.errors.SceneError`
-        naming the file) or a bad executor, scheduler or worker count.
+        naming the file), a bad executor, scheduler or worker count, or when another build is writing the
+        set (it holds :data:`LOCK`).
     harness.executors.WorkerLostError
         When an item's worker died ``attempts`` times. The items finished are kept for the next build.
+    KeyboardInterrupt
+        On Ctrl-C (and SIGTERM under :func:`harness.interrupts.handled`), once the workers have stopped and
+        the temporaries are removed; the items finished are kept.
     """
-    from harness.scene import load_scene
-
     _check_executor(executor, scheduler, workers)
     seen: dict[str, Item] = {}
     for item in items:
@@ -241,6 +253,21 @@ def build(items: list[Item], out_dir: str | Path, *, variant: str = "auto", work
         seen[item.key] = item
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
+    with _build_lock(out):
+        remove_strays(out)  # of an earlier build that was killed
+        try:
+            return _build(items, out, variant=variant, workers=workers, executor=executor,
+                          scheduler=scheduler, progress=progress, attempts=attempts)
+        finally:
+            # Interrupted, failed or done: our workers have stopped, so any temporary left is a stray. (A task
+            # that a remote dask cluster still runs finds its temporary gone, and fails.)
+            remove_strays(out)
+
+
+def _build(items: list[Item], out: Path, *, variant: str, workers: int, executor: str, scheduler: str | None,
+           progress: Callable[[str, Item, dict | None], None] | None, attempts: int) -> dict:
+    from harness.scene import load_scene
+
     hashes: dict[str, str] = {}
     records: dict[str, dict] = {}
     todo: list[Item] = []
@@ -254,11 +281,13 @@ def build(items: list[Item], out_dir: str | Path, *, variant: str = "auto", work
                 progress("skip", item, done)
         else:
             todo.append(item)
-    for item, record in _run(todo, out, variant=variant, workers=workers, executor=executor,
-                             scheduler=scheduler, attempts=attempts):
-        records[item.key] = record
-        if progress:
-            progress("done", item, record)
+    # Closed at once when the loop ends early (Ctrl-C in `progress`): that stops the workers.
+    with contextlib.closing(_run(todo, out, variant=variant, workers=workers, executor=executor,
+                                 scheduler=scheduler, attempts=attempts)) as rendered:
+        for item, record in rendered:
+            records[item.key] = record
+            if progress:
+                progress("done", item, record)
     manifest = {"format": FORMAT_VERSION, "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
                 "items": {item.key: records[item.key] for item in items}}
     # Entries of an earlier build that this build did not ask for are kept, so sets can grow. An unreadable
@@ -271,6 +300,53 @@ def build(items: list[Item], out_dir: str | Path, *, variant: str = "auto", work
         manifest["items"].setdefault(k, v)
     write_json_atomic(out / MANIFEST, manifest)
     return manifest
+
+
+@contextlib.contextmanager
+def _build_lock(out: Path) -> Iterator[None]:
+    """Hold the set's build lock inside the block, or raise UserError when another build holds it. The lock
+    goes with the process that holds it, however it ends."""
+    descriptor = os.open(out / LOCK, os.O_RDWR | os.O_CREAT, 0o666)
+    try:
+        try:
+            fcntl.flock(descriptor, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise UserError(f"{out}: another `harness refs build` is writing this set (it holds {out / LOCK}); "
+                            "wait for it to finish") from None
+        yield
+    finally:
+        os.close(descriptor)
+
+
+def _build_running(out: Path) -> bool:
+    """Whether a build holds the set's lock now."""
+    try:
+        descriptor = os.open(out / LOCK, os.O_RDONLY)
+    except FileNotFoundError:
+        return False
+    try:
+        fcntl.flock(descriptor, fcntl.LOCK_SH | fcntl.LOCK_NB)
+    except BlockingIOError:
+        return True
+    finally:
+        os.close(descriptor)  # also releases the shared lock
+    return False
+
+
+def strays(out: Path) -> list[Path]:
+    """The temporaries of atomic writes (:func:`harness.imageio.is_temporary`) in the set and its records'
+    folder: left by processes killed while writing, when no build is running."""
+    from harness.imageio import is_temporary
+
+    return sorted(f for folder in (out, out / ITEMS_DIR) if folder.is_dir()
+                  for f in folder.iterdir() if is_temporary(f.name) and f.is_file())
+
+
+def remove_strays(out: Path) -> None:
+    """Delete the set's :func:`strays`; only while holding its build lock, so that they are no other
+    build's writes in progress."""
+    for f in strays(out):
+        f.unlink(missing_ok=True)
 
 
 def _check_executor(executor: str, scheduler: str | None, workers: int) -> None:
@@ -317,7 +393,7 @@ class Problem:
     """One thing wrong with a reference set."""
 
     file: str
-    kind: str  # missing | changed | corrupt | stale
+    kind: str  # missing | changed | corrupt | stale | stray
     detail: str
 
 
@@ -325,9 +401,10 @@ def verify(out_dir: str | Path, *, check_scenes: bool = True) -> tuple[dict, lis
     """Check every file of a set against its manifest.
 
     Kinds of problem: ``missing`` (a listed file is not there), ``corrupt`` (an image that cannot be read,
-    e.g. truncated), ``changed`` (readable, but its SHA-256 differs from the manifest's) and ``stale`` (the
-    item's scene file now describes another scene, or no longer loads). A scene file that is not there (a
-    set copied to another machine) is not checked.
+    e.g. truncated), ``changed`` (readable, but its SHA-256 differs from the manifest's), ``stale`` (the
+    item's scene file now describes another scene, or no longer loads) and ``stray`` (a temporary left by a
+    process killed while writing the set, when no build is running; the next build removes it). A scene
+    file that is not there (a set copied to another machine) is not checked.
 
     Returns
     -------
@@ -369,6 +446,10 @@ def verify(out_dir: str | Path, *, check_scenes: bool = True) -> tuple[dict, lis
             problems.append(Problem(scene_file, "stale", f"scene of item {key} no longer loads: {current}"))
         elif current != record.get("scene_hash"):
             problems.append(Problem(scene_file, "stale", f"scene changed since item {key} was rendered"))
+    if not _build_running(out):  # while one is, its temporaries are its writes in progress
+        problems += [Problem(str(f.relative_to(out)), "stray",
+                             f"temporary of an interrupted write ({f.stat().st_size} bytes); the next "
+                             "`harness refs build` of the set removes it") for f in strays(out)]
     return manifest, problems
 
 
