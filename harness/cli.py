@@ -189,13 +189,14 @@ def cmd_refs_build(args) -> int:
 def cmd_refs_verify(args) -> int:
     from harness import refs
 
-    manifest, problems = refs.verify(args.set)
+    manifest, problems = refs.verify(args.set, render=args.render)
     ok = not problems
     if args.json:
         _print_json({"ok": ok, "items": len(manifest.get("items", {})),
                      "problems": [vars(p) for p in problems]})
     elif ok:
-        print(f"{args.set}: {len(manifest['items'])} items, every file present and unchanged")
+        also = ", and each renders the same today" if args.render else ""
+        print(f"{args.set}: {len(manifest['items'])} items, every file present and unchanged{also}")
     else:
         _table(f"{args.set}: {len(problems)} problems", ["file", "problem", "detail"],
                [[p.file, p.kind, p.detail] for p in problems])
@@ -465,6 +466,9 @@ def build_parser() -> argparse.ArgumentParser:
     b.set_defaults(func=cmd_refs_build)
     v = refs.add_parser("verify", help="check a reference set against its manifest")
     v.add_argument("set")
+    v.add_argument("--render", action="store_true",
+                   help="also render each item again with the current code and compare the images (float32 "
+                        "rounding tolerance; a difference is a problem 'differs')")
     v.add_argument("--json", action="store_true")
     v.set_defaults(func=cmd_refs_verify)
 

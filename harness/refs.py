@@ -13,7 +13,8 @@ An item is one scene in one configuration (geometry, mode, spp). Every file is w
 name and renamed, and an item's record is written last, so an interrupted build loses at most the items
 in flight: ``build`` skips every item whose record, files and scene hash are intact, and merges the
 records into the manifest once at the end. ``verify`` detects missing, changed and corrupt files, scenes
-edited since their items were rendered, and temporaries left by killed processes.
+edited since their items were rendered, and temporaries left by killed processes; with ``render=True``
+it also renders every item again with the current code and compares the images (:func:`verify`).
 
 One build at a time writes a set: ``build`` holds an exclusive lock on ``.build.lock`` in it while it
 runs, and removes the set's stray temporaries (``.NAME.XXXXXXXX.tmp``, see :mod:`harness.imageio`) when it
@@ -393,18 +394,62 @@ class Problem:
     """One thing wrong with a reference set."""
 
     file: str
-    kind: str  # missing | changed | corrupt | stale | stray
+    kind: str  # missing | changed | corrupt | stale | stray | differs
     detail: str
 
 
-def verify(out_dir: str | Path, *, check_scenes: bool = True) -> tuple[dict, list[Problem]]:
-    """Check every file of a set against its manifest.
+#: ``verify(render=True)``: how far a value rendered again may lie from the committed one, in units of float32
+#: rounding (u = 2**-24, the relative error of one operation), before the amplification by the scene's
+#: exponents; :func:`render_tolerance` has the error model.
+RENDER_ULPS = 16
+
+
+def render_tolerance(scene) -> float:
+    """The largest difference between two renders of one item by correct code, relative to the peak
+    (largest magnitude) of the channel group compared (``R, G, B``; ``diffuse.R, .G, .B``; ``position.X,
+    .Y, .Z``; ``depth``; …).
+
+    What may differ between them is not the model but how its float32 arithmetic is carried out: another
+    LLVM or Dr.Jit version fusing or ordering operations differently, another instruction set, a plugin
+    rewritten into an equal formula (``exp(n log1p(x))`` for ``pow``). The error model:
+
+    - each shaded value is ``E (kd cos theta + ks cos^n alpha)`` (+ ``ka Ia``), with ``E`` the light's
+      intensity times its attenuation (and a spot light's falloff ``cos^e psi``). Every cosine and every
+      attenuation comes out of about a dozen float32 operations on the scene's numbers (the hit point and
+      its normal, the light and view directions and their normalisation, the mirror direction, a dot
+      product; the squared distance, the attenuation polynomial, a division), each off by at most ``u``:
+      :data:`RENDER_ULPS` = 16 of them, relative to the value's scale;
+    - an exponent amplifies the error of its cosine: ``d(cos^n alpha) = n cos^(n-1) alpha d(cos alpha)``,
+      at most ``n d(cos alpha)`` of the term's peak ``E ks``; the same for a spot light's ``e``; every other
+      factor enters once. So the tolerance is ``RENDER_ULPS (1 + n + e) u``, with ``n`` the largest exponent
+      of a material with a specular term and ``e`` the largest spot exponent of the scene;
+    - Dr.Jit's ``exp`` and ``log1p`` are float32 polynomials good to a couple of ``u``; in
+      ``s = exp(n log1p(x))`` their errors give ``s`` an absolute error of at most ``2u s |ln s| <= 2u/e`` of
+      its peak (``s |ln s| <= 1/e``): inside the same budget;
+    - the geometry AOVs (position, normal, depth) carry the same few ``u`` of their own scale, well inside;
+      ``object_id`` is compared exactly: a ray that hits another surface is a difference, not rounding. (So
+      is a ray that grazes a silhouette or a shadow's edge and flips between hit and miss on another
+      platform: it is reported, and the set wants rendering again there.)
+    """
+    exponents = [mat.n for mat in scene.materials.values() if max(mat.ks) > 0]
+    spots = [light.exponent for light in scene.lights if getattr(light, "type", None) == "spot"]
+    return RENDER_ULPS * (1 + max(exponents, default=0.0) + max(spots, default=0.0)) * 2.0**-24
+
+
+def verify(out_dir: str | Path, *, check_scenes: bool = True, render: bool = False) -> tuple[dict, list[Problem]]:
+    """Check every file of a set against its manifest, and with ``render`` every image against the code.
 
     Kinds of problem: ``missing`` (a listed file is not there), ``corrupt`` (an image that cannot be read,
     e.g. truncated), ``changed`` (readable, but its SHA-256 differs from the manifest's), ``stale`` (the
     item's scene file now describes another scene, or no longer loads) and ``stray`` (a temporary left by a
     process killed while writing the set, when no build is running; the next build removes it). A scene
     file that is not there (a set copied to another machine) is not checked.
+
+    With ``render``, each item whose EXR is readable and whose scene file is current is rendered again with
+    the current code, in its record's geometry, mode, sample count and variant, and compared with its EXR,
+    channel by channel (RGB and every AOV): ``differs`` names the item, the channel, the worst pixel and the
+    size of its difference, when that exceeds :func:`render_tolerance` of the channel group's peak. An item
+    whose scene file is not there is ``missing`` then (it cannot be rendered).
 
     Returns
     -------
@@ -417,8 +462,9 @@ def verify(out_dir: str | Path, *, check_scenes: bool = True) -> tuple[dict, lis
     out = Path(out_dir)
     manifest = _read_manifest(out)
     problems: list[Problem] = []
-    scene_hashes: dict[str, str | UserError] = {}
+    scenes: dict[str, object] = {}  # scene file -> its scene, or the UserError of loading it
     for key, record in manifest["items"].items():
+        readable = set()
         for name, digest in record.get("files", {}).items():
             f = out / name
             if not f.is_file():
@@ -429,28 +475,83 @@ def verify(out_dir: str | Path, *, check_scenes: bool = True) -> tuple[dict, lis
             except UserError as exc:
                 problems.append(Problem(name, "corrupt", str(exc)))
                 continue
+            readable.add(name)
             actual = sha256_file(f)
             if actual != digest:
                 problems.append(Problem(name, "changed",
                                         f"sha256 {actual[:12]}… != manifest {digest[:12]}…"))
         scene_file = record.get("item", {}).get("scene")
-        if not (check_scenes and scene_file and os.path.isfile(scene_file)):
+        present = bool(scene_file) and os.path.isfile(scene_file)
+        if render and not present:
+            problems.append(Problem(str(scene_file), "missing",
+                                    f"scene file of item {key} is not there: cannot render it again"))
+        if not (check_scenes and present):
             continue
-        if scene_file not in scene_hashes:
+        if scene_file not in scenes:
             try:
-                scene_hashes[scene_file] = load_scene(scene_file).content_hash()
+                scenes[scene_file] = load_scene(scene_file)
             except UserError as exc:
-                scene_hashes[scene_file] = exc
-        current = scene_hashes[scene_file]
-        if isinstance(current, UserError):
-            problems.append(Problem(scene_file, "stale", f"scene of item {key} no longer loads: {current}"))
-        elif current != record.get("scene_hash"):
+                scenes[scene_file] = exc
+        scene = scenes[scene_file]
+        if isinstance(scene, UserError):
+            problems.append(Problem(scene_file, "stale", f"scene of item {key} no longer loads: {scene}"))
+        elif scene.content_hash() != record.get("scene_hash"):
             problems.append(Problem(scene_file, "stale", f"scene changed since item {key} was rendered"))
+        elif render and f"{key}.exr" in readable:
+            problems += _render_differences(out / f"{key}.exr", key, record, scene)
     if not _build_running(out):  # while one is, its temporaries are its writes in progress
         problems += [Problem(str(f.relative_to(out)), "stray",
                              f"temporary of an interrupted write ({f.stat().st_size} bytes); the next "
                              "`harness refs build` of the set removes it") for f in strays(out)]
     return manifest, problems
+
+
+def _channel_group(name: str) -> str:
+    """The group whose peak scales a channel's tolerance: ``R, G, B`` together, ``name.*`` together."""
+    return "RGB" if name in ("R", "G", "B") else name.split(".")[0]
+
+
+def _render_differences(exr: Path, key: str, record: dict, scene) -> list[Problem]:
+    """Render item ``key`` again and compare it with ``exr``: one ``differs`` per channel out of tolerance."""
+    import numpy as np
+
+    from harness.imageio import read_exr, split_aovs
+    from harness.mitsuba.render import render_scene
+
+    item = record["item"]
+    result = render_scene(scene, geometry=item["geometry"], mode=item["mode"], spp=item["spp"],
+                          variant=record.get("variant", "auto"))
+    rendered = {c: result.rgb[..., i] for i, c in enumerate("RGB")} | split_aovs(result.aovs)
+    committed = read_exr(exr)
+    if set(rendered) != set(committed):
+        return [Problem(exr.name, "differs", f"item {key}: channels {sorted(committed)} in the file, "
+                                             f"{sorted(rendered)} rendered now")]
+    if committed["R"].shape != rendered["R"].shape:
+        return [Problem(exr.name, "differs", f"item {key}: {committed['R'].shape[::-1]} pixels in the file, "
+                                             f"{rendered['R'].shape[::-1]} rendered now")]
+    tolerance = render_tolerance(scene)
+    peaks: dict[str, float] = {}
+    for name in committed:
+        group = _channel_group(name)
+        peak = max(float(np.max(np.abs(committed[name]))), float(np.max(np.abs(rendered[name]))))
+        peaks[group] = max(peaks.get(group, 0.0), peak)
+    problems = []
+    for name in committed:
+        old, new = committed[name].astype(np.float64), rendered[name].astype(np.float64)
+        difference = np.abs(new - old)
+        difference[np.isnan(old) != np.isnan(new)] = np.inf  # NaN == NaN counts as equal
+        difference[np.isnan(old) & np.isnan(new)] = 0.0
+        allowed = 0.0 if name == "object_id" else tolerance * peaks[_channel_group(name)]
+        over = difference > allowed
+        if not over.any():
+            continue
+        y, x = np.unravel_index(np.argmax(difference), difference.shape)
+        problems.append(Problem(exr.name, "differs",
+                                f"item {key}, channel {name}: worst pixel (x={x}, y={y}) rendered {new[y, x]:.9g}, "
+                                f"file {old[y, x]:.9g}, |difference| {difference[y, x]:.3g} > tolerance "
+                                f"{allowed:.3g} ({tolerance:.3g} of the peak {peaks[_channel_group(name)]:.3g}); "
+                                f"{int(over.sum())} pixels over"))
+    return problems
 
 
 def bench_refs(scenes: Iterable[str | Path], workers: Iterable[int] = (1, 2), executor: str = "local", *,

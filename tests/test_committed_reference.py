@@ -1,13 +1,22 @@
-"""The reference set committed in reference/canonical is intact and matches today's scene files."""
+"""The reference set committed in reference/canonical is intact, matches today's scene files, and is what
+today's plugins render; a small change to a plugin would be seen."""
 
 from __future__ import annotations
 
+import json
+import shutil
 from pathlib import Path
 
+import pytest
+from environment_support import require_llvm
+
 from harness import refs
-from harness.cli import CANONICAL_SCENES
+from harness.cli import CANONICAL_SCENES, main
+from harness.mitsuba.variant import select_variant
+from harness.scene import load_scene
 
 ROOT = Path(__file__).resolve().parent.parent
+COMMITTED = ROOT / "reference" / "canonical"
 
 
 def test_committed_reference_set_verifies_against_current_scenes(monkeypatch):
@@ -16,3 +25,61 @@ def test_committed_reference_set_verifies_against_current_scenes(monkeypatch):
     assert problems == []
     expected = {name for scene in CANONICAL_SCENES for name in (scene, f"{scene}@mesh")}
     assert set(manifest["items"]) == expected
+
+
+def test_every_committed_item_renders_the_same_with_the_current_plugins(monkeypatch):
+    require_llvm()  # verify renders each item in its record's variant: llvm_ad_rgb
+    monkeypatch.chdir(ROOT)
+    _, problems = refs.verify("reference/canonical", render=True)
+    assert problems == []
+
+
+def _scale_specular(monkeypatch, factor: float) -> None:
+    from plugins import phong  # imports Mitsuba: only once select_variant has configured LLVM
+
+    original = phong.specular_factor
+    monkeypatch.setattr(phong, "specular_factor", lambda wi, wo, n: original(wi, wo, n) * factor)
+
+
+def _scale_point_light(monkeypatch, factor: float) -> None:
+    from plugins import phong_point  # as above
+
+    light = phong_point.plugin_class()  # of the variant selected
+    original = light._radiance_at
+    monkeypatch.setattr(light, "_radiance_at", lambda self, d, to_light: original(self, d, to_light) * factor)
+
+
+@pytest.mark.parametrize(("change", "tolerances"), [
+    # The specular term, by 20 tolerances of its peak: the RGB peak is about twice the specular one, so the
+    # colour channels are off by some 10 of theirs.
+    (_scale_specular, 20),
+    # The point light, by 2 tolerances: every lit value moves by twice the tolerance of itself, at the
+    # channels' peaks too.
+    (_scale_point_light, 2),
+], ids=["specular", "point-light"])
+def test_render_check_reports_a_small_plugin_change_as_differs(tmp_path, monkeypatch, capsys, change,
+                                                               tolerances):
+    require_llvm()  # as above
+    # A copy of the committed set with two of its items: one the change reaches, one it does not.
+    changed, untouched = "specular_sphere", "diffuse_sphere"  # point light with a highlight; directional, matte
+    manifest = json.loads((COMMITTED / refs.MANIFEST).read_text())
+    manifest["items"] = {key: manifest["items"][key] for key in (changed, untouched)}
+    out = tmp_path / "set"
+    out.mkdir()
+    for record in manifest["items"].values():
+        for name in record["files"]:
+            shutil.copy(COMMITTED / name, out / name)
+    (out / refs.MANIFEST).write_text(json.dumps(manifest))
+    monkeypatch.chdir(ROOT)
+    select_variant(manifest["items"][changed]["variant"])  # the variant verify renders in
+    tolerance = refs.render_tolerance(load_scene(manifest["items"][changed]["item"]["scene"]))
+    change(monkeypatch, 1 + tolerances * tolerance)
+
+    assert main(["refs", "verify", str(out), "--render", "--json"]) == 1
+    problems = json.loads(capsys.readouterr().out)["problems"]
+    assert problems and {(p["file"], p["kind"]) for p in problems} == {(f"{changed}.exr", "differs")}
+    assert all(p["detail"].startswith(f"item {changed}, channel ") and "worst pixel (x=" in p["detail"]
+               and "|difference|" in p["detail"] for p in problems)
+    channels = {p["detail"].split("channel ")[1].split(":")[0] for p in problems}
+    assert channels & {"R", "G", "B"} and channels & {"specular.R", "specular.G", "specular.B"}
+    assert not channels & {"depth", "object_id", "normal.X", "position.X"}  # the geometry did not change
