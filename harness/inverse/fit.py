@@ -40,6 +40,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from harness.mitsuba.render import interruptible
 from harness.scene import model as m
 
 #: What :func:`fit_by_rendering` can fit.
@@ -216,8 +217,6 @@ class _Scenes:
     def render(self, k: int):
         import mitsuba as mi
 
-        from harness.mitsuba.render import interruptible
-
         with interruptible():
             return mi.render(self.loaded[k], self.scene_params[k], spp=1)
 
@@ -236,8 +235,6 @@ class _Scenes:
         """The shading-normal AOV (H, W, 3) of the first scene with ``values``."""
         import drjit as dr
         import mitsuba as mi
-
-        from harness.mitsuba.render import interruptible
 
         with dr.suspend_grad(), interruptible():
             self.assign(0, values, mi.traverse(self.with_aovs))
@@ -308,7 +305,8 @@ def _adam(scenes: _Scenes, start: dict, iterations: int, rates: dict, final_lr_f
             scenes.assign(k, _scene_values({name: optimizer[name] for name in start}))
             image = scenes.render(k)
             loss = dr.mean(dr.square(image[..., :3] - scenes.target_tensors[k]), axis=None) / len(scenes.loaded)
-            dr.backward(loss)
+            with interruptible():  # renders again, backwards
+                dr.backward(loss)
             total += float(loss.array[0])
         if "normals" in start and observed is None:
             gradient = np.asarray(dr.grad(optimizer["normals"])).reshape(-1, 3)
@@ -373,7 +371,8 @@ def _levenberg_marquardt(scenes: _Scenes, start: dict, iterations: int, record, 
                     dr.enqueue(dr.ADMode.Forward, variable)
                     dr.traverse(dr.ADMode.Forward, dr.ADFlag.ClearEdges)
                     image = scenes.render(k)
-                    dr.forward_to(image)
+                    with interruptible():  # renders again, forwards
+                        dr.forward_to(image)
                     column.append(np.asarray(dr.grad(image), dtype=np.float64)[..., :3].ravel())
                     dr.disable_grad(variable)
                 columns.append(np.concatenate(column))
