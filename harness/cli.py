@@ -1,7 +1,10 @@
 """The ``harness`` command line: ``harness VERB [NOUN] …``.
 
-Exit status: 0 = ok, 1 = a threshold or a check failed, 2 = bad input or usage. User mistakes are
-printed as one line on stderr, without a traceback. ``--json`` prints machine-readable output on stdout.
+Exit status: 0 = ok, 1 = a threshold or a check failed, 2 = bad input or usage, 130 = interrupted (Ctrl-C),
+143 = terminated (SIGTERM, handled like Ctrl-C: worker processes stopped, temporaries removed; see
+:mod:`harness.interrupts`). User mistakes are printed as one line on stderr, without a traceback, and so is
+an interrupt ("harness: interrupted", "harness: terminated"). ``--json`` prints machine-readable output on
+stdout.
 """
 
 from __future__ import annotations
@@ -186,13 +189,14 @@ def cmd_refs_build(args) -> int:
 def cmd_refs_verify(args) -> int:
     from harness import refs
 
-    manifest, problems = refs.verify(args.set)
+    manifest, problems = refs.verify(args.set, render=args.render)
     ok = not problems
     if args.json:
         _print_json({"ok": ok, "items": len(manifest.get("items", {})),
                      "problems": [vars(p) for p in problems]})
     elif ok:
-        print(f"{args.set}: {len(manifest['items'])} items, every file present and unchanged")
+        also = ", and each renders the same today" if args.render else ""
+        print(f"{args.set}: {len(manifest['items'])} items, every file present and unchanged{also}")
     else:
         _table(f"{args.set}: {len(problems)} problems", ["file", "problem", "detail"],
                [[p.file, p.kind, p.detail] for p in problems])
@@ -462,6 +466,9 @@ def build_parser() -> argparse.ArgumentParser:
     b.set_defaults(func=cmd_refs_build)
     v = refs.add_parser("verify", help="check a reference set against its manifest")
     v.add_argument("set")
+    v.add_argument("--render", action="store_true",
+                   help="also render each item again with the current code and compare the images (float32 "
+                        "rounding tolerance; a difference is a problem 'differs')")
     v.add_argument("--json", action="store_true")
     v.set_defaults(func=cmd_refs_verify)
 
@@ -532,15 +539,18 @@ table = _table
 
 
 def main(argv: list[str] | None = None) -> int:
+    from harness import interrupts
+
     try:
-        args = build_parser().parse_args(argv)
-        return args.func(args)
+        with interrupts.handled(), interrupts.unwrapped():
+            args = build_parser().parse_args(argv)
+            return args.func(args)
     except UserError as exc:
         print(str(exc), file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:
-        print("harness: interrupted", file=sys.stderr)
-        return 130
+        print(f"harness: {interrupts.describe()}", file=sys.stderr)
+        return interrupts.exit_status()
     except BrokenPipeError:  # e.g. `harness … --json | head`
         sys.stderr.close()
         return EXIT_OK
