@@ -47,6 +47,8 @@ from collections.abc import Callable, Iterable, Iterator
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
+import numpy as np
+
 from harness.errors import UserError
 from harness.executors import ATTEMPTS
 
@@ -398,44 +400,6 @@ class Problem:
     detail: str
 
 
-#: ``verify(render=True)``: how far a value rendered again may lie from the committed one, in units of float32
-#: rounding (u = 2**-24, the relative error of one operation), before the amplification by the scene's
-#: exponents; :func:`render_tolerance` has the error model.
-RENDER_ULPS = 16
-
-
-def render_tolerance(scene) -> float:
-    """The largest difference between two renders of one item by correct code, relative to the peak
-    (largest magnitude) of the channel group compared (``R, G, B``; ``diffuse.R, .G, .B``; ``position.X,
-    .Y, .Z``; ``depth``; …).
-
-    What may differ between them is not the model but how its float32 arithmetic is carried out: another
-    LLVM or Dr.Jit version fusing or ordering operations differently, another instruction set, a plugin
-    rewritten into an equal formula (``exp(n log1p(x))`` for ``pow``). The error model:
-
-    - each shaded value is ``E (kd cos theta + ks cos^n alpha)`` (+ ``ka Ia``), with ``E`` the light's
-      intensity times its attenuation (and a spot light's falloff ``cos^e psi``). Every cosine and every
-      attenuation comes out of about a dozen float32 operations on the scene's numbers (the hit point and
-      its normal, the light and view directions and their normalisation, the mirror direction, a dot
-      product; the squared distance, the attenuation polynomial, a division), each off by at most ``u``:
-      :data:`RENDER_ULPS` = 16 of them, relative to the value's scale;
-    - an exponent amplifies the error of its cosine: ``d(cos^n alpha) = n cos^(n-1) alpha d(cos alpha)``,
-      at most ``n d(cos alpha)`` of the term's peak ``E ks``; the same for a spot light's ``e``; every other
-      factor enters once. So the tolerance is ``RENDER_ULPS (1 + n + e) u``, with ``n`` the largest exponent
-      of a material with a specular term and ``e`` the largest spot exponent of the scene;
-    - Dr.Jit's ``exp`` and ``log1p`` are float32 polynomials good to a couple of ``u``; in
-      ``s = exp(n log1p(x))`` their errors give ``s`` an absolute error of at most ``2u s |ln s| <= 2u/e`` of
-      its peak (``s |ln s| <= 1/e``): inside the same budget;
-    - the geometry AOVs (position, normal, depth) carry the same few ``u`` of their own scale, well inside;
-      ``object_id`` is compared exactly: a ray that hits another surface is a difference, not rounding. (So
-      is a ray that grazes a silhouette or a shadow's edge and flips between hit and miss on another
-      platform: it is reported, and the set wants rendering again there.)
-    """
-    exponents = [mat.n for mat in scene.materials.values() if max(mat.ks) > 0]
-    spots = [light.exponent for light in scene.lights if getattr(light, "type", None) == "spot"]
-    return RENDER_ULPS * (1 + max(exponents, default=0.0) + max(spots, default=0.0)) * 2.0**-24
-
-
 def verify(out_dir: str | Path, *, check_scenes: bool = True, render: bool = False) -> tuple[dict, list[Problem]]:
     """Check every file of a set against its manifest, and with ``render`` every image against the code.
 
@@ -506,52 +470,116 @@ def verify(out_dir: str | Path, *, check_scenes: bool = True, render: bool = Fal
     return manifest, problems
 
 
-def _channel_group(name: str) -> str:
-    """The group whose peak scales a channel's tolerance: ``R, G, B`` together, ``name.*`` together."""
-    return "RGB" if name in ("R", "G", "B") else name.split(".")[0]
-
-
 def _render_differences(exr: Path, key: str, record: dict, scene) -> list[Problem]:
-    """Render item ``key`` again and compare it with ``exr``: one ``differs`` per channel out of tolerance."""
-    import numpy as np
+    """Render item ``key`` again and compare it with ``exr``, judged by the error model (one ``differs`` per
+    quantity out of bounds).
 
-    from harness.imageio import read_exr, split_aovs
+    Both are renders of correct float32 code (:mod:`harness.shading.error_model`, Mitsuba's precision): the same
+    pixels hit the same objects (``object_id`` exactly), their hit points lie within
+    :func:`~harness.shading.error_model.hit_point_error` of each other, and their normals within the change of
+    the committed normal field over that distance (its largest change to a neighbouring pixel per unit of
+    distance, from the committed image itself) plus two normalisations. In phong mode each term rendered now
+    must lie in the model's interval of the oracle at the committed hit point, with the measured distance
+    between the two hit points and normals as input uncertainty, widened by its own interval's width (and the
+    shadow rays' uncertainty): a change in the physics falls outside, rounding does not. Path mode, a sum of
+    spp samples from the same seeds, may differ in the summation's order only: spp·u of the peak.
+    """
+    from harness.imageio import aov, read_exr
     from harness.mitsuba.render import render_scene
+    from harness.shading import error_model as E
+    from harness.shading.visibility import uncertain_visibility
 
     item = record["item"]
     result = render_scene(scene, geometry=item["geometry"], mode=item["mode"], spp=item["spp"],
                           variant=record.get("variant", "auto"))
-    rendered = {c: result.rgb[..., i] for i, c in enumerate("RGB")} | split_aovs(result.aovs)
     committed = read_exr(exr)
-    if set(rendered) != set(committed):
-        return [Problem(exr.name, "differs", f"item {key}: channels {sorted(committed)} in the file, "
-                                             f"{sorted(rendered)} rendered now")]
-    if committed["R"].shape != rendered["R"].shape:
+    if committed["R"].shape != result.rgb.shape[:2]:
         return [Problem(exr.name, "differs", f"item {key}: {committed['R'].shape[::-1]} pixels in the file, "
-                                             f"{rendered['R'].shape[::-1]} rendered now")]
-    tolerance = render_tolerance(scene)
-    peaks: dict[str, float] = {}
-    for name in committed:
-        group = _channel_group(name)
-        peak = max(float(np.max(np.abs(committed[name]))), float(np.max(np.abs(rendered[name]))))
-        peaks[group] = max(peaks.get(group, 0.0), peak)
+                                             f"{result.rgb.shape[1::-1]} rendered now")]
+    try:
+        old = {name: aov(committed, name).astype(np.float64) for name in result.aovs}
+    except KeyError as exc:
+        return [Problem(exr.name, "differs", f"item {key}: the file lacks a channel rendered now ({exc})")]
+    old["rgb"] = np.stack([committed[c] for c in "RGB"], axis=-1).astype(np.float64)
+    new = {name: np.asarray(v, dtype=np.float64) for name, v in result.aovs.items()} | {"rgb": result.rgb}
+
+    ids_old, ids_new = np.rint(old["object_id"]).astype(np.int64), np.rint(new["object_id"]).astype(np.int64)
+    if (ids_old != ids_new).any():
+        y, x = np.argwhere(ids_old != ids_new)[0]
+        return [Problem(exr.name, "differs", f"item {key}, object_id: {int((ids_old != ids_new).sum())} pixels hit "
+                                             f"another object than in the file; e.g. (x={x}, y={y}): rendered "
+                                             f"{ids_new[y, x]}, file {ids_old[y, x]}")]
+    covered = ids_old > 0
     problems = []
-    for name in committed:
-        old, new = committed[name].astype(np.float64), rendered[name].astype(np.float64)
-        difference = np.abs(new - old)
-        difference[np.isnan(old) != np.isnan(new)] = np.inf  # NaN == NaN counts as equal
-        difference[np.isnan(old) & np.isnan(new)] = 0.0
-        allowed = 0.0 if name == "object_id" else tolerance * peaks[_channel_group(name)]
-        over = difference > allowed
-        if not over.any():
-            continue
-        y, x = np.unravel_index(np.argmax(difference), difference.shape)
-        problems.append(Problem(exr.name, "differs",
-                                f"item {key}, channel {name}: worst pixel (x={x}, y={y}) rendered {new[y, x]:.9g}, "
-                                f"file {old[y, x]:.9g}, |difference| {difference[y, x]:.3g} > tolerance "
-                                f"{allowed:.3g} ({tolerance:.3g} of the peak {peaks[_channel_group(name)]:.3g}); "
-                                f"{int(over.sum())} pixels over"))
+    eye = np.asarray(scene.camera.origin, dtype=np.float64)
+    p_old, p_new = old["position"][covered], new["position"][covered]
+    n_old, n_new = old["normal"][covered], new["normal"][covered]
+    apart = np.linalg.norm(p_new - p_old, axis=1)
+    allowed = E.hit_point_error(p_old, n_old, eye)
+    over = np.zeros(covered.shape, dtype=bool)
+    over[covered] = apart > allowed
+    if over.any():
+        problems.append(Problem(exr.name, "differs", f"item {key}, position: {int(over.sum())} hit points moved "
+                                                     f"beyond float32 rounding (largest {apart.max():.3g})"))
+    turned = np.linalg.norm(n_new - n_old, axis=1)
+    turn_allowed = 2 * E.NORMALIZE_ULPS * E.MITSUBA.u + _normal_change_rate(old["normal"], old["position"],
+                                                                           ids_old)[covered] * allowed
+    if (turned > turn_allowed).any():
+        problems.append(Problem(exr.name, "differs", f"item {key}, normal: {int((turned > turn_allowed).sum())} "
+                                                     f"normals turned beyond rounding (largest {turned.max():.3g})"))
+    if item["mode"] != "phong":
+        peak = max(float(np.abs(old["rgb"]).max()), float(np.abs(new["rgb"]).max()))
+        bound = item["spp"] * E.UNIT_ROUNDOFF["float32"] * peak
+        difference = np.abs(new["rgb"] - old["rgb"]).max(axis=-1)
+        if (difference > bound).any():
+            problems.append(Problem(exr.name, "differs", f"item {key}, rgb: {int((difference > bound).sum())} "
+                                                         f"pixels differ by more than {bound:.3g} (largest "
+                                                         f"{difference.max():.3g})"))
+        return problems
+    visibility = uncertain_visibility(scene, geometry=item["geometry"])
+    index = ids_old[covered] - 1
+    at_old = E.term_bounds(scene, p_old, n_old, index, E.MITSUBA, position_error=apart, normal_error=turned,
+                           visibility=visibility)
+    own = E.term_bounds(scene, p_new, n_new, index, E.MITSUBA, visibility=visibility)
+    for k, term in enumerate(E.TERMS):
+        values = new[term][covered]
+        low, high = at_old.low[:, k] - own.width[:, k], at_old.high[:, k] + own.width[:, k]
+        out = ((values < low) | (values > high)).any(axis=-1)
+        if out.any():
+            worst = int(np.argmax(np.where(out, np.abs(values - old[term][covered]).max(axis=-1), -1.0)))
+            was = old[term][covered][worst]
+            problems.append(Problem(exr.name, "differs", f"item {key}, {term}: {int(out.sum())} pixels outside "
+                                    f"the error model's interval around the file's values; e.g. rendered "
+                                    f"{values[worst].round(9).tolist()}, file {was.round(9).tolist()}, "
+                                    f"allowed [{low[worst].round(9).tolist()}, {high[worst].round(9).tolist()}]"))
+    rounding = 1 + 2 * E.UNIT_ROUNDOFF["float32"]  # the image is the sum of its terms, rounded twice
+    total_low = (at_old.low - own.width).sum(axis=1) / rounding
+    total_high = (at_old.high + own.width).sum(axis=1) * rounding
+    rgb = new["rgb"][covered]
+    out = ((rgb < total_low) | (rgb > total_high)).any(axis=-1)
+    if out.any():
+        problems.append(Problem(exr.name, "differs", f"item {key}, rgb: {int(out.sum())} pixels outside the sum of "
+                                                     f"the terms' intervals"))
+    if (new["rgb"][~covered] != 0).any() or (old["rgb"][~covered] != 0).any():
+        problems.append(Problem(exr.name, "differs", f"item {key}, rgb: the background is not black"))
     return problems
+
+
+def _normal_change_rate(normal: np.ndarray, position: np.ndarray, ids: np.ndarray) -> np.ndarray:
+    """(H, W): the largest |Δnormal| / |Δposition| to a 4-neighbour on the same object (0 where there is none)."""
+    rate = np.zeros(ids.shape)
+    for axis in (0, 1):
+        for shift in (1, -1):
+            n2, p2, i2 = (np.roll(a, shift, axis=axis) for a in (normal, position, ids))
+            same = (i2 == ids) & (ids > 0)
+            edge = np.zeros(ids.shape, dtype=bool)
+            index = [slice(None)] * 2
+            index[axis] = 0 if shift == 1 else -1
+            edge[tuple(index)] = True  # np.roll wraps around: the first row or column has no such neighbour
+            with np.errstate(divide="ignore", invalid="ignore"):
+                r = np.linalg.norm(n2 - normal, axis=-1) / np.linalg.norm(p2 - position, axis=-1)
+            rate = np.maximum(rate, np.where(same & ~edge & np.isfinite(r), r, 0.0))
+    return rate
 
 
 def bench_refs(scenes: Iterable[str | Path], workers: Iterable[int] = (1, 2), executor: str = "local", *,

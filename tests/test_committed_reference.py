@@ -13,7 +13,6 @@ from environment_support import require_llvm
 from harness import refs
 from harness.cli import CANONICAL_SCENES, main
 from harness.mitsuba.variant import select_variant
-from harness.scene import load_scene
 
 ROOT = Path(__file__).resolve().parent.parent
 COMMITTED = ROOT / "reference" / "canonical"
@@ -49,16 +48,15 @@ def _scale_point_light(monkeypatch, factor: float) -> None:
     monkeypatch.setattr(light, "_radiance_at", lambda self, d, to_light: original(self, d, to_light) * factor)
 
 
-@pytest.mark.parametrize(("change", "tolerances"), [
-    # The specular term, by 20 tolerances of its peak: the RGB peak is about twice the specular one, so the
-    # colour channels are off by some 10 of theirs.
-    (_scale_specular, 20),
-    # The point light, by 2 tolerances: every lit value moves by twice the tolerance of itself, at the
-    # channels' peaks too.
-    (_scale_point_light, 2),
-], ids=["specular", "point-light"])
-def test_render_check_reports_a_small_plugin_change_as_differs(tmp_path, monkeypatch, capsys, change,
-                                                               tolerances):
+#: Changes a few times the error model's allowance: the model allows specular_sphere's terms, lit by a point
+#: light, about 2.6e-5 of themselves here (every rounding's worst case, for the file and for the new render), so
+#: the specular term scaled by 1e-4 and the point light by 1e-4 must both be reported; rounding never is (the
+#: test above).
+CHANGES = [(_scale_specular, 1 + 1e-4), (_scale_point_light, 1 + 1e-4)]
+
+
+@pytest.mark.parametrize(("change", "factor"), CHANGES, ids=["specular", "point-light"])
+def test_render_check_reports_a_small_plugin_change_as_differs(tmp_path, monkeypatch, capsys, change, factor):
     require_llvm()  # as above
     # A copy of the committed set with two of its items: one the change reaches, one it does not.
     changed, untouched = "specular_sphere", "diffuse_sphere"  # point light with a highlight; directional, matte
@@ -72,14 +70,11 @@ def test_render_check_reports_a_small_plugin_change_as_differs(tmp_path, monkeyp
     (out / refs.MANIFEST).write_text(json.dumps(manifest))
     monkeypatch.chdir(ROOT)
     select_variant(manifest["items"][changed]["variant"])  # the variant verify renders in
-    tolerance = refs.render_tolerance(load_scene(manifest["items"][changed]["item"]["scene"]))
-    change(monkeypatch, 1 + tolerances * tolerance)
+    change(monkeypatch, factor)
 
     assert main(["refs", "verify", str(out), "--render", "--json"]) == 1
     problems = json.loads(capsys.readouterr().out)["problems"]
     assert problems and {(p["file"], p["kind"]) for p in problems} == {(f"{changed}.exr", "differs")}
-    assert all(p["detail"].startswith(f"item {changed}, channel ") and "worst pixel (x=" in p["detail"]
-               and "|difference|" in p["detail"] for p in problems)
-    channels = {p["detail"].split("channel ")[1].split(":")[0] for p in problems}
-    assert channels & {"R", "G", "B"} and channels & {"specular.R", "specular.G", "specular.B"}
-    assert not channels & {"depth", "object_id", "normal.X", "position.X"}  # the geometry did not change
+    quantities = {p["detail"].split(", ")[1].split(":")[0] for p in problems}
+    assert quantities & {"specular", "rgb"}
+    assert not quantities & {"object_id", "position", "normal"}  # the geometry did not change

@@ -93,7 +93,8 @@ PRODUCT_ULPS = 6.0
 #: pixel of that brightness by a level. Wider bounds say the precision cannot pin the value down.
 ACCURATE_FRACTION = 1.0 / 128.0
 
-_TERMS = ("ambient", "diffuse", "specular")
+#: The model's terms, in the order of the bounds' second axis.
+TERMS = ("ambient", "diffuse", "specular")
 
 
 @dataclass(frozen=True)
@@ -517,6 +518,27 @@ def local_specular_bounds(wi: np.ndarray, wo: np.ndarray, exponent: float, preci
     lit = wo[:, 2] > 0  # the horizon test compares an exact input with 0: no rounding
     threshold = (exponent < 1) & lit & (h_low < 1) & (h_high >= 1)
     return np.where(lit, low, 0.0), np.where(lit, high, 0.0), threshold
+
+
+#: A float32 ray–surface intersection: the ray's origin and direction (the sensor's transform) and the hit
+#: distance (the shape's test) are each rounded at the magnitude of the eye and of the point, a few times over,
+#: and o + t·d once more.
+HIT_ULPS = 16.0
+
+
+def hit_point_error(p_world: np.ndarray, n_world: np.ndarray, eye, precision: Precision = MITSUBA) -> np.ndarray:
+    """(N,) how far two correct intersections of the same pixel ray with the same surface may lie apart.
+
+    HIT_ULPS·u·(|p| + |eye|) across the ray, which along the surface is 1/|cos| of that (cos: between the ray
+    and the normal; a grazing ray's hit slides far along the surface).
+    """
+    p = np.asarray(p_world, dtype=np.float64).reshape(-1, 3)
+    n = np.asarray(n_world, dtype=np.float64).reshape(-1, 3)
+    to_eye = np.asarray(eye, dtype=np.float64) - p
+    across = HIT_ULPS * precision.u * (_norm(p) + float(np.linalg.norm(eye)))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        cos = np.abs(np.einsum("ij,ij->i", n, to_eye)) / (_norm(n) * _norm(to_eye))
+    return across / np.maximum(np.nan_to_num(cos), across)
 
 
 def terms_of(terms: ShadingTerms) -> np.ndarray:

@@ -75,8 +75,9 @@ class Verdict:
     ``max_error`` is the largest |value − oracle| at the accurate points as a fraction of the scale (None when
     no point is accurate); ``tolerance`` the largest such error the intervals allow there; ``usage`` the largest
     error / allowed ratio there, on the side of the error (how much of its allowance a backend uses: below 1,
-    and not far below, for a bound that is both sound and tight). ``finite``: no NaN, and inf exactly where the oracle exceeds the output
-    range (or where ``inf_allowed``); ``within``: every finite value in its interval and in [0, bound];
+    and not far below, for a bound that is both sound and tight). ``finite``: no NaN, and inf exactly where the
+    oracle exceeds the output range (or where ``inf_allowed``); ``within``: every finite value in its interval
+    and in [0, bound];
     ``accurate``, ``at_threshold``, ``beyond_precision``: how many points are accurate in every term, and how
     many of the others lie at a threshold of the model or beyond what the precision can resolve (module
     docstring).
