@@ -23,10 +23,6 @@ from harness.scene import loads
 from harness.shading import error_model as E
 from harness.shading.visibility import uncertain_visibility
 
-#: Off the silhouettes both hit the same triangle at the same pixel centre: their points may differ by a few
-#: float32 roundings of the coordinates (Mitsuba's ray–triangle test, the rasterizer's float32 AOV).
-POSITION_ULPS = 16.0
-
 
 def small(scenes_dir, name, width=64, height=48):
     text = (scenes_dir / f"{name}.toml").read_text()
@@ -72,8 +68,8 @@ def test_phong_equals_mitsuba_off_the_silhouettes(name, record_property):
     inner = ~band & (ids > 0)
     p_ref, p_ours = ref.aovs["position"][inner].astype(np.float64), ours.aovs["position"][inner].astype(np.float64)
     apart = np.linalg.norm(p_ours - p_ref, axis=1)
-    magnitude = np.abs(p_ref).max(axis=1) + np.abs(scene.camera.origin).max()
-    assert (apart <= POSITION_ULPS * E.UNIT_ROUNDOFF["float32"] * magnitude).all()
+    # Off the silhouettes both hit the same triangle at the same pixel centre, each in float32.
+    assert (apart <= E.hit_point_error(p_ref, ref.aovs["normal"][inner], scene.camera.origin)).all()
     turned = np.linalg.norm(ours.aovs["normal"][inner].astype(np.float64) - ref.aovs["normal"][inner], axis=1)
     shadows = uncertain_visibility(scene, geometry="mesh")
     at_ref = E.term_bounds(scene, p_ref, ref.aovs["normal"][inner], ids[inner] - 1,
