@@ -141,6 +141,12 @@ def rectangle(obj: m.Rectangle, cells: int) -> tuple[np.ndarray, np.ndarray]:
     return p, _grid_faces(cells, cells)  # counter-clockwise seen from +normal since u × v = normal
 
 
+def _cylinder_rows(obj: m.Cylinder, segments: int) -> int:
+    """Rows along the axis that keep the quads roughly square."""
+    length = float(np.linalg.norm(np.subtract(obj.p1, obj.p0, dtype=np.float64)))
+    return max(1, math.ceil(length / (2 * math.pi * obj.radius / segments)))
+
+
 def cylinder(obj: m.Cylinder, segments: int) -> tuple[np.ndarray, np.ndarray]:
     p0, p1 = np.asarray(obj.p0, dtype=np.float64), np.asarray(obj.p1, dtype=np.float64)
     axis = p1 - p0
@@ -149,7 +155,7 @@ def cylinder(obj: m.Cylinder, segments: int) -> tuple[np.ndarray, np.ndarray]:
     u = np.cross(w, m._default_tangent(w))
     u /= np.linalg.norm(u)
     v = np.cross(w, u)
-    rows = max(1, math.ceil(length / (2 * math.pi * obj.radius / segments)))  # roughly square quads
+    rows = _cylinder_rows(obj, segments)
     h = np.linspace(0.0, 1.0, rows + 1)
     phi = np.linspace(0.0, 2 * math.pi, segments + 1)
     hh, ff = np.meshgrid(h, phi, indexing="ij")
@@ -173,14 +179,62 @@ def _apply(transform: m.Transform, p: np.ndarray, faces: np.ndarray, normals=Non
     return p, faces, normals
 
 
+def triangle_count(obj: m.Object, tessellation: int | None = None) -> int | None:
+    """How many triangles :func:`triangulate` makes of ``obj``, without making them; None for a mesh file
+    (its count is in the file)."""
+    t = tessellation if tessellation is not None else getattr(obj, "tessellation", 0)
+    if isinstance(obj, m.Sphere):
+        return 2 * t * (max(2, t // 2) - 1)  # the grid less the collapsed triangle of each cell at the poles
+    if isinstance(obj, m.Rectangle):
+        return 2 * t * t
+    if isinstance(obj, m.Cylinder):
+        return 2 * t * _cylinder_rows(obj, t)
+    if isinstance(obj, m.Teapot):
+        from harness.scene.teapot import teapot_triangle_count
+
+        return teapot_triangle_count(t)
+    return None
+
+
+#: Mesh formats that are text only: a file of another kind reaches trimesh's encoding guesser, which needs a
+#: module we do not install, and fails with "No module named 'charset_normalizer'".
+_TEXT_MESH_FORMATS = (".obj", ".off")
+_PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+#: The largest float32: Mitsuba and the rasterizer's float32 paths compute positions in it.
+_FLOAT32_MAX = float(np.finfo(np.float32).max)
+
+
+def _not_a_mesh(path) -> str | None:
+    """What is wrong with a file that is plainly no mesh (an image, binary data in a text format), or None."""
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        return f"cannot read it ({exc.strerror})"
+    if data.startswith(_PNG_SIGNATURE):
+        return "it is a PNG image, not a mesh"
+    if path.suffix.lower() in _TEXT_MESH_FORMATS:
+        try:
+            data.decode("utf-8")
+        except UnicodeDecodeError as exc:
+            return (f"it is not a text {path.suffix[1:].upper()} file (byte {exc.start} is not UTF-8: binary "
+                    f"data?)")
+    return None
+
+
 def load_mesh_file(obj: m.Mesh) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
     """Positions, faces and the file's own vertex normals (None when the file has none)."""
     import trimesh
 
     where = f"objects[{obj.index}].file"
+    problem = _not_a_mesh(obj.file)
+    if problem:
+        raise SceneError(obj.file, "", f"cannot load mesh ({where}): {problem}")
     try:
         # Not force="mesh": that path drops the normals the file carries.
         loaded = trimesh.load(obj.file, process=False)
+    except ImportError:  # trimesh guessing the text encoding of a file it could not parse otherwise
+        raise SceneError(obj.file, "", f"cannot load mesh ({where}): it is neither a binary {obj.file.suffix} "
+                         "file nor UTF-8 text") from None
     except Exception as exc:  # trimesh raises many types for unreadable files
         raise SceneError(obj.file, "", f"cannot load mesh ({where}): {exc}") from None
     parts = list(loaded.geometry.values()) if isinstance(loaded, trimesh.Scene) else [loaded]
@@ -197,6 +251,11 @@ def load_mesh_file(obj: m.Mesh) -> tuple[np.ndarray, np.ndarray, np.ndarray | No
     if not np.isfinite(p).all():
         bad = int(np.flatnonzero(~np.isfinite(p).all(axis=1))[0])
         raise SceneError(obj.file, "", f"vertex {bad} has a NaN or infinite coordinate ({where})")
+    huge = np.abs(p) > _FLOAT32_MAX
+    if huge.any():
+        vertex, axis = (int(i) for i in np.argwhere(huge)[0])
+        raise SceneError(obj.file, "", f"vertex {vertex} has {'xyz'[axis]} = {p[vertex, axis]:g}, beyond the "
+                         f"float32 range (±{_FLOAT32_MAX:.7g}) the renderers compute in ({where})")
     normals = None
     if all(n is not None for n in file_normals):
         normals = np.concatenate([np.asarray(n, dtype=np.float64) for n in file_normals])

@@ -75,6 +75,36 @@ def _kind(value: Any) -> str:
 FLOAT32_MAX = float(np.finfo(np.float32).max)
 
 
+#: What a scene may ask of the renderers, capped at what they manage on the machines the harness runs on
+#: (2 cores, 24 GB, shared), measured there:
+#:
+#: - MAX_SIDE: pixels along the width or the height (EXR and Mitsuba's film take far more; a cap keeps a
+#:   typo such as 16384 * 10 from reaching them).
+#: - MAX_PIXELS: width × height. Mitsuba keeps about 500 bytes per pixel while rendering (the RGB film and
+#:   the 17 AOV channels in float32, and its wavefront: 2.2 GB at 2048², 4.3 GB at 4096 × 2048), so 4096²
+#:   takes about 8.5 GB; 16384² would need 130 GB, and Mitsuba stops with "Tensor(): invalid size".
+#: - MAX_TRIANGLES: triangles of the scene's tessellated objects. Triangulating (welding, vertex normals)
+#:   and rendering take about 650 bytes and 13 µs per triangle (10⁶: 0.7 GB, 13 s); a sphere of
+#:   tessellation 4096 (1.7·10⁷ triangles) took 9.5 GB and two minutes, a teapot of tessellation 4096
+#:   (1.1·10⁹) runs out of memory. 4·10⁶ stays under 3 GB and a minute, four times what `bench raster` asks.
+MAX_SIDE = 16384
+MAX_PIXELS = 4096 * 4096
+MAX_TRIANGLES = 4_000_000
+#: The reason of the caps, in the messages that enforce them.
+CAP_REASON = "the most the renderers handle within a few GB of memory (harness.scene.load)"
+
+
+def check_resolution(width: int, height: int) -> str | None:
+    """Why ``width`` × ``height`` is beyond :data:`MAX_SIDE` / :data:`MAX_PIXELS`, or None if it is not."""
+    for name, side in (("width", width), ("height", height)):
+        if side > MAX_SIDE:
+            return f"{name} must be <= {MAX_SIDE}, got {side}"
+    if width * height > MAX_PIXELS:
+        return (f"{width} x {height} = {width * height} pixels; at most {MAX_PIXELS} (4096 x 4096), "
+                f"{CAP_REASON}")
+    return None
+
+
 def _finite(value: Any) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise _Invalid(f"must be a number, got {_kind(value)} {value!r}")
@@ -170,8 +200,8 @@ def _camera(t: _Table) -> m.Camera:
         target=t.get("target", vector()),
         up=t.get("up", vector(nonzero=True), (0.0, 1.0, 0.0)),
         fov=t.get("fov", number(0.0, 180.0, lo_open=True, hi_open=True)),
-        width=t.get("width", integer(1, 16384)),
-        height=t.get("height", integer(1, 16384)),
+        width=t.get("width", integer(1, MAX_SIDE)),
+        height=t.get("height", integer(1, MAX_SIDE)),
         near=t.get("near", number(0.0, lo_open=True), 1e-2),
         far=t.get("far", number(0.0, lo_open=True), 1e4),
     )
@@ -181,6 +211,9 @@ def _camera(t: _Table) -> m.Camera:
         raise t.error("target", "must differ from camera.origin (the view direction is undefined)")
     if np.linalg.norm(np.cross(forward, cam.up)) <= 1e-9 * np.linalg.norm(forward) * np.linalg.norm(cam.up):
         raise t.error("up", "must not be parallel to target - origin (the image orientation is undefined)")
+    too_large = check_resolution(cam.width, cam.height)
+    if too_large:
+        raise t.error("height", too_large)
     if cam.far <= cam.near:
         raise t.error("far", f"must be > camera.near = {cam.near:g}, got {cam.far:g}")
     return cam
@@ -258,6 +291,23 @@ def _object(t: _Table, index: int, materials: dict[str, m.Material], base_dir: P
     return obj
 
 
+def _check_triangles(file: Path, objects: tuple[m.Object, ...]) -> None:
+    """:data:`MAX_TRIANGLES` over the tessellated objects, before any is triangulated."""
+    from harness.scene.geometry import triangle_count
+
+    total = 0
+    for obj in objects:
+        count = triangle_count(obj)
+        if count is None:
+            continue
+        total += count
+        if total > MAX_TRIANGLES:
+            so_far = "" if total == count else f", {total} in the scene up to it"
+            raise SceneError(file, f"objects[{obj.index}].tessellation",
+                             f"{obj.tessellation} makes {count} triangles of this {obj.shape}{so_far}; a scene "
+                             f"may have at most {MAX_TRIANGLES}, {CAP_REASON}")
+
+
 def _light(t: _Table) -> m.Light:
     kind = t.get("type", choice(*m.LIGHT_TYPES))
     common = dict(intensity=t.get("intensity", rgb), shadows=t.get("shadows", boolean, False))
@@ -281,6 +331,8 @@ def _light(t: _Table) -> m.Light:
 def loads(text: str, file: str | Path = "<string>", *, base_dir: Path | None = None) -> m.Scene:
     """Parse and validate a scene from TOML text; ``file`` is used in messages and to resolve mesh paths."""
     file = Path(file)
+    # A UTF-8 byte-order mark, which some Windows editors write, is no content; tomllib rejects it.
+    text = text.removeprefix("\ufeff")
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
@@ -311,6 +363,7 @@ def loads(text: str, file: str | Path = "<string>", *, base_dir: Path | None = N
     objects = tuple(_object(t, i, materials, base_dir) for i, t in enumerate(array_of_tables("objects")))
     if not objects:
         raise SceneError(file, "objects", "the scene has no objects; add at least one [[objects]] table")
+    _check_triangles(file, objects)
     names = [o.name for o in objects]
     for i, n in enumerate(names):
         if names.index(n) != i:

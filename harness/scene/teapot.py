@@ -271,6 +271,11 @@ def _weld(points: np.ndarray, tolerance: float) -> tuple[np.ndarray, np.ndarray]
     return points[first[by_first_appearance]], new_number[cluster_of_point]
 
 
+def teapot_triangle_count(tessellation: int, *, bottom: bool = True) -> int:
+    """The number of triangles :func:`teapot_mesh` makes (its docstring says why), without making them."""
+    return 64 * tessellation**2 - 8 * tessellation if bottom else 56 * tessellation**2 - 4 * tessellation
+
+
 def teapot_mesh(tessellation: int = 8, *, bottom: bool = True) -> tuple[np.ndarray, np.ndarray]:
     """Triangulate the teapot's patches at ``tessellation`` segments per patch side.
 
