@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import sys
 import tempfile
 from collections.abc import Iterator, Mapping
 from pathlib import Path
@@ -138,14 +139,52 @@ def write_exr(
         OpenEXR.File(header, pixels).write(str(temporary))
 
 
+class _NativeOutput:
+    """What native code wrote to file descriptors 1 and 2 inside :func:`_capture_native_output`."""
+
+    text = ""
+
+    def first_line(self) -> str:
+        return next((line.strip() for line in self.text.splitlines() if line.strip()), "")
+
+
+@contextlib.contextmanager
+def _capture_native_output() -> Iterator[_NativeOutput]:
+    """Send file descriptors 1 and 2 to a temporary file inside the block.
+
+    OpenEXR's C++ library reports a damaged file itself, on both descriptors: up to seven lines for a truncated
+    file before its exception (and on stdout, where it would corrupt ``--json`` output). Captured, the first of
+    them can explain the one line the harness prints instead.
+    """
+    captured = _NativeOutput()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    saved = [os.dup(1), os.dup(2)]
+    with tempfile.TemporaryFile() as sink:
+        try:
+            os.dup2(sink.fileno(), 1)
+            os.dup2(sink.fileno(), 2)
+            yield captured
+        finally:
+            os.dup2(saved[0], 1)
+            os.dup2(saved[1], 2)
+            for descriptor in saved:
+                os.close(descriptor)
+            sink.seek(0)
+            captured.text = sink.read().decode(errors="replace")
+
+
 def _read_exr_part(path: str | os.PathLike, *, header_only: bool) -> tuple[dict, dict]:
     """The header and (unless ``header_only``) the channels of an EXR file, or UserError naming the file."""
     try:
-        exr = OpenEXR.File(str(path), separate_channels=True, header_only=header_only)
-        # A truncated file can open with a warning and no parts; asking for them is what fails.
-        return exr.header(), ({} if header_only else exr.channels())
+        with _capture_native_output() as native:
+            exr = OpenEXR.File(str(path), separate_channels=True, header_only=header_only)
+            # A truncated file can open with a warning and no parts; asking for them is what fails.
+            return exr.header(), ({} if header_only else exr.channels())
     except (RuntimeError, OSError, ValueError) as error:
-        raise UserError(f"{path}: cannot read as OpenEXR ({error})") from error
+        # OpenEXR's own first complaint says more than the exception (often "file has 0 parts").
+        detail = native.first_line().removeprefix(f"{path}: ") or str(error)
+        raise UserError(f"{path}: cannot read as OpenEXR ({detail})") from error
 
 
 def read_exr(path: str | os.PathLike) -> dict[str, np.ndarray]:
@@ -357,8 +396,15 @@ def _read_png(path: Path) -> np.ndarray:
     return srgb_decode(encoded)
 
 
+#: The first bytes of every ``.npy`` file; without them np.load takes the file for a pickle and says so.
+_NPY_MAGIC = b"\x93NUMPY"
+
+
 def _read_npy(path: Path) -> np.ndarray:
     try:
+        with open(path, "rb") as stream:
+            if stream.read(len(_NPY_MAGIC)) != _NPY_MAGIC:
+                raise ValueError("not a NumPy .npy file: it does not start with the \\x93NUMPY signature")
         array = np.load(path, allow_pickle=False)
     except (OSError, ValueError) as error:
         raise UserError(f"{path}: cannot read as .npy ({error})") from error
