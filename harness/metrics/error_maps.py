@@ -57,9 +57,36 @@ def error_map(image_true: np.ndarray, image_test: np.ndarray, kind: str = "abs",
     return pixel_map
 
 
-def _write_heat_map(path: Path, pixel_map: np.ndarray, *, label: str, title: str, vmax: float) -> None:
+#: The PNG figure: its resolution, the height of the map in it, and the widest it may be. A figure sized by the
+#: map's aspect alone asked matplotlib for 1.2 million pixels across (4.96 GiB) for a 16384 x 8 map; capped,
+#: every figure fits in FIGURE_DPI × FIGURE_MAX_WIDTH_IN = 1800 x 660 pixels whatever the aspect ratio.
+FIGURE_DPI = 150
+FIGURE_MAP_HEIGHT_IN = 4.0
+FIGURE_MAX_WIDTH_IN = 12.0
+#: Room for the colour bar and the title around the map, in inches.
+_BAR_WIDTH_IN, _TITLE_HEIGHT_IN = 1.6, 0.4
+#: Map pixels the PNG shows along a side at most (the figure holds no more); larger maps are reduced by block
+#: maxima, so that a single bad pixel still shows. The EXR keeps every pixel.
+MAX_SHOWN_SIDE = 1200
+
+
+def shown_map(pixel_map: np.ndarray, max_side: int = MAX_SHOWN_SIDE) -> np.ndarray:
+    """``pixel_map`` reduced to at most ``max_side`` pixels per side by the maximum of each square block (one
+    block size for both axes keeps the aspect ratio)."""
     height, width = pixel_map.shape
-    figure = Figure(figsize=(4.0 * width / height + 1.6, 4.4), dpi=150, layout="constrained")
+    block = -(-max(height, width) // max_side)  # ceiling division
+    if block == 1:
+        return pixel_map
+    padded = np.pad(pixel_map, ((0, -height % block), (0, -width % block)), constant_values=-np.inf)
+    return padded.reshape(padded.shape[0] // block, block, padded.shape[1] // block, block).max(axis=(1, 3))
+
+
+def _write_heat_map(path: Path, pixel_map: np.ndarray, *, label: str, title: str, vmax: float) -> None:
+    pixel_map = shown_map(pixel_map)
+    height, width = pixel_map.shape
+    map_width = min(FIGURE_MAP_HEIGHT_IN * width / height, FIGURE_MAX_WIDTH_IN - _BAR_WIDTH_IN)
+    figure = Figure(figsize=(map_width + _BAR_WIDTH_IN, FIGURE_MAP_HEIGHT_IN + _TITLE_HEIGHT_IN), dpi=FIGURE_DPI,
+                    layout="constrained")
     FigureCanvasAgg(figure)
     axes = figure.add_subplot()
     shown = axes.imshow(pixel_map, cmap="magma", vmin=0.0, vmax=vmax, interpolation="nearest")
@@ -81,7 +108,9 @@ def write_error_maps(
     """Write ``<name>_<kind>_error.exr`` (one float channel ``Y``) and ``<name>_<kind>_error.png`` per kind.
 
     The PNG shows the map with the magma colour map from 0 (black) to the map's maximum (``"flip"``: to 1) and
-    a labelled colour bar. Every file is written atomically; ``out_dir`` is created if needed.
+    a labelled colour bar, at most :data:`FIGURE_MAX_WIDTH_IN` wide whatever the map's aspect ratio (a map of
+    more than :data:`MAX_SHOWN_SIDE` pixels a side is shown by its block maxima). Every file is written
+    atomically; ``out_dir`` is created if needed.
 
     Parameters
     ----------
