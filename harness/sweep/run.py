@@ -25,6 +25,7 @@ import numpy as np
 from harness.metrics import compare, standard_masks
 from harness.scene import load_scene
 from harness.scene import model as m
+from harness.scene.energy import energy_conserving
 from harness.sweep import MASKS, METRICS
 from harness.sweep.config import BASELINE, Config, Preset, preset
 
@@ -73,24 +74,6 @@ def reference_scene(scene: m.Scene) -> tuple[m.Scene, list[str]]:
     return dataclasses.replace(scene, objects=tuple(objects)), notes
 
 
-def energy_conserving(scene: m.Scene) -> tuple[m.Scene, list[str]]:
-    """``scene`` with kd and ks of each material scaled down where kd + ks > 1 in a channel, and notes.
-
-    Path mode's normalized BSDF needs kd + ks <= 1; the local model does not.
-    """
-    materials, notes = {}, []
-    for name, mat in scene.materials.items():
-        total = max(d + s for d, s in zip(mat.kd, mat.ks, strict=True))
-        if total > 1:
-            mat = dataclasses.replace(mat, kd=tuple(d / total for d in mat.kd),
-                                      ks=tuple(s / total for s in mat.ks))
-            notes.append(f"path mode: material {name!r} has kd + ks = {total:g} > 1, so its kd and ks are "
-                         f"divided by {total:g} (the normalized BSDF must conserve energy), in the configs "
-                         f"and their reference alike.")
-        materials[name] = mat
-    return dataclasses.replace(scene, materials=materials), notes
-
-
 def with_scale(scene: m.Scene, scale: float) -> m.Scene:
     """``scene`` rendered at ``scale`` times its resolution (whole pixels, at least 1)."""
     if scale == 1:
@@ -126,8 +109,8 @@ class References:
         #: What the raster configs are compared with, in a few words.
         self.description = (f"mesh truth (tessellation {REFERENCE_TESSELLATION})" if self.notes
                             else "analytic truth")
-        self.path_scene, path_notes = energy_conserving(self.truth_scene)
-        self.path_notes = path_notes
+        self.path_scene, scales = energy_conserving(self.truth_scene)
+        self.path_notes = [f"path mode: {s.describe()}, in the configs and their reference alike." for s in scales]
         self.path_reference_spp = path_reference_spp
         self._truth: dict[float, tuple] = {}
         self._path: dict[float, object] = {}
