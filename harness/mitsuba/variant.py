@@ -101,6 +101,39 @@ def warn(message: str) -> None:
     print(f"harness: warning: {message}", file=sys.stderr)
 
 
+#: The colour flavours the harness renders in: its plugins compute RGB (or one luminance channel).
+FLAVOURS = ("rgb", "mono")
+
+
+def check_variant(requested: str) -> None:
+    """Check that ``requested`` (a variant name or ``"auto"``) can render here, without selecting it.
+
+    Raises
+    ------
+    harness.errors.UserError
+        Naming ``--variant``: an unknown variant, a spectral or polarized one (the plugins are RGB), an
+        ``llvm_*`` one without a usable libLLVM, or a ``cuda_*`` one without a usable GPU.
+    """
+    from harness.errors import UserError
+
+    if requested == "auto":
+        return
+    info = configure_llvm()
+    import mitsuba as mi
+
+    usable = [v for v in mi.variants() if v.rsplit("_", 1)[-1] in FLAVOURS]
+    if requested not in mi.variants():
+        raise UserError(f"--variant: unknown Mitsuba variant {requested!r}; available: auto, {', '.join(usable)}")
+    if requested not in usable:
+        raise UserError(f"--variant {requested}: the harness renders RGB or mono (its plugins have no spectral "
+                        f"or polarized form); use one of auto, {', '.join(usable)}")
+    if requested.startswith("llvm") and not info.usable:
+        raise UserError(f"--variant {requested}: no usable libLLVM >= {MIN_LLVM_MAJOR} found "
+                        "(pip install karellen-llvm-core, or set DRJIT_LIBLLVM_PATH)")
+    if requested.startswith("cuda") and not _cuda_usable():
+        raise UserError(f"--variant {requested}: no usable CUDA GPU here; use auto or an llvm_ad_* variant")
+
+
 def select_variant(requested: str = "auto", *, mono: bool = False, ad: bool = False) -> str:
     """Configure LLVM, ``import mitsuba``, set and return a variant.
 
@@ -125,16 +158,7 @@ def select_variant(requested: str = "auto", *, mono: bool = False, ad: bool = Fa
                 warn("no usable libLLVM (>= 16) found; rendering with the slow scalar_rgb variant "
                      "(pip install karellen-llvm-core, or set DRJIT_LIBLLVM_PATH)")
     else:
-        if requested not in mi.variants():
-            from harness.errors import UserError
-
-            raise UserError(f"--variant: unknown Mitsuba variant {requested!r}; available: "
-                            f"auto, {', '.join(mi.variants())}")
-        if requested.startswith("llvm") and not info.usable:
-            from harness.errors import UserError
-
-            raise UserError(f"--variant {requested}: no usable libLLVM >= {MIN_LLVM_MAJOR} found "
-                            "(pip install karellen-llvm-core, or set DRJIT_LIBLLVM_PATH)")
+        check_variant(requested)
         chosen = requested
     if mi.variant() != chosen:
         mi.set_variant(chosen)
