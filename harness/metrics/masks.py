@@ -8,6 +8,7 @@ worse, integral but wrong (the mean of ids 0 and 2 is 1). All masks are boolean 
 
 from __future__ import annotations
 
+import re
 from collections.abc import Iterable, Mapping
 
 import numpy as np
@@ -135,6 +136,18 @@ def _has(aovs: Mapping[str, np.ndarray], *names: str) -> bool:
     except KeyError:
         return False
     return True
+
+
+#: The names :func:`standard_masks` may return (``object_<id>`` for each object id), and ``all``, the whole
+#: image, which :func:`harness.metrics.compare` always reports.
+MASK_NAMES = ("all", "covered", "background", "silhouette_band", "interior", "object_<id>", "highlight", "shadowed")
+
+
+def is_mask_name(name: str) -> bool:
+    """Whether ``name`` is one of :data:`MASK_NAMES` (``object_<id>`` for any id >= 1)."""
+    if name in MASK_NAMES:
+        return name != "object_<id>"
+    return re.fullmatch(r"object_[1-9][0-9]*", name) is not None
 
 
 def standard_masks(
