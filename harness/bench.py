@@ -2,7 +2,8 @@
 because these machines are noisy; absolute times are printed beside them for context only.
 
 Times are the median of ``repeats`` renders after one warm-up render (which compiles the kernels and is
-reported separately as ``compile_s``).
+reported separately as ``compile_s``). Benchmarks report; they do not judge: ``harness bench`` exits 0
+whatever the numbers (a design goal such as :func:`bench_mitsuba`'s 1.25× is printed beside them).
 """
 
 from __future__ import annotations
@@ -73,7 +74,9 @@ def bench_mitsuba(*, size: int = 512, repeats: int = 5, variant: str = "auto") -
 
     Ratios: ``bsdf`` = direct+phong / direct+diffuse (our BSDF vs the built-in ``diffuse``);
     ``emitter`` = direct+phong+phong_point / direct+phong; ``integrator`` =
-    phong_integrator / direct (both with our BSDF and light). Target: each within 1.25×.
+    phong_integrator / direct (both with our BSDF and light). ``goal_ratio``: the design goal, each within
+    1.25×; it is reported beside each ratio, not checked (``harness bench`` exits 0 whatever the ratios, since
+    timings on a shared machine vary from run to run).
     ``integrator_with_aovs`` is informative: the AOVs are extra output the built-in does not write.
     """
     import drjit as dr
@@ -99,7 +102,7 @@ def bench_mitsuba(*, size: int = 512, repeats: int = 5, variant: str = "auto") -
         "integrator": t["phong_integrator+phong+phong_point"] / t["direct+phong+phong_point"],
         "integrator_with_aovs": t["phong_integrator+aovs"] / t["direct+phong+phong_point"],
     }
-    return {"variant": chosen, "size": size, "cases": cases, "ratios": ratios, "target_ratio": 1.25}
+    return {"variant": chosen, "size": size, "cases": cases, "ratios": ratios, "goal_ratio": 1.25}
 
 
 def bench_raster(triangles=(1_000, 10_000, 100_000, 1_000_000), sizes=(512, 1024),

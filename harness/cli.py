@@ -8,10 +8,12 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from pathlib import Path
 
 from harness.errors import UserError
+from harness.paths import check_output_dir, check_output_file
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
 
@@ -26,6 +28,58 @@ class _Parser(argparse.ArgumentParser):
 #: :func:`table`, :class:`harness.errors.UserError`, ``EXIT_*``.
 COMMAND_MODULES: tuple[str, ...] = ("harness.sweep.cli", "harness.plan", "harness.export", "harness.validate",
                                    "harness.stability.cli", "harness.inverse.cli")
+
+
+def int_option(option: str, lo: int | None = None, hi: int | None = None, *, integral_float: bool = False):
+    """An argparse ``type``: an integer within [``lo``, ``hi``], else a UserError naming ``option``.
+
+    ``integral_float`` also takes an integral number written as a float (``1e3``, ``1e5``), as help texts
+    write large counts.
+    """
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            value = None
+            if integral_float:
+                try:
+                    number = float(text)
+                except ValueError:
+                    number = math.nan
+                if math.isfinite(number) and number.is_integer():
+                    value = int(number)
+        if value is None:
+            kind = "an integer (e.g. 1000 or 1e3)" if integral_float else "an integer"
+            raise UserError(f"{option}: expected {kind}, got {text!r}")
+        if lo is not None and value < lo:
+            raise UserError(f"{option}: must be >= {lo}, got {value}")
+        if hi is not None and value > hi:
+            raise UserError(f"{option}: must be <= {hi}, got {value}")
+        return value
+
+    return parse
+
+
+def float_option(option: str, lo: float | None = None, *, lo_open: bool = False):
+    """An argparse ``type``: a finite number >= ``lo`` (> ``lo`` with ``lo_open``), else a UserError naming
+    ``option``."""
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise UserError(f"{option}: expected a number, got {text!r}") from None
+        if not math.isfinite(value):
+            raise UserError(f"{option}: must be a finite number, got {text}")
+        if lo is not None and (value <= lo if lo_open else value < lo):
+            raise UserError(f"{option}: must be {'>' if lo_open else '>='} {lo:g}, got {value:g}")
+        return value
+
+    return parse
+
+
+def plural(count: int, noun: str) -> str:
+    """``1 problem``, ``2 problems``."""
+    return f"{count} {noun}" if count == 1 else f"{count} {noun}s"
 
 
 def _print_json(data) -> None:
@@ -89,26 +143,109 @@ def cmd_doctor(args) -> int:
 
 # -- render ---------------------------------------------------------------------------------------------------
 
+#: ``render``'s options of each backend: dest -> (flag, default). Their argparse default is None, so that an
+#: option of the other backend is refused instead of silently ignored; the defaults are filled in here.
+MITSUBA_OPTIONS = {"geometry": ("--geometry", "analytic"), "mode": ("--mode", "phong"), "spp": ("--spp", 1),
+                   "variant": ("--variant", "auto"), "energy": ("--energy", "scale")}
+RASTER_OPTIONS = {"shading": ("--shading", "phong"), "interp": ("--interp", "screen"), "ssaa": ("--ssaa", 1),
+                  "dtype": ("--dtype", "float32")}
+
+
+def _backend_options(args) -> set[str]:
+    """Refuse the other backend's options and fill in the defaults of this one's; returns the flags given."""
+    own, other = (MITSUBA_OPTIONS, RASTER_OPTIONS) if args.backend == "mitsuba" else (RASTER_OPTIONS,
+                                                                                       MITSUBA_OPTIONS)
+    foreign = [flag for dest, (flag, _) in other.items() if getattr(args, dest) is not None]
+    if foreign:
+        backend = "raster" if args.backend == "mitsuba" else "mitsuba"
+        raise UserError(f"{foreign[0]}: a {backend} option; it does not apply to --backend {args.backend}")
+    given = {flag for dest, (flag, _) in own.items() if getattr(args, dest) is not None}
+    for dest, (_, default) in own.items():
+        if getattr(args, dest) is None:
+            setattr(args, dest, default)
+    return given
+
+
+def check_mode_options(mode: str, spp: int, energy_given: bool) -> None:
+    """``--spp`` and ``--energy`` against ``--mode`` (render and refs build), before anything is rendered."""
+    if mode == "phong" and spp != 1:
+        raise UserError(f"--spp: --mode phong takes one deterministic sample at each pixel centre, got {spp}; "
+                        "more samples need --mode path")
+    if mode == "phong" and energy_given:
+        raise UserError("--energy: applies to --mode path only (the local model takes any kd + ks)")
+
+
+def path_energy(scene, policy: str):
+    """``scene`` as path mode renders it (:func:`harness.scene.energy.energy_conserving`) and its scalings.
+
+    ``policy="scale"`` says each scaling in one line on stderr; ``"error"`` refuses the first one.
+    """
+    from harness.scene.energy import energy_conserving
+
+    scaled, scales = energy_conserving(scene)
+    if scales and policy == "error":
+        first = scales[0]
+        raise UserError(f"{scene.file}: materials.{first.material}: kd + ks = {first.factor:g} > 1 in channel "
+                        f"{first.channel}; path mode's normalized BSDF needs <= 1 (--energy scale divides kd "
+                        f"and ks by {first.factor:g})")
+    for scale in scales:
+        print(f"harness: {scale.describe(str(scene.file))}", file=sys.stderr)
+    return scaled, scales
+
+
+def _first_colour(scene) -> tuple[str, tuple] | None:
+    """The key and value of the first colour of ``scene`` that is not grey, or None."""
+    colours = [("ambient.intensity", scene.ambient)]
+    for name, mat in scene.materials.items():
+        colours += [(f"materials.{name}.{k}", getattr(mat, k)) for k in ("ka", "kd", "ks")]
+    colours += [(f"lights[{i}].intensity", light.intensity) for i, light in enumerate(scene.lights)]
+    return next(((key, value) for key, value in colours if len(set(value)) > 1), None)
+
+
+def warn_mono(scene, variant: str) -> None:
+    """One line on stderr when a mono variant would render a scene with colours (they come out grey)."""
+    if not variant.endswith("_mono"):
+        return
+    colour = _first_colour(scene)
+    if colour:
+        print(f"harness: warning: --variant {variant} renders one luminance channel, so {scene.file}'s colours "
+              f"come out grey ({colour[0]} = {list(colour[1])}, and any other)", file=sys.stderr)
+
+
 def _write_render(out: Path, rgb, aovs, metadata: dict) -> None:
     from harness.imageio import write_exr_image, write_png_preview
 
     out.parent.mkdir(parents=True, exist_ok=True)
-    write_exr_image(out, rgb, aovs, metadata={k: str(v) for k, v in metadata.items()})
+    write_exr_image(out, rgb, aovs, metadata={k: json.dumps(v) if isinstance(v, dict) else str(v)
+                                              for k, v in metadata.items()})
     write_png_preview(out.with_suffix(".png"), rgb)
 
 
 def cmd_render(args) -> int:
-    from harness.scene import load_scene
+    from harness.export import resolve_scene
 
-    if Path(args.out).suffix.lower() != ".exr":
+    given = _backend_options(args)
+    out = Path(args.out)
+    if out.suffix.lower() != ".exr":
         raise UserError(f"--out: must end in .exr, got {args.out}")
-    scene = load_scene(args.scene)  # validates before anything is written
+    check_output_file(out)
+    check_output_file(out.with_suffix(".png"), "--out (its PNG preview)")
+    if args.backend == "mitsuba":
+        from harness.mitsuba.variant import check_variant
+
+        check_mode_options(args.mode, args.spp, "--energy" in given)
+        check_variant(args.variant)
+    scene = resolve_scene(args.scene)  # validates before anything is written
     if args.backend == "mitsuba":
         from harness.mitsuba.render import render_scene
 
-        result = render_scene(scene, geometry=args.geometry, mode=args.mode, spp=args.spp, variant=args.variant)
-        meta = {"backend": "mitsuba", "variant": result.variant, "render_s": f"{result.render_s:.6f}",
-                **result.params}
+        warn_mono(scene, args.variant)
+        rendered, scales = path_energy(scene, args.energy) if args.mode == "path" else (scene, [])
+        result = render_scene(rendered, geometry=args.geometry, mode=args.mode, spp=args.spp,
+                              variant=args.variant)
+        meta = {"backend": "mitsuba", "variant": result.variant, "render_s": result.render_s, **result.params}
+        if args.mode == "path":
+            meta["energy"] = {s.material: s.factor for s in scales}
         rgb, aovs, seconds = result.rgb, result.aovs, result.render_s
     else:
         from harness.raster import render
@@ -116,14 +253,14 @@ def cmd_render(args) -> int:
         result = render(scene, shading=args.shading, interp=args.interp, ssaa=args.ssaa, dtype=args.dtype)
         seconds = sum(result.timings.values()) if getattr(result, "timings", None) else float("nan")
         meta = {"backend": "raster", "shading": args.shading, "interp": args.interp, "ssaa": args.ssaa,
-                "dtype": args.dtype, "render_s": f"{seconds:.6f}"}
+                "dtype": args.dtype, "render_s": seconds}
         rgb, aovs = result.rgb, result.aovs
     meta["scene_hash"] = scene.content_hash()
-    _write_render(Path(args.out), rgb, aovs, meta)
+    _write_render(out, rgb, aovs, {**meta, "render_s": f"{seconds:.6f}"})
     if args.json:
-        _print_json({"out": args.out, "preview": str(Path(args.out).with_suffix(".png")), **meta})
+        _print_json({"out": args.out, "preview": str(out.with_suffix(".png")), **meta})
     else:
-        print(f"wrote {args.out} and {Path(args.out).with_suffix('.png')} ({seconds * 1e3:.1f} ms)")
+        print(f"wrote {args.out} and {out.with_suffix('.png')} ({seconds * 1e3:.1f} ms)")
     return EXIT_OK
 
 
@@ -138,12 +275,12 @@ def canonical_scene_paths() -> list[Path]:
     return [root / f"{name}.toml" for name in CANONICAL_SCENES]
 
 
-def _scene_args(paths: list[str]) -> list[str]:
-    if paths:
-        for p in paths:
-            if not Path(p).is_file():
-                raise UserError(f"{p}: no such scene file")
-        return paths
+def _scene_args(specs: list[str]) -> list[str]:
+    """Scene files (or names of bundled scenes) as paths; the canonical scenes when none are given."""
+    from harness.export import scene_path
+
+    if specs:
+        return [str(scene_path(spec)) for spec in specs]
     return [str(p.relative_to(Path.cwd())) if p.is_relative_to(Path.cwd()) else str(p)
             for p in canonical_scene_paths()]
 
@@ -153,13 +290,24 @@ def cmd_refs_build(args) -> int:
 
     from harness import refs
     from harness.executors import WorkerLostError
+    from harness.mitsuba.variant import check_variant
     from harness.scene import load_scene
 
+    energy_given = args.energy is not None
+    energy = args.energy or "scale"
+    check_mode_options(args.mode, args.spp, energy_given)
+    check_variant(args.variant)
+    refs.check_executor(args.executor, args.scheduler, args.workers)
+    check_output_dir(args.out)
     scenes = _scene_args(args.scenes)
-    for s in scenes:
-        load_scene(s)  # every scene valid before the first render
     geometries = ("analytic", "mesh") if args.geometry == "both" else (args.geometry,)
     items = refs.plan(scenes, geometries=geometries, mode=args.mode, spp=args.spp)
+    refs.check_keys(items)
+    for s in scenes:  # every scene valid before the first render
+        scene = load_scene(s)
+        warn_mono(scene, args.variant)
+        if args.mode == "path":
+            path_energy(scene, energy)
     with Progress(disable=args.json or not sys.stderr.isatty(), transient=True) as bar:
         task = bar.add_task("rendering references", total=len(items))
 
@@ -179,7 +327,8 @@ def cmd_refs_build(args) -> int:
     if args.json:
         _print_json({"out": args.out, "items": sorted(manifest["items"])})
     else:
-        print(f"reference set {args.out}: {len(manifest['items'])} items, manifest {Path(args.out) / refs.MANIFEST}")
+        print(f"reference set {args.out}: {plural(len(manifest['items']), 'item')}, manifest "
+              f"{Path(args.out) / refs.MANIFEST}")
     return EXIT_OK
 
 
@@ -192,31 +341,54 @@ def cmd_refs_verify(args) -> int:
         _print_json({"ok": ok, "items": len(manifest.get("items", {})),
                      "problems": [vars(p) for p in problems]})
     elif ok:
-        print(f"{args.set}: {len(manifest['items'])} items, every file present and unchanged")
+        print(f"{args.set}: {plural(len(manifest['items']), 'item')}, every file present and unchanged")
     else:
-        _table(f"{args.set}: {len(problems)} problems", ["file", "problem", "detail"],
+        _table(f"{args.set}: {plural(len(problems), 'problem')}", ["file", "problem", "detail"],
                [[p.file, p.kind, p.detail] for p in problems])
     return EXIT_OK if ok else EXIT_FAILED
 
 
 # -- compare --------------------------------------------------------------------------------------------------
 
-def parse_thresholds(items: list[str]) -> list[tuple[str, str, float]]:
-    """``METRIC=VALUE`` or ``METRIC@MASK=VALUE`` -> (metric, mask, value); the mask defaults to ``all``."""
-    from harness.metrics import METRICS
+def cli_metrics() -> tuple[str, ...]:
+    """The metrics the command line computes: all but ``z_test``, which needs per-pixel variances that no
+    option supplies (call :func:`harness.metrics.z_test` from Python)."""
+    from harness.metrics import DEFAULT_METRICS
+
+    return DEFAULT_METRICS
+
+
+def check_metric(name: str, option: str) -> None:
+    allowed = cli_metrics()
+    if name not in allowed:
+        why = (" (it needs per-pixel variances, which no option supplies; call harness.metrics.z_test from "
+               "Python)" if name == "z_test" else "")
+        raise UserError(f"{option}: unknown metric {name!r}{why}; allowed: {', '.join(allowed)}")
+
+
+def parse_thresholds(items: list[str], option: str = "--fail-above") -> list[tuple[str, str, float]]:
+    """``METRIC=VALUE`` or ``METRIC@MASK=VALUE`` -> (metric, mask, value); the mask defaults to ``all``.
+
+    The value must be finite (a NaN limit never fails, an infinite one always or never), the mask one of
+    :data:`harness.metrics.masks.MASK_NAMES`.
+    """
+    from harness.metrics.masks import MASK_NAMES, is_mask_name
 
     out = []
     for item in items:
         key, sep, value = item.partition("=")
         metric, _, mask = key.partition("@")
         if not sep or not metric:
-            raise UserError(f"--fail-above: expected METRIC=VALUE or METRIC@MASK=VALUE, got {item!r}")
-        if metric not in METRICS:
-            raise UserError(f"--fail-above: unknown metric {metric!r}; allowed: {', '.join(METRICS)}")
+            raise UserError(f"{option}: expected METRIC=VALUE or METRIC@MASK=VALUE, got {item!r}")
+        check_metric(metric, option)
+        if mask and not is_mask_name(mask):
+            raise UserError(f"{option}: {item!r}: unknown mask {mask!r}; masks: {', '.join(MASK_NAMES)}")
         try:
             limit = float(value)
         except ValueError:
-            raise UserError(f"--fail-above: {item!r}: {value!r} is not a number") from None
+            raise UserError(f"{option}: {item!r}: {value!r} is not a number") from None
+        if not math.isfinite(limit):
+            raise UserError(f"{option}: {item!r}: the limit must be a finite number, got {value}")
         out.append((metric, mask or "all", limit))
     return out
 
@@ -237,18 +409,23 @@ def check_thresholds(report: dict, thresholds) -> list[str]:
     return failures
 
 
+def _available(masks) -> str:
+    return ", ".join(["all", *masks])
+
+
 def cmd_compare(args) -> int:
     from harness.imageio import read_image
-    from harness.metrics import DEFAULT_METRICS, METRICS, compare, standard_masks, write_error_maps
+    from harness.metrics import compare, standard_masks, write_error_maps
 
     thresholds = parse_thresholds(args.fail_above)
-    metrics = list(dict.fromkeys(args.metric or list(DEFAULT_METRICS) + [t[0] for t in thresholds]))
+    metrics = list(dict.fromkeys(args.metric or list(cli_metrics()) + [t[0] for t in thresholds]))
     for name in metrics:
-        if name not in METRICS:
-            raise UserError(f"--metric: unknown metric {name!r}; allowed: {', '.join(METRICS)}")
+        check_metric(name, "--metric")
     for path in (args.ref, args.test):
         if not Path(path).is_file():
             raise UserError(f"{path}: no such image file")
+    if args.error_maps:
+        check_output_dir(args.error_maps, "--error-maps")
     ref, ref_aovs = read_image(args.ref)
     test, _ = read_image(args.test)
     if ref.shape != test.shape:
@@ -256,11 +433,12 @@ def cmd_compare(args) -> int:
                         f"{ref.shape[1]}x{ref.shape[0]}")
     try:
         masks = standard_masks(ref_aovs)
-        if args.mask:
-            unknown = [m for m in args.mask if m not in masks and m != "all"]
+        for option, wanted in (("--mask", args.mask or []), ("--fail-above", [t[1] for t in thresholds])):
+            unknown = [m for m in wanted if m not in masks and m != "all"]
             if unknown:
-                raise UserError(f"--mask: {unknown[0]!r} not available from {args.ref}; available: "
-                                f"all, {', '.join(masks)}")
+                raise UserError(f"{option}: {unknown[0]!r} not available from {args.ref}; available: "
+                                f"{_available(masks)}")
+        if args.mask:
             masks = {k: v for k, v in masks.items() if k in args.mask}
         report = compare(ref, test, metrics=metrics, masks=masks)
         if args.error_maps:
@@ -295,14 +473,18 @@ def _fmt(value) -> str:
 
 def cmd_artefacts(args) -> int:
     from harness.analysis.run import run_artefacts
+    from harness.export import scene_path
     from harness.scene import load_scene
 
-    load_scene(args.scene)
+    scene = scene_path(args.scene)
+    check_output_dir(args.out)
+    load_scene(scene)
     kwargs = {}
-    if args.orientations is not None:
-        kwargs["orientations"] = args.orientations
+    for name in ("orientations", "tessellations", "exponents"):
+        if getattr(args, name) is not None:
+            kwargs[name] = getattr(args, name)
     try:
-        result = run_artefacts(args.scene, args.out, shadings=args.shading or ("flat", "gouraud", "phong"),
+        result = run_artefacts(scene, args.out, shadings=args.shading or ("flat", "gouraud", "phong"),
                                progress=None if args.json else (lambda msg: print(msg, file=sys.stderr)),
                                study=not args.no_study, **kwargs)
     except ValueError as exc:
@@ -349,18 +531,17 @@ def cmd_bench_mitsuba(args) -> int:
         return EXIT_OK
     rows = [[name, f"{c['median_s'] * 1e3:.1f}", f"{c['compile_s']:.2f}"] for name, c in result["cases"].items()]
     _table(f"Mitsuba {result['variant']}, {args.size}², median of {args.repeats}", ["case", "ms", "first (s)"], rows)
+    goal = result["goal_ratio"]
     rows = [[k, f"{v:.3f}", "(extra output)" if k.endswith("aovs") else
-             "ok" if v <= result["target_ratio"] else "SLOWER than target"] for k, v in result["ratios"].items()]
-    _table(f"ratios (target <= {result['target_ratio']})", ["ours / built-in", "ratio", "verdict"], rows)
+             f"within {goal}x" if v <= goal else f"over {goal}x"] for k, v in result["ratios"].items()]
+    _table(f"ratios (design goal <= {goal}; informative, not a check)", ["ours / built-in", "ratio",
+                                                                        f"vs {goal}x"], rows)
     return EXIT_OK
 
 
 def cmd_bench_raster(args) -> int:
     from harness.bench import bench_raster
 
-    for name, values in (("--triangles", args.triangles), ("--size", args.size)):
-        if any(v < 1 for v in values or ()):
-            raise UserError(f"{name}: must be >= 1")
     records = bench_raster(args.triangles or (1_000, 10_000, 100_000, 1_000_000), args.size or (512, 1024),
                            args.shading or ("flat", "gouraud", "phong"), repeats=args.repeats,
                            mitsuba=not args.no_mitsuba)
@@ -376,16 +557,10 @@ def cmd_bench_raster(args) -> int:
 
 
 def cmd_bench_plans(args) -> int:
+    from harness.export import parse_size
     from harness.plan import bench_plans
 
-    size = None
-    if args.size:
-        try:
-            w, h = (int(v) for v in args.size.lower().split("x"))
-        except ValueError:
-            raise UserError(f"--size: expected WIDTHxHEIGHT, got {args.size!r}") from None
-        size = (w, h)
-    result = bench_plans(_scene_args(args.scenes), repeats=args.repeats, resolution=size)
+    result = bench_plans(_scene_args(args.scenes), repeats=args.repeats, resolution=parse_size(args.size))
     if args.json:
         _print_json(result)
         return EXIT_OK
@@ -404,6 +579,8 @@ def cmd_bench_refs(args) -> int:
         workers = [int(w) for w in args.workers.split(",")]
     except ValueError:
         raise UserError(f"--workers: expected a comma-separated list of integers, got {args.workers!r}") from None
+    if min(workers) < 1:
+        raise UserError(f"--workers: each count must be >= 1, got {args.workers}")
     result = bench_refs(_scene_args(args.scenes), workers=workers, executor=args.executor,
                         scheduler=args.scheduler, repeat=args.repeat)
     if args.json:
@@ -419,7 +596,17 @@ def cmd_bench_refs(args) -> int:
 
 # -- parser ---------------------------------------------------------------------------------------------------
 
+ENERGY_POLICIES = ("scale", "error")
+#: ``--ssaa``: K × K samples per pixel, at most 16 × 16. The time grows with K² (a 512² image at K = 16 takes
+#: 17 s and 0.5 GB on 2 cores); K = 1000 at 160 x 120 would be 1.9·10¹⁰ samples.
+MAX_SSAA = 16
+#: The largest side of a square ``bench`` image: :data:`harness.scene.load.MAX_PIXELS` is 4096².
+MAX_SQUARE_SIDE = 4096
+
+
 def build_parser() -> argparse.ArgumentParser:
+    from harness.scene.load import MAX_TRIANGLES
+
     p = _Parser(prog="harness", description=__doc__.split("\n")[0])
     sub = p.add_subparsers(dest="verb", required=True, parser_class=_Parser)
 
@@ -429,35 +616,45 @@ def build_parser() -> argparse.ArgumentParser:
     d.set_defaults(func=cmd_doctor)
 
     r = sub.add_parser("render", help="render a scene to EXR (+ PNG preview)")
-    r.add_argument("scene")
+    # The backends' options default to None (MITSUBA_OPTIONS, RASTER_OPTIONS hold the defaults): one given
+    # for the other backend is refused.
+    r.add_argument("scene", help="scene file or bundled scene name")
     r.add_argument("--backend", choices=("mitsuba", "raster"), default="mitsuba")
     r.add_argument("--out", required=True)
-    r.add_argument("--geometry", choices=("analytic", "mesh"), default="analytic",
-                   help="mitsuba: exact analytic shapes (truth) or the rasterizer's triangulation")
-    r.add_argument("--mode", choices=("phong", "path"), default="phong")
-    r.add_argument("--spp", type=int, default=1)
-    r.add_argument("--variant", default="auto")
-    r.add_argument("--shading", choices=("flat", "gouraud", "phong"), default="phong")
-    r.add_argument("--interp", choices=("screen", "perspective"), default="screen",
-                   help="raster: screen-space (the seed's scanline formulas) or perspective-correct interpolation")
-    r.add_argument("--ssaa", type=int, default=1)
-    r.add_argument("--dtype", choices=("float32", "float64"), default="float32")
+    r.add_argument("--geometry", choices=("analytic", "mesh"),
+                   help="mitsuba: exact analytic shapes (truth, the default) or the rasterizer's triangulation")
+    r.add_argument("--mode", choices=("phong", "path"), help="mitsuba: the local model (default) or path tracing")
+    r.add_argument("--spp", type=int_option("--spp", 1), help="mitsuba, path mode: samples per pixel (default 1)")
+    r.add_argument("--variant", help="mitsuba: a Mitsuba RGB or mono variant (default auto)")
+    r.add_argument("--energy", choices=ENERGY_POLICIES,
+                   help="mitsuba, path mode: a material with kd + ks > 1 is scaled down to 1 (scale, the "
+                        "default; said on stderr) or refused (error)")
+    r.add_argument("--shading", choices=("flat", "gouraud", "phong"), help="raster (default phong)")
+    r.add_argument("--interp", choices=("screen", "perspective"),
+                   help="raster: screen-space (the seed's scanline formulas, the default) or perspective-correct "
+                        "interpolation")
+    r.add_argument("--ssaa", type=int_option("--ssaa", 1, MAX_SSAA),
+                   help="raster: K x K samples per pixel (default 1)")
+    r.add_argument("--dtype", choices=("float32", "float64"), help="raster (default float32)")
     r.add_argument("--json", action="store_true")
     r.set_defaults(func=cmd_render)
 
     refs = sub.add_parser("refs", help="reference sets").add_subparsers(dest="noun", required=True,
                                                                        parser_class=_Parser)
     b = refs.add_parser("build", help="render (or resume) a reference set")
-    b.add_argument("scenes", nargs="*", help="scene files (default: the canonical scenes)")
+    b.add_argument("scenes", nargs="*", help="scene files or bundled scene names (default: the canonical scenes)")
     b.add_argument("--out", required=True)
     b.add_argument("--geometry", choices=("analytic", "mesh", "both"), default="both")
     b.add_argument("--mode", choices=("phong", "path"), default="phong")
-    b.add_argument("--spp", type=int, default=1)
+    b.add_argument("--spp", type=int_option("--spp", 1), default=1, help="samples per pixel (path mode)")
     b.add_argument("--variant", default="auto")
-    b.add_argument("--workers", type=int, default=1)
+    b.add_argument("--energy", choices=ENERGY_POLICIES,
+                   help="path mode: scale materials with kd + ks > 1 down (default) or refuse them")
+    b.add_argument("--workers", type=int_option("--workers", 1), default=1)
     b.add_argument("--executor", choices=("local", "dask"), default="local")
     b.add_argument("--scheduler", default=None, help="dask scheduler address (default: a LocalCluster)")
-    b.add_argument("--attempts", type=int, default=3, help="renders of an item whose worker dies before giving up")
+    b.add_argument("--attempts", type=int_option("--attempts", 1), default=3,
+                   help="renders of an item whose worker dies before giving up")
     b.add_argument("--json", action="store_true")
     b.set_defaults(func=cmd_refs_build)
     v = refs.add_parser("verify", help="check a reference set against its manifest")
@@ -482,10 +679,16 @@ def build_parser() -> argparse.ArgumentParser:
     dm.set_defaults(func=cmd_demo)
 
     a = sub.add_parser("artefacts", help="Mach bands, highlights and flat-shading errors of a scene")
-    a.add_argument("scene")
+    a.add_argument("scene", help="scene file or bundled scene name")
     a.add_argument("--out", required=True, help="folder for artefacts.json and the figures")
     a.add_argument("--shading", action="append", choices=("flat", "gouraud", "phong"))
-    a.add_argument("--orientations", type=int, default=None, help="sphere rotations averaged in the highlight sweep")
+    a.add_argument("--orientations", type=int_option("--orientations", 1), default=None,
+                   help="sphere rotations averaged in the highlight sweep")
+    a.add_argument("--tessellation", dest="tessellations", type=int_option("--tessellation", 3, 4096),
+                   action="append", help="tessellations of the highlight sweep (repeatable; default 4 to 64)")
+    a.add_argument("--exponent", dest="exponents", type=float_option("--exponent", 0.0, lo_open=True),
+                   action="append", help="specular exponents n of the highlight sweep (repeatable; default 10, "
+                                         "30, 100, 300)")
     a.add_argument("--no-study", action="store_true", help="skip the scene-independent flat-assumption study")
     a.add_argument("--json", action="store_true")
     a.set_defaults(func=cmd_artefacts)
@@ -493,31 +696,33 @@ def build_parser() -> argparse.ArgumentParser:
     bench = sub.add_parser("bench", help="benchmarks (ratios against a baseline of the same run)").add_subparsers(
         dest="noun", required=True, parser_class=_Parser)
     bm = bench.add_parser("mitsuba", help="our BSDF / emitter / integrator vs Mitsuba's built-ins")
-    bm.add_argument("--size", type=int, default=512)
-    bm.add_argument("--repeats", type=int, default=5)
+    bm.add_argument("--size", type=int_option("--size", 1, MAX_SQUARE_SIDE), default=512, help="image side")
+    bm.add_argument("--repeats", type=int_option("--repeats", 1), default=5)
     bm.add_argument("--variant", default="auto")
     bm.add_argument("--json", action="store_true")
     bm.set_defaults(func=cmd_bench_mitsuba)
     bra = bench.add_parser("raster", help="rasterizer ms/frame and triangles/s beside Mitsuba on the same mesh")
-    bra.add_argument("--triangles", type=int, action="append", help="(repeatable; default 1e3, 1e4, 1e5, 1e6)")
-    bra.add_argument("--size", type=int, action="append", help="image side (repeatable; default 512, 1024)")
+    bra.add_argument("--triangles", type=int_option("--triangles", 1, MAX_TRIANGLES, integral_float=True),
+                     action="append", help="(repeatable; default 1e3, 1e4, 1e5, 1e6)")
+    bra.add_argument("--size", type=int_option("--size", 1, MAX_SQUARE_SIDE), action="append",
+                     help="image side (repeatable; default 512, 1024)")
     bra.add_argument("--shading", action="append", choices=("flat", "gouraud", "phong"))
-    bra.add_argument("--repeats", type=int, default=5)
+    bra.add_argument("--repeats", type=int_option("--repeats", 1), default=5)
     bra.add_argument("--no-mitsuba", action="store_true", help="skip the Mitsuba column")
     bra.add_argument("--json", action="store_true")
     bra.set_defaults(func=cmd_bench_raster)
     bp = bench.add_parser("plans", help="time saved by each scene's minimal render plan against modelling everything")
-    bp.add_argument("scenes", nargs="*", help="scene files (default: the canonical scenes)")
-    bp.add_argument("--repeats", type=int, default=5)
+    bp.add_argument("scenes", nargs="*", help="scene files or bundled scene names (default: the canonical scenes)")
+    bp.add_argument("--repeats", type=int_option("--repeats", 1), default=5)
     bp.add_argument("--size", default="320x240", help="render size WIDTHxHEIGHT (default 320x240)")
     bp.add_argument("--json", action="store_true")
     bp.set_defaults(func=cmd_bench_plans)
     br = bench.add_parser("refs", help="reference-set build speed for 1, 2, … workers")
-    br.add_argument("scenes", nargs="*", help="scene files (default: the canonical scenes)")
+    br.add_argument("scenes", nargs="*", help="scene files or bundled scene names (default: the canonical scenes)")
     br.add_argument("--workers", default="1,2")
     br.add_argument("--executor", choices=("local", "dask"), default="local")
     br.add_argument("--scheduler", default=None)
-    br.add_argument("--repeat", type=int, default=1)
+    br.add_argument("--repeat", type=int_option("--repeat", 1), default=1)
     br.add_argument("--json", action="store_true")
     br.set_defaults(func=cmd_bench_refs)
     import importlib

@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from harness.imageio import write_exr_image, write_png_preview
-from harness.refs import write_json_atomic
+from harness.refs import Item, write_json_atomic
 
 SHADINGS = ("flat", "gouraud", "phong")
 #: The metrics the report shows per scene (all of them are in metrics.json).
@@ -114,7 +114,7 @@ def render_and_compare(out: Path, ref_dir: Path, scenes: list[str], stages: Stag
     report_scenes, summary_rows = [], []
     for scene_file in scenes:
         scene = load_scene(scene_file)
-        stem = Path(scene_file).stem
+        stem = Item(scene_file).key  # the reference set's file name, which also names this scene's folders
         reference, ref_aovs = read_image(ref_dir / f"{stem}.exr")
         masks = standard_masks(ref_aovs)
         render_dir, compare_dir = out / "renders" / stem, out / "compare" / stem

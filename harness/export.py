@@ -30,6 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from harness.errors import UserError
+from harness.paths import check_output_dir, safe_name
 from harness.scene import model as m
 
 FORMATS = ("obj", "ply", "json")
@@ -67,49 +68,75 @@ SHADING_RULES = {
 
 # -- scenes by name or path, and resolution overrides --------------------------------------------------------
 
+def scene_path(spec: str | Path) -> Path:
+    """The scene file ``spec`` names: a TOML path, or the name of a scene in the ``scenes/`` folder (``teapot``).
+
+    Every verb that takes a scene resolves it here, so that each accepts both.
+
+    Raises
+    ------
+    harness.errors.UserError
+        If ``spec`` is neither an existing file nor the name of a bundled scene.
+    """
+    from harness.cli import canonical_scene_paths
+
+    path = Path(spec)
+    if path.is_file():
+        return path
+    bundled = {p.stem: p for p in sorted(canonical_scene_paths()[0].parent.glob("*.toml"))}
+    if str(spec) in bundled:
+        found = bundled[str(spec)]
+        return found.relative_to(Path.cwd()) if found.is_relative_to(Path.cwd()) else found
+    raise UserError(f"{spec}: no such scene file, nor a bundled scene ({', '.join(bundled)})")
+
+
 def resolve_scene(spec: str | Path | m.Scene) -> m.Scene:
-    """A scene from a TOML path, the name of a scene in the ``scenes/`` folder (``teapot``), or a Scene.
+    """A scene from a TOML path, the name of a bundled scene (:func:`scene_path`), or a Scene.
 
     Raises
     ------
     harness.errors.UserError
         If ``spec`` is neither an existing file nor the name of a bundled scene (or the file is invalid).
     """
-    from harness.cli import canonical_scene_paths
     from harness.scene import load_scene
 
     if isinstance(spec, m.Scene):
         return spec
-    path = Path(spec)
-    if path.is_file():
-        return load_scene(path)
-    bundled = {p.stem: p for p in sorted(canonical_scene_paths()[0].parent.glob("*.toml"))}
-    if str(spec) in bundled:
-        return load_scene(bundled[str(spec)])
-    raise UserError(f"{spec}: no such scene file, nor a bundled scene ({', '.join(bundled)})")
+    return load_scene(scene_path(spec))
 
 
-def parse_size(text: str) -> tuple[int, int]:
-    """``"64x48"`` -> (64, 48).
+def parse_size(text: str, option: str = "--size") -> tuple[int, int]:
+    """``"64x48"`` -> (64, 48), within the scene format's caps (:func:`harness.scene.load.check_resolution`).
 
     Raises
     ------
     harness.errors.UserError
-        Unless the text is WIDTHxHEIGHT with positive integers.
+        Naming ``option`` unless the text is WIDTHxHEIGHT with positive integers within the caps.
     """
+    from harness.scene.load import check_resolution
+
     match = re.fullmatch(r"\s*(\d+)\s*[xX×]\s*(\d+)\s*", text)
     if not match or int(match[1]) < 1 or int(match[2]) < 1:
-        raise UserError(f"--size: expected WIDTHxHEIGHT with positive integers (e.g. 64x48), got {text!r}")
-    return int(match[1]), int(match[2])
+        raise UserError(f"{option}: expected WIDTHxHEIGHT with positive integers (e.g. 64x48), got {text!r}")
+    width, height = int(match[1]), int(match[2])
+    too_large = check_resolution(width, height)
+    if too_large:
+        raise UserError(f"{option}: {too_large}")
+    return width, height
 
 
 def with_size(scene: m.Scene, size: tuple[int, int] | None) -> m.Scene:
     """``scene`` with its camera's resolution replaced (the field of view along the width is kept)."""
     if size is None:
         return scene
+    from harness.scene.load import check_resolution
+
     width, height = size
     if width < 1 or height < 1:
         raise ValueError(f"size: width and height must be >= 1, got {size}")
+    too_large = check_resolution(width, height)
+    if too_large:
+        raise ValueError(f"size: {too_large}")
     camera = dataclasses.replace(scene.camera, width=int(width), height=int(height))
     return dataclasses.replace(scene, camera=camera)
 
@@ -232,10 +259,6 @@ def json_mesh(mesh) -> dict:
             "triangles": mesh.faces.tolist()}
 
 
-def _safe_name(name: str) -> str:
-    return re.sub(r"[^A-Za-z0-9_.-]", "_", name)
-
-
 def export_scene(scene: m.Scene, out_dir: str | Path, *, formats=FORMATS) -> Path:
     """Write ``scene.json`` and the meshes of ``scene`` in ``formats`` into ``out_dir``; return the first.
 
@@ -264,7 +287,7 @@ def export_scene(scene: m.Scene, out_dir: str | Path, *, formats=FORMATS) -> Pat
     objects = []
     for obj in scene.objects:
         mesh = obj.triangulate()
-        stem = f"{obj.index:02d}_{_safe_name(obj.name)}"
+        stem = f"{obj.index:02d}_{safe_name(obj.name)}"
         files = {}
         for fmt in formats:
             path = out / MESH_DIR / f"{stem}.{fmt}"
@@ -299,7 +322,9 @@ def export_scene(scene: m.Scene, out_dir: str | Path, *, formats=FORMATS) -> Pat
 def cmd_export(args) -> int:
     from harness.cli import EXIT_OK, print_json
 
-    scene = with_size(resolve_scene(args.scene), parse_size(args.size) if args.size else None)
+    size = parse_size(args.size) if args.size else None
+    check_output_dir(args.out)
+    scene = with_size(resolve_scene(args.scene), size)
     formats = FORMATS if args.format == "all" else (args.format,)
     path = export_scene(scene, args.out, formats=formats)
     if args.json:

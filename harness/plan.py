@@ -592,7 +592,7 @@ def bench_plans(scenes: Iterable[str | Path | m.Scene], *, repeats: int = 5,
 def add_commands(subparsers, parser_class) -> None:
     """``harness plan [SCENE ...]``: each scene's minimal plan per backend, and why."""
     p = subparsers.add_parser("plan", help="what a minimal render of each scene models, per backend, and why")
-    p.add_argument("scenes", nargs="*", help="scene files (default: the canonical scenes)")
+    p.add_argument("scenes", nargs="*", help="scene files or bundled scene names (default: the canonical scenes)")
     p.add_argument("--backend", action="append", choices=BACKENDS, help="(repeatable; default: both)")
     p.add_argument("--geometry", choices=GEOMETRIES, default="analytic", help="Mitsuba's surfaces")
     p.add_argument("--json", action="store_true")
@@ -601,13 +601,9 @@ def add_commands(subparsers, parser_class) -> None:
 
 def _cmd_plan(args) -> int:
     from harness.cli import EXIT_OK, canonical_scene_paths, print_json, table
-    from harness.errors import UserError
-    from harness.scene import load_scene
+    from harness.export import resolve_scene
 
-    for path in args.scenes:
-        if not Path(path).is_file():
-            raise UserError(f"{path}: no such scene file")
-    scenes = [load_scene(p) for p in (args.scenes or canonical_scene_paths())]
+    scenes = [resolve_scene(p) for p in (args.scenes or canonical_scene_paths())]
     backends = args.backend or list(BACKENDS)
     plans = {s.name: {b: derive_plan(s, b, geometry=args.geometry if b == "mitsuba" else None)
                       for b in backends} for s in scenes}

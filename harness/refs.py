@@ -40,6 +40,7 @@ from pathlib import Path
 
 from harness.errors import UserError
 from harness.executors import ATTEMPTS
+from harness.paths import safe_name
 
 MANIFEST = "manifest.json"
 ITEMS_DIR = ".items"
@@ -60,7 +61,7 @@ class Item:
     @property
     def key(self) -> str:
         """The item's file names: the scene file's stem, ``@mesh`` and ``@pathN`` when not the defaults."""
-        stem = Path(self.scene).stem
+        stem = safe_name(Path(self.scene).stem)
         suffix = "" if self.geometry == "analytic" else f"@{self.geometry}"
         if self.mode != "phong":
             suffix += f"@{self.mode}{self.spp}"
@@ -118,6 +119,7 @@ def render_item(item: Item, out_dir: str, variant: str = "auto", *, base_dir: st
     from harness.mitsuba.render import render_scene
     from harness.plan import derive_plan
     from harness.scene import load_scene
+    from harness.scene.energy import energy_conserving
 
     out = Path(out_dir)
     scene = load_scene(Path(base_dir or ".", item.scene))
@@ -125,7 +127,12 @@ def render_item(item: Item, out_dir: str, variant: str = "auto", *, base_dir: st
         import drjit as dr
 
         dr.set_thread_count(threads)
-    result = render_scene(scene, geometry=item.geometry, mode=item.mode, spp=item.spp, variant=variant)
+    scales = []
+    if item.mode == "path":  # path mode's normalized BSDF needs kd + ks <= 1: scaled as the record says
+        rendered, scales = energy_conserving(scene)
+    else:
+        rendered = scene
+    result = render_scene(rendered, geometry=item.geometry, mode=item.mode, spp=item.spp, variant=variant)
     scene_hash = scene.content_hash()
     # What a minimal render of this scene would model, per backend (Mitsuba's only for the local model).
     minimal_plans = {"raster": derive_plan(scene, "raster").to_dict()}
@@ -150,6 +157,8 @@ def render_item(item: Item, out_dir: str, variant: str = "auto", *, base_dir: st
         "environment": environment(),
         "plan": result.plan.to_dict(),
         "minimal_plans": minimal_plans,
+        # Material -> the factor path mode divided its kd and ks by (harness.scene.energy); {} in phong mode.
+        "energy": {scale.material: scale.factor for scale in scales},
     }
     write_json_atomic(out / ITEMS_DIR / f"{item.key}.json", record)
     return record
@@ -232,13 +241,8 @@ def build(items: list[Item], out_dir: str | Path, *, variant: str = "auto", work
     """
     from harness.scene import load_scene
 
-    _check_executor(executor, scheduler, workers)
-    seen: dict[str, Item] = {}
-    for item in items:
-        if item.key in seen:
-            raise UserError(f"refs build: items {seen[item.key].scene} and {item.scene} would both be "
-                            f"written as {item.key}.exr; give the scene files different names")
-        seen[item.key] = item
+    check_executor(executor, scheduler, workers)
+    check_keys(items)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     hashes: dict[str, str] = {}
@@ -273,7 +277,17 @@ def build(items: list[Item], out_dir: str | Path, *, variant: str = "auto", work
     return manifest
 
 
-def _check_executor(executor: str, scheduler: str | None, workers: int) -> None:
+def check_keys(items: list[Item]) -> None:
+    """UserError when two items would be written under one key (two scene files of one stem)."""
+    seen: dict[str, Item] = {}
+    for item in items:
+        if item.key in seen:
+            raise UserError(f"refs build: items {seen[item.key].scene} and {item.scene} would both be "
+                            f"written as {item.key}.exr; give the scene files different names")
+        seen[item.key] = item
+
+
+def check_executor(executor: str, scheduler: str | None, workers: int) -> None:
     if executor not in ("local", "dask"):
         raise UserError(f"--executor: must be 'local' or 'dask', got {executor!r}")
     if scheduler and executor != "dask":
@@ -312,6 +326,11 @@ def _read_manifest(out: Path) -> dict:
     return manifest
 
 
+def finished_items(out: Path) -> list[str]:
+    """Keys of the items whose record is in ``out/.items/`` (finished, whether or not in a manifest)."""
+    return sorted(p.stem for p in (Path(out) / ITEMS_DIR).glob("*.json"))
+
+
 @dataclass
 class Problem:
     """One thing wrong with a reference set."""
@@ -327,7 +346,8 @@ def verify(out_dir: str | Path, *, check_scenes: bool = True) -> tuple[dict, lis
     Kinds of problem: ``missing`` (a listed file is not there), ``corrupt`` (an image that cannot be read,
     e.g. truncated), ``changed`` (readable, but its SHA-256 differs from the manifest's) and ``stale`` (the
     item's scene file now describes another scene, or no longer loads). A scene file that is not there (a
-    set copied to another machine) is not checked.
+    set copied to another machine) is not checked. A folder with finished items in ``.items/`` but no
+    manifest (an interrupted build) has one problem: the manifest is ``missing``.
 
     Returns
     -------
@@ -338,6 +358,12 @@ def verify(out_dir: str | Path, *, check_scenes: bool = True) -> tuple[dict, lis
     from harness.scene import load_scene
 
     out = Path(out_dir)
+    if not (out / MANIFEST).exists() and finished_items(out):
+        # An interrupted build: items were rendered, the manifest that gathers them never written.
+        keys = finished_items(out)
+        return {"items": {}}, [Problem(MANIFEST, "missing", f"the build was interrupted: {ITEMS_DIR}/ holds "
+                                       f"{len(keys)} finished item(s) ({', '.join(keys)}) and no manifest "
+                                       f"gathers them; run `harness refs build` again to finish the set")]
     manifest = _read_manifest(out)
     problems: list[Problem] = []
     scene_hashes: dict[str, str | UserError] = {}
@@ -412,7 +438,7 @@ def bench_refs(scenes: Iterable[str | Path], workers: Iterable[int] = (1, 2), ex
         raise ValueError(f"workers: give worker counts of at least 1, got {counts}")
     if repeat < 1:
         raise ValueError(f"repeat: must be at least 1, got {repeat}")
-    _check_executor(executor, scheduler, min(counts))
+    check_executor(executor, scheduler, min(counts))
 
     def timed(out: Path, n: int, chosen_executor: str) -> float:
         with ProcessPoolExecutor(max_workers=1, mp_context=mp.get_context("spawn")) as fresh:

@@ -44,6 +44,7 @@ from pathlib import Path
 import numpy as np
 
 from harness.errors import UserError
+from harness.paths import check_output_dir, check_output_file, safe_name
 
 SHADINGS = ("flat", "gouraud", "phong")
 GEOMETRIES = ("mesh", "analytic")
@@ -109,13 +110,9 @@ def cache_dir_default() -> Path:
     return Path(os.environ.get(CACHE_ENV) or DEFAULT_CACHE)
 
 
-def _safe(name: str) -> str:
-    return re.sub(r"[^A-Za-z0-9_.-]", "_", name)
-
-
 def cache_path(scene, geometry: str, cache_dir: str | Path | None = None) -> Path:
     """Where :func:`load_reference` keeps the reference of ``scene``: named by its content hash."""
-    name = f"{_safe(scene.name)}@{geometry}-{scene.content_hash()[:16]}.exr"
+    name = f"{safe_name(scene.name)}@{geometry}-{scene.content_hash()[:16]}.exr"
     return Path(cache_dir or cache_dir_default()) / name
 
 
@@ -603,7 +600,7 @@ def validate(command: str, scenes: Sequence, *, shadings: Sequence[str] = SHADIN
                   for scene in loaded]
     cases: list[Case] = []
     for scene, refs in zip(loaded, references, strict=True):
-        scene_json = export_scene(scene, out / "scenes" / _safe(scene.name))
+        scene_json = export_scene(scene, out / "scenes" / safe_name(scene.name))
         for shading in shadings:
             ours = render(scene, shading=shading).rgb.astype(np.float64)
             case = _run_case(argv, scene, scene_json, shading, out, refs, against, ours, thresholds, timeout,
@@ -619,7 +616,7 @@ def validate(command: str, scenes: Sequence, *, shadings: Sequence[str] = SHADIN
 
 def _run_case(argv, scene, scene_json: Path, shading: str, out: Path, refs: dict[str, Reference],
               against: str, ours: np.ndarray, thresholds, timeout: float, output_format: str) -> Case:
-    case_dir = out / "cases" / f"{_safe(scene.name)}-{shading}"
+    case_dir = out / "cases" / f"{safe_name(scene.name)}-{shading}"
     case_dir.mkdir(parents=True, exist_ok=True)
     target = case_dir / f"render.{output_format}"
     for stale in case_dir.iterdir():  # an image left by an earlier run must not pass for this one's
@@ -716,6 +713,12 @@ def cmd_validate(args) -> int:
     thresholds = parse_thresholds(args.fail_above) if args.fail_above else None
     size = parse_size(args.size) if args.size else None
     scenes = args.scenes or [str(p) for p in canonical_scene_paths()]
+    # Every output before the first case runs: a JUnit file that cannot be written is found now, not after
+    # every renderer has run.
+    check_output_dir(args.out)
+    check_output_dir(args.cache or cache_dir_default(), "--cache")
+    if args.junit:
+        check_output_file(args.junit, "--junit")
 
     def progress(case: Case) -> None:
         if not args.json:
@@ -758,7 +761,10 @@ def add_commands(subparsers, parser_class) -> None:
                         f"<= {BASELINE_FACTOR:g}× the harness rasterizer's + display rounding)")
     v.add_argument("--against", choices=GEOMETRIES, default="mesh",
                    help="reference the thresholds apply to: the same mesh (default) or the analytic truth")
-    v.add_argument("--timeout", type=float, default=DEFAULT_TIMEOUT, metavar="S", help="seconds per run")
+    from harness.cli import float_option
+
+    v.add_argument("--timeout", type=float_option("--timeout", 0.0, lo_open=True), default=DEFAULT_TIMEOUT,
+                   metavar="S", help="seconds per run")
     v.add_argument("--junit", metavar="FILE", help="write JUnit XML here")
     v.add_argument("--out", default="harness-validate", metavar="DIR",
                    help="exported scenes, outputs, logs, failure maps, validate.json")

@@ -51,7 +51,8 @@ def run_artefacts(scene_path: str | os.PathLike, out_dir: str | os.PathLike, *,
     Raises
     ------
     ValueError
-        If ``shadings`` is empty, repeats a shading or names an unknown one.
+        If ``shadings`` is empty, repeats a shading or names an unknown one, or the highlight sweep's grid is
+        empty or invalid; before anything is written.
     harness.errors.SceneError
         If the scene file is invalid.
     """
@@ -59,6 +60,13 @@ def run_artefacts(scene_path: str | os.PathLike, out_dir: str | os.PathLike, *,
     unknown = [s for s in shadings if s not in SHADINGS]
     if not shadings or unknown or len(set(shadings)) != len(shadings):
         raise ValueError(f"shadings: must be distinct names from {SHADINGS}, got {shadings}")
+    # The highlight sweep's own checks come after the Mach-band files are written: check its grid first.
+    if isinstance(orientations, bool) or not isinstance(orientations, int) or orientations < 1:
+        raise ValueError(f"orientations: must be an integer >= 1, got {orientations!r}")
+    if not tessellations or min(tessellations) < 1:
+        raise ValueError(f"tessellations: need one or more integers >= 1, got {list(tessellations)}")
+    if not exponents:
+        raise ValueError("exponents: need at least one exponent")
     from harness.mitsuba.render import render_scene
     from harness.raster import render
 
