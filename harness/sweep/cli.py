@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import sys
 from pathlib import Path
 
@@ -20,7 +21,8 @@ def default_scene_paths() -> list[Path]:
 
 
 def parse_budgets(items: list[str]) -> list[tuple[str, float]]:
-    """``METRIC=VALUE`` strings -> (metric, limit) pairs; UserError naming ``--budget`` otherwise."""
+    """``METRIC=VALUE`` strings -> (metric, limit) pairs; UserError naming ``--budget`` otherwise (also for a
+    limit that is not finite: no config is under a NaN budget, every one under an infinite one)."""
     out = []
     for item in items:
         metric, sep, value = item.partition("=")
@@ -31,6 +33,8 @@ def parse_budgets(items: list[str]) -> list[tuple[str, float]]:
             limit = float(value)
         except ValueError:
             raise UserError(f"--budget: {item!r}: {value!r} is not a number") from None
+        if not math.isfinite(limit):
+            raise UserError(f"--budget: {item!r}: the limit must be a finite number, got {value}")
         out.append((metric, limit))
     return out
 
@@ -38,19 +42,17 @@ def parse_budgets(items: list[str]) -> list[tuple[str, float]]:
 def cmd_sweep(args) -> int:
     from rich.progress import Progress
 
-    from harness.cli import EXIT_FAILED, EXIT_OK, print_json, table
+    from harness.cli import EXIT_FAILED, EXIT_OK, plural, print_json, table
+    from harness.export import scene_path
+    from harness.paths import check_output_dir
     from harness.sweep.output import analyse, write_outputs
     from harness.sweep.run import run_sweep
 
     budgets = parse_budgets(args.budget)
-    if args.threads < 0:
-        raise UserError(f"--threads: must be 0 (all cores) or more, got {args.threads}")
     if args.clock == "cpu" and args.threads != 1:
         raise UserError("--clock cpu: times the rendering thread only; it needs --threads 1")
-    scenes = args.scenes or [str(p) for p in default_scene_paths()]
-    for path in scenes:
-        if not Path(path).is_file():
-            raise UserError(f"{path}: no such scene file")
+    scenes = [str(scene_path(s)) for s in args.scenes] or [str(p) for p in default_scene_paths()]
+    check_output_dir(args.out)
     with Progress(disable=args.json or not sys.stderr.isatty(), transient=True) as bar:
         task = bar.add_task("sweep", total=None)
 
@@ -61,8 +63,8 @@ def cmd_sweep(args) -> int:
                 bar.update(task, advance=1, description=f"{info['scene']}: {info['label']}")
 
         try:
-            model = run_sweep(scenes, args.out, preset_name=args.preset, threads=args.threads or None,
-                              progress=progress)
+            model = run_sweep(scenes, args.out, preset_name=args.preset, repeats=args.repeats,
+                              threads=args.threads or None, progress=progress)
         except ValueError as exc:
             raise UserError(str(exc)) from None
     clock = args.clock if args.clock != "auto" else "cpu" if args.threads == 1 else "wall"
@@ -75,7 +77,7 @@ def cmd_sweep(args) -> int:
                                for s in model["scenes"]]})
     else:
         for scene in model["scenes"]:
-            print(f"{scene['name']}: {len(scene['records'])} configs, plot {scene['plot']}")
+            print(f"{scene['name']}: {plural(len(scene['records']), 'config')}, plot {scene['plot']}")
             for sentence in scene["summary"]:
                 print(f"  {sentence}")
         if answers:
@@ -87,7 +89,7 @@ def cmd_sweep(args) -> int:
                     for a in answers]
             columns = ["scene", "reference", "config", f"{clock} ms", "x baseline", *(m for m, _ in budgets)]
             table(f"cheapest config with {limits} on {args.mask}", columns, rows)
-        print(f"wrote {', '.join(str(f) for f in files[:3])} and {len(files) - 3} plots")
+        print(f"wrote {', '.join(str(f) for f in files[:3])} and {plural(len(files) - 3, 'plot')}")
     infeasible = [a for a in answers if a["config"] is None]
     for a in infeasible:
         print(f"{a['scene']} ({a['family']}): no config is under the budget", file=sys.stderr)
@@ -95,19 +97,24 @@ def cmd_sweep(args) -> int:
 
 
 def add_commands(subparsers, parser_class) -> None:
+    from harness.cli import int_option
+
     s = subparsers.add_parser("sweep", help="error against time of the rendering knobs, Pareto front")
-    s.add_argument("scenes", nargs="*", help=f"scene files (default: {', '.join(DEFAULT_SCENES)})")
+    s.add_argument("scenes", nargs="*", help=f"scene files or bundled scene names (default: "
+                                              f"{', '.join(DEFAULT_SCENES)})")
     s.add_argument("--out", required=True,
                    help="folder for sweep.json/.csv, summary.txt, <scene>/pareto.png; its results.jsonl "
                         "makes a rerun resume")
     s.add_argument("--preset", choices=PRESETS, default="quick")
+    s.add_argument("--repeats", type=int_option("--repeats", 1), default=None,
+                   help="timed renders per config, after a warm-up render (default: the preset's, 7 or 9)")
     s.add_argument("--budget", action="append", default=[], metavar="METRIC=VALUE",
                    help="report the cheapest config with METRIC <= VALUE (repeatable: all must hold); "
                         "exit 1 when none is")
     s.add_argument("--mask", choices=MASKS, default="all",
                    help="mask of the budget, the plots and the summary")
     s.add_argument("--metric", choices=METRICS, default="rmse", help="error of the plots and the summary")
-    s.add_argument("--threads", type=int, default=1,
+    s.add_argument("--threads", type=int_option("--threads", 0), default=1,
                    help="threads of the rasterizer and Mitsuba while timing (0: all cores; default 1, as "
                         "parallel kernels stall on a shared machine)")
     s.add_argument("--clock", choices=("auto", *CLOCKS), default="auto",

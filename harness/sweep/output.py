@@ -12,6 +12,7 @@ import numpy as np
 
 from harness.analysis.output import figure, save_figure, write_json
 from harness.imageio import atomic_path
+from harness.paths import safe_name
 from harness.sweep import CLOCKS, FAMILIES, MASKS, METRICS
 from harness.sweep.analysis import (
     cheapest_under_budget,
@@ -92,7 +93,7 @@ def write_outputs(out: str | Path, model: dict) -> list[Path]:
     out = Path(out)
     written = [out / "sweep.json", out / "sweep.csv", out / "summary.txt"]
     for scene in model["scenes"]:
-        path = out / scene["name"] / "pareto.png"
+        path = out / safe_name(scene["name"]) / "pareto.png"
         path.parent.mkdir(parents=True, exist_ok=True)
         plot_pareto(path, scene, metric=model["selection"]["metric"], mask=model["selection"]["mask"],
                     clock=model["selection"]["clock"])
@@ -221,5 +222,6 @@ def plot_pareto(path: Path, scene: dict, *, metric: str, mask: str, clock: str) 
         ax.set_title(f"{scene['name']}: {family}" + (f" ({hidden} with no or zero error not shown)" if hidden
                                                       else ""), fontsize=10)
         ax.grid(True, which="both", alpha=0.3)
-        ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
+        if ax.get_legend_handles_labels()[0]:  # nothing plotted (every error zero): no legend, no warning
+            ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
     save_figure(fig, path)
