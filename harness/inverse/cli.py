@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from harness.errors import UserError
+from harness.paths import check_output_dir
 
 
 def _vector(text: str, option: str) -> list[float]:
@@ -23,6 +24,18 @@ def _vector(text: str, option: str) -> list[float]:
         values = [float(v) for v in text.split(",")]
     except ValueError:
         raise UserError(f"{option}: expected numbers separated by commas, got {text!r}") from None
+    if not all(np.isfinite(values)):
+        raise UserError(f"{option}: {text}: every number must be finite")
+    return values
+
+
+def _direction(text: str) -> list[float]:
+    """One ``--to-light`` value: three finite numbers, not all zero (the direction is normalized later)."""
+    values = _vector(text, "--to-light")
+    if len(values) != 3:
+        raise UserError(f"--to-light: expected X,Y,Z (three numbers), got {text!r}")
+    if not any(values):
+        raise UserError(f"--to-light: {text} is the zero vector, which points to no light")
     return values
 
 
@@ -44,13 +57,11 @@ def _read_images(paths: list[str]):
 
 
 def _load_scenes(paths: list[str], size: tuple[int, int]):
-    from harness.scene import load_scene
+    from harness.export import resolve_scene
 
     scenes = []
     for path in paths:
-        if not Path(path).is_file():
-            raise UserError(f"{path}: no such scene file")
-        scene = load_scene(path)
+        scene = resolve_scene(path)
         if (scene.camera.height, scene.camera.width) != size:
             raise UserError(f"{path}: the camera renders {scene.camera.width}x{scene.camera.height}, the images "
                             f"are {size[1]}x{size[0]}")
@@ -67,13 +78,25 @@ def _optional_aov(channels: dict, name: str):
         return None
 
 
-def _ambient(text: str, size: tuple[int, int]):
+#: Unknowns per pixel of photometric stereo: the albedo-scaled normal, and with --ambient estimate the
+#: ambient term too; each needs one image.
+_UNKNOWNS = {"given": 3, "estimate": 4}
+
+
+def _ambient(text: str, size: tuple[int, int], count: int):
     if text == "estimate":
+        if count < _UNKNOWNS["estimate"]:
+            raise UserError(f"--ambient estimate: needs at least {_UNKNOWNS['estimate']} images (the ambient "
+                            f"term is a fourth unknown beside the normal's three), got {count}")
         return "estimate"
     try:
-        return float(text)
+        value = float(text)
     except ValueError:
         pass
+    else:
+        if not (np.isfinite(value) and value >= 0):
+            raise UserError(f"--ambient: must be a finite number >= 0 (light added to every pixel), got {text}")
+        return value
     if not Path(text).is_file():
         raise UserError(f"--ambient: expected a number, 'estimate' or an image file, got {text!r}")
     from harness.imageio import read_image
@@ -90,16 +113,14 @@ def cmd_photometric(args) -> int:
     from harness.inverse.output import write_photometric
     from harness.inverse.photometric import photometric_stereo
 
+    check_output_dir(args.out)
+    to_light = [_direction(t) for t in args.to_light] if args.to_light else None
     images, channels = _read_images(args.images)
     count, size = len(images), images.shape[1:3]
-    if count < 3:
-        raise UserError(f"images: photometric stereo needs at least 3 images, got {count}")
+    if count < _UNKNOWNS["given"]:
+        raise UserError(f"images: photometric stereo needs at least {_UNKNOWNS['given']} images, got {count}")
+    ambient = _ambient(args.ambient, size, count)
     scenes = _load_scenes(args.scene, size)
-    to_light = None
-    if args.to_light:
-        to_light = [_vector(t, "--to-light") for t in args.to_light]
-        if any(len(v) != 3 for v in to_light):
-            raise UserError("--to-light: expected X,Y,Z (three numbers)")
     try:
         lights = lights_for_images(scenes, count, to_light=to_light, irradiance=args.irradiance)
     except ValueError as error:
@@ -112,7 +133,7 @@ def cmd_photometric(args) -> int:
     truth = _optional_aov(channels[0], "normal")
     directions, irradiance = light_field(lights, size, positions)
     try:
-        result = photometric_stereo(images, directions, irradiance, ambient=_ambient(args.ambient, size),
+        result = photometric_stereo(images, directions, irradiance, ambient=ambient,
                                     mask=None if object_id is None else object_id > 0,
                                     noise_sigma=args.noise_sigma, shadow_threshold=args.shadow_threshold,
                                     max_condition=args.max_condition, max_rejections=0 if args.no_reject else None)
@@ -153,7 +174,14 @@ def cmd_fit(args) -> int:
     from harness.imageio import write_exr_image, write_png_preview
     from harness.inverse.fit import fit_by_rendering
     from harness.inverse.output import plot_convergence, write_json, write_map_png, write_normal_png
+    from harness.mitsuba.variant import check_variant
 
+    check_output_dir(args.out)
+    if args.variant != "auto":
+        check_variant(args.variant)
+        if "_ad_" not in args.variant or not args.variant.endswith("_rgb"):
+            raise UserError(f"--variant {args.variant}: fitting differentiates the render; use an AD RGB "
+                            "variant such as llvm_ad_rgb")
     targets, _ = _read_images(args.targets)
     scenes = _load_scenes(args.scene, targets.shape[1:3])
     params = [p.strip() for p in args.params.split(",") if p.strip()]
@@ -204,8 +232,24 @@ def _fmt(value) -> str:
     return f"{value:.4g}"
 
 
+def _fraction(option: str):
+    """An argparse ``type``: a number in [0, 1)."""
+    from harness.cli import float_option
+
+    number = float_option(option, 0.0)
+
+    def parse(text: str) -> float:
+        value = number(text)
+        if value >= 1:
+            raise UserError(f"{option}: must be < 1, got {value:g}")
+        return value
+
+    return parse
+
+
 def add_commands(subparsers, parser_class) -> None:
     """Add ``harness inverse photometric`` and ``harness inverse fit``."""
+    from harness.cli import float_option, int_option
     from harness.inverse.fit import DEFAULT_ITERATIONS, FIT_PARAMETERS, METHODS
     from harness.inverse.photometric import DEFAULT_MAX_CONDITION
 
@@ -218,12 +262,14 @@ def add_commands(subparsers, parser_class) -> None:
     ph.add_argument("--to-light", action="append", metavar="X,Y,Z",
                     help="direction from the surface to image k's light (once per image; directional lights); "
                     "write --to-light=-0.5,0.3,1 when it starts with a minus sign")
-    ph.add_argument("--irradiance", type=float, default=1.0, help="intensity of the --to-light lights")
+    ph.add_argument("--irradiance", type=float_option("--irradiance", 0.0, lo_open=True), default=1.0,
+                    help="intensity of the --to-light lights")
     ph.add_argument("--ambient", default="0", help="ambient term ka·Ia: a number, an image file, or 'estimate'")
-    ph.add_argument("--noise-sigma", type=float, default=0.0, help="image noise standard deviation, if known")
-    ph.add_argument("--shadow-threshold", type=float, default=0.02,
-                    help="shadow level relative to the pixel's brightest sample")
-    ph.add_argument("--max-condition", type=float, default=DEFAULT_MAX_CONDITION,
+    ph.add_argument("--noise-sigma", type=float_option("--noise-sigma", 0.0), default=0.0,
+                    help="image noise standard deviation, if known")
+    ph.add_argument("--shadow-threshold", type=_fraction("--shadow-threshold"), default=0.02,
+                    help="shadow level relative to the pixel's brightest sample, in [0, 1)")
+    ph.add_argument("--max-condition", type=float_option("--max-condition", 1.0), default=DEFAULT_MAX_CONDITION,
                     help="flag pixels whose light directions have a larger condition number")
     ph.add_argument("--no-reject", action="store_true", help="plain least squares: no outlier rejection")
     ph.add_argument("--out", required=True, help="folder for normals.exr, the PNGs and photometric.json")
@@ -236,7 +282,7 @@ def add_commands(subparsers, parser_class) -> None:
     f.add_argument("--params", default="kd,ks,n", help=f"comma-separated, out of {', '.join(FIT_PARAMETERS)}")
     f.add_argument("--method", choices=METHODS, default=None,
                    help="default: lm, or adam when fitting normals")
-    f.add_argument("--iterations", type=int, default=None,
+    f.add_argument("--iterations", type=int_option("--iterations", 1), default=None,
                    help=f"default: {', '.join(f'{k} {v}' for k, v in DEFAULT_ITERATIONS.items())}")
     f.add_argument("--init", action="append", default=[], metavar="NAME=VALUE",
                    help="start value instead of the scene's, e.g. kd=0.3 or kd=0.6,0.5,0.4 (repeatable)")

@@ -472,8 +472,9 @@ def fit_by_rendering(
     Raises
     ------
     ValueError
-        Naming the parameter: unknown ``params`` or ``method``, mismatched ``targets``, an ambiguous
-        ``material``, ``normals`` without a mesh or with LM, a non-AD ``variant``, bad start values or options.
+        Naming the parameter: unknown ``params`` or ``method``, a parameter no image depends on (kd without a
+        light, ka without ambient light), mismatched ``targets``, an ambiguous ``material``, ``normals``
+        without a mesh or with LM, a non-AD ``variant``, bad start values or options.
     """
     scenes = [scenes] if isinstance(scenes, m.Scene) else list(scenes)
     targets = np.asarray(targets, dtype=np.float64)
@@ -482,6 +483,7 @@ def fit_by_rendering(
     if targets.ndim != 4:
         raise ValueError(f"targets: expected (H, W, 3) or (K, H, W, 3), got shape {targets.shape}")
     params, material, objects = _check_request(params, scenes, targets, material, geometry)
+    _check_reachable(params, scenes)
     if method is None:
         method = "adam" if "normals" in params else "lm"
     if method not in METHODS:
@@ -537,6 +539,19 @@ def fit_by_rendering(
                      iterations=len(history["loss"]) - 1, seconds=time.perf_counter() - started, variant=chosen,
                      material=material, method=method, sensitivity=sensitivity,
                      learning_rates={p: rates[p] for p in params} if method == "adam" else {})
+
+
+def _check_reachable(params, scenes: list[m.Scene]) -> None:
+    """A parameter that no image depends on stops Dr.Jit's differentiation with an error ("the argument does
+    not depend on the input variable(s)"): refuse it first, saying why."""
+    lit = any(any(light.intensity) for scene in scenes for light in scene.lights)
+    ambient = any(any(scene.ambient) for scene in scenes)
+    for name in params:
+        if name != "ka" and not lit:
+            raise ValueError(f"params: {name} cannot change the images: no scene has a light of non-zero "
+                             f"intensity, and {name} shapes direct light only")
+        if name == "ka" and not ambient:
+            raise ValueError("params: ka cannot change the images: no scene has a non-zero ambient intensity")
 
 
 def _start_values(params, scene: m.Scene, material: str, objects, init: dict | None) -> dict:

@@ -336,6 +336,9 @@ def photometric_stereo(
     if estimate_ambient and ambient != "estimate":
         raise ValueError(f"ambient: must be a number, an array or 'estimate', got {ambient!r}")
     unknowns = 4 if estimate_ambient else 3
+    if count < unknowns:
+        raise ValueError(f"ambient: 'estimate' makes the ambient term a fourth unknown, which needs at least 4 "
+                         f"images, got {count}")
     if max_rejections is None:
         max_rejections = count - unknowns
     if max_rejections < 0:
