@@ -121,6 +121,8 @@ def test_refs_build_path_mode_and_verify(small, tmp_path, capsys, name):
     run_ok(capsys, "refs", "build", small[name], "--geometry", "analytic", "--mode", "path", "--spp", "2",
            "--out", out)
     run_ok(capsys, "refs", "verify", out)
+    record = json.loads((out / "manifest.json").read_text())["items"][f"{name}@path2"]
+    assert record["energy"] == {s.material: s.factor for s in energy_scales(load_scene(small[name]))}
 
 
 @pytest.mark.parametrize("name", CANONICAL_SCENES)
