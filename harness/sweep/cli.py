@@ -49,6 +49,8 @@ def cmd_sweep(args) -> int:
     from harness.sweep.run import run_sweep
 
     budgets = parse_budgets(args.budget)
+    if args.threads < 0:
+        raise UserError(f"--threads: must be 0 (all cores) or more, got {args.threads}")
     if args.clock == "cpu" and args.threads != 1:
         raise UserError("--clock cpu: times the rendering thread only; it needs --threads 1")
     scenes = [str(scene_path(s)) for s in args.scenes] or [str(p) for p in default_scene_paths()]
@@ -114,7 +116,7 @@ def add_commands(subparsers, parser_class) -> None:
     s.add_argument("--mask", choices=MASKS, default="all",
                    help="mask of the budget, the plots and the summary")
     s.add_argument("--metric", choices=METRICS, default="rmse", help="error of the plots and the summary")
-    s.add_argument("--threads", type=int_option("--threads", 0), default=1,
+    s.add_argument("--threads", type=int, default=1,
                    help="threads of the rasterizer and Mitsuba while timing (0: all cores; default 1, as "
                         "parallel kernels stall on a shared machine)")
     s.add_argument("--clock", choices=("auto", *CLOCKS), default="auto",
