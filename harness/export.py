@@ -87,6 +87,8 @@ def scene_path(spec: str | Path) -> Path:
     if str(spec) in bundled:
         found = bundled[str(spec)]
         return found.relative_to(Path.cwd()) if found.is_relative_to(Path.cwd()) else found
+    if path.suffix or len(path.parts) > 1:  # spelled as a file: say only that it is missing
+        raise UserError(f"{spec}: no such scene file")
     raise UserError(f"{spec}: no such scene file, nor a bundled scene ({', '.join(bundled)})")
 
 
