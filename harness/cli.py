@@ -509,6 +509,7 @@ def cmd_artefacts(args) -> int:
 def cmd_demo(args) -> int:
     from harness.demo import run_demo
 
+    check_output_dir(args.out)
     summary = run_demo(args.out, quiet=args.json)
     if args.json:
         _print_json(summary)

@@ -116,6 +116,7 @@ FOLDER_OUTPUTS = [
     ("validate", VALIDATE, "--out"),
     ("validate-cache", [*VALIDATE, "--out", "{tmp}/v"], "--cache"),
     ("compare", ["compare", "{in}/ref.exr", "{in}/test.exr"], "--error-maps"),
+    ("demo", ["demo"], "--out"),
 ]
 #: Verbs with a file output.
 FILE_OUTPUTS = [
@@ -152,6 +153,8 @@ ROWS = [
      "--ssaa: must be >= 1, got 0"),
     ("render-ssaa-negative", ["render", "{in}/scene.toml", "--backend", "raster", "--ssaa", "-2", "--out",
                               "{tmp}/a.exr"], "--ssaa: must be >= 1, got -2"),
+    ("render-ssaa-17", ["render", "{in}/scene.toml", "--backend", "raster", "--ssaa", "17", "--out", "{tmp}/a.exr"],
+     "--ssaa: must be <= 16, got 17"),
     ("refs-build-attempts-0", ["refs", "build", "{in}/scene.toml", "--attempts", "0", "--out", "{tmp}/r"],
      "--attempts: must be >= 1, got 0"),
     ("refs-build-spp-0", ["refs", "build", "{in}/scene.toml", "--spp", "0", "--out", "{tmp}/r"],
