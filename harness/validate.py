@@ -748,6 +748,8 @@ def cmd_validate(args) -> int:
 
 def add_commands(subparsers, parser_class) -> None:
     """Register ``harness validate``."""
+    from harness.cli import float_option
+
     v = subparsers.add_parser("validate", help="run an external renderer on every scene and shading mode and "
                                                "judge its images against the references")
     v.add_argument("--cmd", required=True,
@@ -761,8 +763,6 @@ def add_commands(subparsers, parser_class) -> None:
                         f"<= {BASELINE_FACTOR:g}× the harness rasterizer's + display rounding)")
     v.add_argument("--against", choices=GEOMETRIES, default="mesh",
                    help="reference the thresholds apply to: the same mesh (default) or the analytic truth")
-    from harness.cli import float_option
-
     v.add_argument("--timeout", type=float_option("--timeout", 0.0, lo_open=True), default=DEFAULT_TIMEOUT,
                    metavar="S", help="seconds per run")
     v.add_argument("--junit", metavar="FILE", help="write JUnit XML here")
