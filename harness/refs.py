@@ -4,7 +4,9 @@ Layout of ``reference/NAME/``::
 
     manifest.json          one entry per item: scene hash, parameters, versions, variant, spp,
                            render time, SHA-256 of every file of the item, the render plan it was
-                           rendered with (``plan``) and each backend's minimal plan (``minimal_plans``)
+                           rendered with (``plan``), each backend's minimal plan (``minimal_plans``)
+                           and the factor each material's kd and ks were divided by in path mode
+                           (``energy``, :mod:`harness.scene.energy`; ``{}`` when none was)
     <item>.exr             RGB + AOV channels (linear float32)
     <item>.png             sRGB preview
     .items/<item>.json     per-item record, written atomically when the item is complete
