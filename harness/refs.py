@@ -4,7 +4,9 @@ Layout of ``reference/NAME/``::
 
     manifest.json          one entry per item: scene hash, parameters, versions, variant, spp,
                            render time, SHA-256 of every file of the item, the render plan it was
-                           rendered with (``plan``) and each backend's minimal plan (``minimal_plans``)
+                           rendered with (``plan``), each backend's minimal plan (``minimal_plans``)
+                           and the factor each material's kd and ks were divided by in path mode
+                           (``energy``, :mod:`harness.scene.energy`; ``{}`` when none was)
     <item>.exr             RGB + AOV channels (linear float32)
     <item>.png             sRGB preview
     .items/<item>.json     per-item record, written atomically when the item is complete
@@ -51,6 +53,7 @@ import numpy as np
 
 from harness.errors import UserError
 from harness.executors import ATTEMPTS
+from harness.paths import safe_name
 
 MANIFEST = "manifest.json"
 ITEMS_DIR = ".items"
@@ -73,7 +76,7 @@ class Item:
     @property
     def key(self) -> str:
         """The item's file names: the scene file's stem, ``@mesh`` and ``@pathN`` when not the defaults."""
-        stem = Path(self.scene).stem
+        stem = safe_name(Path(self.scene).stem)
         suffix = "" if self.geometry == "analytic" else f"@{self.geometry}"
         if self.mode != "phong":
             suffix += f"@{self.mode}{self.spp}"
@@ -131,6 +134,7 @@ def render_item(item: Item, out_dir: str, variant: str = "auto", *, base_dir: st
     from harness.mitsuba.render import render_scene
     from harness.plan import derive_plan
     from harness.scene import load_scene
+    from harness.scene.energy import energy_conserving
 
     out = Path(out_dir)
     scene = load_scene(Path(base_dir or ".", item.scene))
@@ -138,7 +142,12 @@ def render_item(item: Item, out_dir: str, variant: str = "auto", *, base_dir: st
         import drjit as dr
 
         dr.set_thread_count(threads)
-    result = render_scene(scene, geometry=item.geometry, mode=item.mode, spp=item.spp, variant=variant)
+    scales = []
+    if item.mode == "path":  # path mode's normalized BSDF needs kd + ks <= 1: scaled as the record says
+        rendered, scales = energy_conserving(scene)
+    else:
+        rendered = scene
+    result = render_scene(rendered, geometry=item.geometry, mode=item.mode, spp=item.spp, variant=variant)
     scene_hash = scene.content_hash()
     # What a minimal render of this scene would model, per backend (Mitsuba's only for the local model).
     minimal_plans = {"raster": derive_plan(scene, "raster").to_dict()}
@@ -163,6 +172,8 @@ def render_item(item: Item, out_dir: str, variant: str = "auto", *, base_dir: st
         "environment": environment(),
         "plan": result.plan.to_dict(),
         "minimal_plans": minimal_plans,
+        # Material -> the factor path mode divided its kd and ks by (harness.scene.energy); {} in phong mode.
+        "energy": {scale.material: scale.factor for scale in scales},
     }
     write_json_atomic(out / ITEMS_DIR / f"{item.key}.json", record)
     return record
@@ -247,13 +258,8 @@ def build(items: list[Item], out_dir: str | Path, *, variant: str = "auto", work
         On Ctrl-C (and SIGTERM under :func:`harness.interrupts.handled`), once the workers have stopped and
         the temporaries are removed; the items finished are kept.
     """
-    _check_executor(executor, scheduler, workers)
-    seen: dict[str, Item] = {}
-    for item in items:
-        if item.key in seen:
-            raise UserError(f"refs build: items {seen[item.key].scene} and {item.scene} would both be "
-                            f"written as {item.key}.exr; give the scene files different names")
-        seen[item.key] = item
+    check_executor(executor, scheduler, workers)
+    check_keys(items)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     with _build_lock(out):
@@ -305,6 +311,16 @@ def _build(items: list[Item], out: Path, *, variant: str, workers: int, executor
     return manifest
 
 
+def check_keys(items: list[Item]) -> None:
+    """UserError when two items would be written under one key (two scene files of one stem)."""
+    seen: dict[str, Item] = {}
+    for item in items:
+        if item.key in seen:
+            raise UserError(f"refs build: items {seen[item.key].scene} and {item.scene} would both be "
+                            f"written as {item.key}.exr; give the scene files different names")
+        seen[item.key] = item
+
+
 @contextlib.contextmanager
 def _build_lock(out: Path) -> Iterator[None]:
     """Hold the set's build lock inside the block, or raise UserError when another build holds it. The lock
@@ -352,7 +368,7 @@ def remove_strays(out: Path) -> None:
         f.unlink(missing_ok=True)
 
 
-def _check_executor(executor: str, scheduler: str | None, workers: int) -> None:
+def check_executor(executor: str, scheduler: str | None, workers: int) -> None:
     if executor not in ("local", "dask"):
         raise UserError(f"--executor: must be 'local' or 'dask', got {executor!r}")
     if scheduler and executor != "dask":
@@ -391,6 +407,11 @@ def _read_manifest(out: Path) -> dict:
     return manifest
 
 
+def finished_items(out: Path) -> list[str]:
+    """Keys of the items whose record is in ``out/.items/`` (finished, whether or not in a manifest)."""
+    return sorted(p.stem for p in (Path(out) / ITEMS_DIR).glob("*.json"))
+
+
 @dataclass
 class Problem:
     """One thing wrong with a reference set."""
@@ -407,13 +428,13 @@ def verify(out_dir: str | Path, *, check_scenes: bool = True, render: bool = Fal
     e.g. truncated), ``changed`` (readable, but its SHA-256 differs from the manifest's), ``stale`` (the
     item's scene file now describes another scene, or no longer loads) and ``stray`` (a temporary left by a
     process killed while writing the set, when no build is running; the next build removes it). A scene
-    file that is not there (a set copied to another machine) is not checked.
+    file that is not there (a set copied to another machine) is not checked. A folder with finished items in
+    ``.items/`` but no manifest (an interrupted build) has one problem: the manifest is ``missing``.
 
     With ``render``, each item whose EXR is readable and whose scene file is current is rendered again with
-    the current code, in its record's geometry, mode, sample count and variant, and compared with its EXR,
-    channel by channel (RGB and every AOV): ``differs`` names the item, the channel, the worst pixel and the
-    size of its difference, when that exceeds :func:`render_tolerance` of the channel group's peak. An item
-    whose scene file is not there is ``missing`` then (it cannot be rendered).
+    the current code, in its record's geometry, mode, sample count and variant, and judged against its EXR by
+    the error model (:func:`_render_differences`): ``differs`` names the item, the quantity and how it
+    differs. An item whose scene file is not there is ``missing`` then (it cannot be rendered).
 
     Returns
     -------
@@ -424,6 +445,12 @@ def verify(out_dir: str | Path, *, check_scenes: bool = True, render: bool = Fal
     from harness.scene import load_scene
 
     out = Path(out_dir)
+    if not (out / MANIFEST).exists() and finished_items(out):
+        # An interrupted build: items were rendered, the manifest that gathers them never written.
+        keys = finished_items(out)
+        return {"items": {}}, [Problem(MANIFEST, "missing", f"the build was interrupted: {ITEMS_DIR}/ holds "
+                                       f"{len(keys)} finished item(s) ({', '.join(keys)}) and no manifest "
+                                       f"gathers them; run `harness refs build` again to finish the set")]
     manifest = _read_manifest(out)
     problems: list[Problem] = []
     scenes: dict[str, object] = {}  # scene file -> its scene, or the UserError of loading it
@@ -622,7 +649,7 @@ def bench_refs(scenes: Iterable[str | Path], workers: Iterable[int] = (1, 2), ex
         raise ValueError(f"workers: give worker counts of at least 1, got {counts}")
     if repeat < 1:
         raise ValueError(f"repeat: must be at least 1, got {repeat}")
-    _check_executor(executor, scheduler, min(counts))
+    check_executor(executor, scheduler, min(counts))
 
     def timed(out: Path, n: int, chosen_executor: str) -> float:
         with ProcessPoolExecutor(max_workers=1, mp_context=mp.get_context("spawn")) as fresh:
