@@ -17,6 +17,7 @@ from pathlib import Path
 
 from harness.errors import UserError
 from harness.paths import check_output_dir, check_output_file
+from harness.vocabulary import ENERGY_POLICIES
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
 
@@ -601,7 +602,6 @@ def cmd_bench_refs(args) -> int:
 
 # -- parser ---------------------------------------------------------------------------------------------------
 
-ENERGY_POLICIES = ("scale", "error")
 #: ``--ssaa``: K × K samples per pixel, at most 16 × 16. The time grows with K² (a 512² image at K = 16 takes
 #: 17 s and 0.5 GB on 2 cores); K = 1000 at 160 x 120 would be 1.9·10¹⁰ samples.
 MAX_SSAA = 16

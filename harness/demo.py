@@ -29,8 +29,8 @@ import numpy as np
 
 from harness.imageio import write_exr_image, write_png_preview
 from harness.refs import Item, write_json_atomic
+from harness.vocabulary import SHADINGS
 
-SHADINGS = ("flat", "gouraud", "phong")
 #: The metrics the report shows per scene (all of them are in metrics.json).
 REPORT_METRICS = ("rmse", "max_abs", "psnr", "ssim", "flip", "delta_e")
 REPORT_MASKS = ("all", "interior", "silhouette_band", "highlight", "shadowed")

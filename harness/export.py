@@ -32,9 +32,9 @@ import numpy as np
 from harness.errors import UserError
 from harness.paths import check_output_dir, safe_name
 from harness.scene import model as m
+from harness.vocabulary import MESH_FORMATS
 
-FORMATS = ("obj", "ply", "json")
-FORMAT_CHOICES = (*FORMATS, "all")
+FORMAT_CHOICES = (*MESH_FORMATS, "all")
 SCENE_FILE = "scene.json"
 MESH_DIR = "meshes"
 #: Version of the layout of ``scene.json``; a reader can refuse versions it does not know.
@@ -261,7 +261,7 @@ def json_mesh(mesh) -> dict:
             "triangles": mesh.faces.tolist()}
 
 
-def export_scene(scene: m.Scene, out_dir: str | Path, *, formats=FORMATS) -> Path:
+def export_scene(scene: m.Scene, out_dir: str | Path, *, formats=MESH_FORMATS) -> Path:
     """Write ``scene.json`` and the meshes of ``scene`` in ``formats`` into ``out_dir``; return the first.
 
     Parameters
@@ -271,7 +271,7 @@ def export_scene(scene: m.Scene, out_dir: str | Path, *, formats=FORMATS) -> Pat
     out_dir
         Folder to write into (created if needed; existing files of the same names are replaced).
     formats
-        Mesh formats among :data:`FORMATS`; ``scene.json`` is always written.
+        Mesh formats among :data:`MESH_FORMATS`; ``scene.json`` is always written.
 
     Raises
     ------
@@ -279,9 +279,9 @@ def export_scene(scene: m.Scene, out_dir: str | Path, *, formats=FORMATS) -> Pat
         For an unknown or empty ``formats``.
     """
     formats = tuple(dict.fromkeys(formats))
-    unknown = [f for f in formats if f not in FORMATS]
+    unknown = [f for f in formats if f not in MESH_FORMATS]
     if unknown or not formats:
-        raise ValueError(f"formats: choose one or more of {FORMATS}, got {formats!r}")
+        raise ValueError(f"formats: choose one or more of {MESH_FORMATS}, got {formats!r}")
     from harness.refs import write_json_atomic
 
     out = Path(out_dir)
@@ -327,7 +327,7 @@ def cmd_export(args) -> int:
     size = parse_size(args.size) if args.size else None
     check_output_dir(args.out)
     scene = with_size(resolve_scene(args.scene), size)
-    formats = FORMATS if args.format == "all" else (args.format,)
+    formats = MESH_FORMATS if args.format == "all" else (args.format,)
     path = export_scene(scene, args.out, formats=formats)
     if args.json:
         print_json({"scene": str(path), "formats": list(formats), "width": scene.camera.width,

@@ -39,11 +39,8 @@ from pathlib import Path
 import numpy as np
 
 from harness.scene import model as m
+from harness.vocabulary import BACKENDS, GEOMETRIES, PLAN_NAMES, TERMS
 
-BACKENDS = ("mitsuba", "raster")
-GEOMETRIES = ("analytic", "mesh")
-PLAN_NAMES = ("minimal", "full")
-TERMS = ("ambient", "diffuse", "specular")
 #: The shadow test's margin, relative to the scene's extent (1 + its largest |coordinate|): an occluder
 #: must clear a separating plane by this much. Shadow rays start up to (1 + max|p|) * 1500 * 2^-24
 #: (about 9e-5 of that extent) off the surface (Mitsuba's spawn offset, which the rasterizer copies); a

@@ -159,7 +159,8 @@ def assert_image_matches(image, *, scene, shading: str, against: str = "mesh",
     from harness.export import resolve_scene, with_size
     from harness.imageio import read_image
     from harness.raster import render
-    from harness.validate import GEOMETRIES, SHADINGS, _write_failure_maps, cache_dir_default, judge
+    from harness.validate import _write_failure_maps, cache_dir_default, judge
+    from harness.vocabulary import GEOMETRIES, SHADINGS
 
     if shading not in SHADINGS:
         raise ValueError(f"shading: must be one of {SHADINGS}, got {shading!r}")

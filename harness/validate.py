@@ -45,10 +45,9 @@ import numpy as np
 
 from harness.errors import UserError
 from harness.paths import check_output_dir, check_output_file, safe_name
+from harness.vocabulary import GEOMETRIES, SHADINGS
+from harness.vocabulary import IMAGE_FORMATS as OUTPUT_FORMATS
 
-SHADINGS = ("flat", "gouraud", "phong")
-GEOMETRIES = ("mesh", "analytic")
-OUTPUT_FORMATS = ("exr", "png", "npy")
 PLACEHOLDERS = ("scene", "scene_dir", "out", "shading", "width", "height", "name", "python")
 #: Where references are cached when neither ``cache_dir`` nor ``$HARNESS_CACHE`` says otherwise.
 DEFAULT_CACHE = ".harness-cache"

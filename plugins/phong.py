@@ -65,7 +65,8 @@ from __future__ import annotations
 import drjit as dr
 import mitsuba as mi
 
-from . import (
+from .common import (
+    BSDF_MODES,
     PropertyReader,
     as_color3,
     check_color,
@@ -81,7 +82,7 @@ from . import (
 )
 
 NAME = "phong"
-MODES = ("classic", "normalized")
+MODES = BSDF_MODES
 PARAMETERS = ("ka", "kd", "ks", "n", "mode", "object_id")
 _SPECTRAL_ATTRIBUTES = ("ka", "kd", "ks")
 _FLOAT_ATTRIBUTES = ("n", "object_id")

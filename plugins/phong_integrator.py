@@ -88,13 +88,20 @@ from __future__ import annotations
 import drjit as dr
 import mitsuba as mi
 
-from . import PropertyReader, check_color, make_opaque, per_variant, scalars, spectrum
+from .common import (
+    INTEGRATOR_MODES,
+    TERMS,
+    PropertyReader,
+    check_color,
+    make_opaque,
+    per_variant,
+    scalars,
+    spectrum,
+)
 
 NAME = "phong_integrator"
-MODES = ("phong", "path")
+MODES = INTEGRATOR_MODES
 PARAMETERS = ("ambient", "mode", "max_depth", "aovs", "terms")
-#: The phong-mode terms, in AOV order.
-TERMS = ("ambient", "diffuse", "specular")
 _GEOMETRY_AOVS = ("depth", "normal.X", "normal.Y", "normal.Z", "position.X", "position.Y", "position.Z",
                   "object_id")
 _FILM_CHANNELS = {"rgb": ["R", "G", "B"], "rgba": ["R", "G", "B", "A"], "luminance": ["Y"],

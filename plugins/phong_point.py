@@ -38,7 +38,7 @@ import math
 import drjit as dr
 import mitsuba as mi
 
-from . import (
+from .common import (
     PropertyReader,
     check_color,
     check_range,

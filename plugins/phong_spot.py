@@ -50,7 +50,8 @@ from __future__ import annotations
 import drjit as dr
 import mitsuba as mi
 
-from . import (
+from . import phong_point
+from .common import (
     check_direction,
     check_range,
     cone_edge,
@@ -59,7 +60,6 @@ from . import (
     float_value,
     make_opaque,
     per_variant,
-    phong_point,
     scalars,
 )
 

@@ -12,9 +12,9 @@ from harness.analysis.mach import Viewing, analyse_mach_bands
 from harness.analysis.output import jsonable, write_json
 from harness.analysis.polygons import polygon_map
 from harness.scene import load_scene
+from harness.vocabulary import SHADINGS
 
 #: The rasterizer's shadings this analysis knows.
-SHADINGS = ("flat", "gouraud", "phong")
 
 
 def run_artefacts(scene_path: str | os.PathLike, out_dir: str | os.PathLike, *,

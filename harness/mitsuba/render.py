@@ -20,9 +20,8 @@ from harness.mitsuba.scene import scene_dict
 from harness.mitsuba.variant import select_variant
 from harness.plan import Plan, resolve_plan
 from harness.scene import model as m
+from harness.vocabulary import TERMS
 
-#: The model's terms, whose AOVs are colours.
-_TERM_AOVS = ("ambient", "diffuse", "specular")
 #: Samples (pixels x samples per pixel) that one ``mi.render`` call of :func:`render_array` takes at most. A
 #: call is one Dr.Jit kernel, which Ctrl-C cannot stop: Python handles the signal when the kernel returns.
 #: Path mode costs about 0.35 us a sample here (2 shared cores), so a call of 2^20 samples ends within about
@@ -145,7 +144,7 @@ def _load(scene: m.Scene, *, geometry: str, mode: str, spp: int, variant: str, m
         flavour = "mono" if mi.is_monochromatic else "rgb"
         resolved = replace(resolved, mono=mi.is_monochromatic,
                            reasons=resolved.reasons + (f"{flavour}: rendered in {chosen} ({why})",))
-    from plugins import load_dict
+    from plugins.common import load_dict
 
     with interruptible():  # Ctrl-C in a plugin's constructor
         mi_scene = load_dict(scene_dict(scene, geometry=geometry, mode=mode, spp=spp, plan=resolved))
@@ -184,7 +183,7 @@ def render_scene(scene: m.Scene, *, geometry: str = "analytic", mode: str = "pho
     channels.pop("A", None)
     if rgb.ndim == 2:  # mono variant: one luminance channel, and one per term
         rgb = np.repeat(rgb[..., None], 3, axis=-1)
-        for term in _TERM_AOVS:
+        for term in TERMS:
             if term in channels:
                 channels[term] = np.repeat(channels[term][..., None], 3, axis=-1)
     aovs = _finish_aovs(scene.camera, channels)
@@ -192,7 +191,7 @@ def render_scene(scene: m.Scene, *, geometry: str = "analytic", mode: str = "pho
         # Averaged over a pixel's samples, ids and positions of edge pixels are blends that belong to no
         # surface: take the geometry AOVs from one deterministic sample at each pixel centre instead.
         centre = render_scene(scene, geometry=geometry, mode="phong", variant=chosen, mono=mono)
-        aovs = {k: v for k, v in centre.aovs.items() if k not in _TERM_AOVS}
+        aovs = {k: v for k, v in centre.aovs.items() if k not in TERMS}
     return MitsubaResult(rgb=rgb.astype(np.float32), aovs=aovs, variant=chosen, render_s=render_s,
                          params={"geometry": geometry, "mode": mode, "spp": spp}, plan=rendered_plan)
 

@@ -14,12 +14,11 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from harness.scene import model as m
+from harness.vocabulary import GEOMETRIES, MODES
 
 if TYPE_CHECKING:
     from harness.plan import Plan
 
-GEOMETRIES = ("analytic", "mesh")
-MODES = ("phong", "path")
 
 
 def _rgb(c) -> dict:
@@ -63,7 +62,7 @@ def mesh_object(name: str, tri, bsdf: dict):
     import drjit as dr
     import mitsuba as mi
 
-    from plugins import load_dict
+    from plugins.common import load_dict
 
     props = mi.Properties()
     props["bsdf"] = load_dict(bsdf)

@@ -12,9 +12,9 @@ Modules: :mod:`~harness.raster.camera` (Mitsuba's perspective sensor as matrices
 """
 
 from harness.raster.camera import Projection, projection, ray_directions, sample_offsets
-from harness.raster.render import DTYPES, INTERPS, SHADINGS, RasterResult, SceneGeometry, compile, render
+from harness.raster.render import DTYPES, RasterResult, SceneGeometry, compile, render
 
 __all__ = [
-    "DTYPES", "INTERPS", "SHADINGS", "Projection", "RasterResult", "SceneGeometry", "compile", "projection",
+    "DTYPES", "Projection", "RasterResult", "SceneGeometry", "compile", "projection",
     "ray_directions", "render", "sample_offsets",
 ]

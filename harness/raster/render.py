@@ -14,10 +14,10 @@ from harness.raster.camera import projection
 from harness.raster.shadows import BVH, build_bvh
 from harness.scene import model as m
 from harness.scene.geometry import TriangleMesh, unit_face_normals
+from harness.vocabulary import INTERPOLATIONS, PRECISIONS, SHADINGS
 
-SHADINGS = ("phong", "gouraud", "flat")
-INTERPS = ("screen", "perspective")
-DTYPES = {"float32": np.float32, "float64": np.float64}
+#: The precisions by name, as NumPy types.
+DTYPES = {name: np.dtype(name).type for name in PRECISIONS}
 
 
 @dataclass(frozen=True, eq=False)
@@ -103,8 +103,8 @@ class RasterResult:
 def _check(shading: str, interp: str, ssaa: int, dtype) -> np.dtype:
     if shading not in SHADINGS:
         raise ValueError(f"shading: must be one of {SHADINGS}, got {shading!r}")
-    if interp not in INTERPS:
-        raise ValueError(f"interp: must be one of {INTERPS}, got {interp!r}")
+    if interp not in INTERPOLATIONS:
+        raise ValueError(f"interp: must be one of {INTERPOLATIONS}, got {interp!r}")
     if isinstance(ssaa, bool) or not isinstance(ssaa, int | np.integer) or ssaa < 1:
         raise ValueError(f"ssaa: must be an integer >= 1 (samples per pixel side), got {ssaa!r}")
     try:
@@ -246,7 +246,7 @@ def compile() -> float:
     start = time.perf_counter()
     scene = loads(_WARM_UP_SCENE)
     for shading in SHADINGS:
-        for interp in INTERPS:
+        for interp in INTERPOLATIONS:
             for dtype in DTYPES:
                 for ssaa in (1, 2):
                     render(scene, shading=shading, interp=interp, ssaa=ssaa, dtype=dtype)

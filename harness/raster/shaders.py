@@ -36,7 +36,7 @@ import numpy as np
 
 from harness.raster.shadows import BVH, RAY_EPSILON, SHADOW_EPSILON, STACK_DEPTH, occluded
 from harness.scene import model as m
-from plugins import cone_edge
+from plugins.common import cone_edge
 
 _POINT, _SPOT, _DIRECTIONAL = 0, 1, 2
 # Light row: kind, shadows, position (3), unit axis (spot) or unit direction to the light (directional) (3),

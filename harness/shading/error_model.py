@@ -26,7 +26,7 @@ quantities, each widened by the rounding that the backend's arithmetic adds at t
    the model allows where it is not — n < 1 as cosα → 0 (the seed's 0⁰ = 1 makes n = 0 a step), and n so large
    that Δh spans the whole highlight (n ≳ 1e9 in float32).
 5. The spot cone: h_ψ = |axis + L|²/2 with error √(2h_ψ)·Δa + Δa²/2 + DOT_ULPS·u·h_ψ, Δa = ΔL + NORMALIZE_ULPS·u;
-   inside where h_ψ <= 1 − cos(cutoff) (:func:`plugins.cone_edge`, rounded: relative u). Where h_ψ ± Δ straddles
+   inside where h_ψ <= 1 − cos(cutoff) (:func:`plugins.common.cone_edge`, rounded: relative u). Where h_ψ ± Δ straddles
    the edge the light may be in or out: the interval reaches down to 0. The falloff (1 − h_ψ)^e as cosⁿα.
 6. Attenuation 1/(c0 + c1·d + c2·d²) is monotone in d: its value at d ± Δd, Δd = u·(|q| + |p| + d) + δp +
    NORMALIZE_ULPS·u·d, widened by ATTENUATION_ULPS·u. A point within Δd of a point light may be "at" it
@@ -64,7 +64,7 @@ import numpy as np
 
 from harness.scene import model as m
 from harness.shading.phong import ShadingTerms, light_at, shade
-from plugins import cone_edge
+from plugins.common import cone_edge
 
 #: Unit roundoff of each precision: half the spacing of the numbers just above 1.
 UNIT_ROUNDOFF = {"float32": 2.0**-24, "float64": 2.0**-53}
@@ -93,8 +93,6 @@ PRODUCT_ULPS = 6.0
 #: pixel of that brightness by a level. Wider bounds say the precision cannot pin the value down.
 ACCURATE_FRACTION = 1.0 / 128.0
 
-#: The model's terms, in the order of the bounds' second axis.
-TERMS = ("ambient", "diffuse", "specular")
 
 
 @dataclass(frozen=True)

@@ -19,9 +19,6 @@ from harness.raster import shaders
 from harness.scene import model as m
 from harness.shading import shade
 
-#: Backend names, as the sweep's table prints them: Mitsuba is float32 only (its RGB variants).
-BACKENDS = ("mitsuba", "raster-float32", "raster-float64")
-
 
 def oracle_terms(scene: m.Scene, p_world: np.ndarray, n_world: np.ndarray, object_index: np.ndarray) -> np.ndarray:
     """The float64 oracle at points (N, 3) with normals (N, 3) on objects (N,), seen from the camera."""
@@ -58,7 +55,7 @@ def mitsuba_terms(scene: m.Scene, targets: np.ndarray) -> dict[str, np.ndarray]:
     import drjit as dr
     import mitsuba as mi
 
-    from plugins import load_dict
+    from plugins.common import load_dict
 
     if not dr.is_jit_v(mi.Float):
         raise RuntimeError(f"mitsuba_terms needs a JIT variant, got {variant!r}")

@@ -11,10 +11,11 @@ import itertools
 import math
 from dataclasses import asdict, dataclass, fields
 
-from harness.raster import DTYPES, INTERPS, SHADINGS
 from harness.sweep import PRESETS
+from harness.vocabulary import INTERPOLATIONS, PRECISIONS, SHADINGS
 
-BACKENDS = ("raster", "path")
+#: What a config renders with: our rasterizer, or Mitsuba in path mode.
+CONFIG_BACKENDS = ("raster", "path")
 #: Variants the path configs may use; scalar_rgb is about 70x slower (measured by the full preset), so
 #: presets give it tiny images only.
 PATH_VARIANTS = ("llvm_ad_rgb", "scalar_rgb")
@@ -48,10 +49,10 @@ class Config:
     variant: str = "llvm_ad_rgb"
 
     def __post_init__(self):
-        _choice("backend", self.backend, BACKENDS)
+        _choice("backend", self.backend, CONFIG_BACKENDS)
         _choice("shading", self.shading, SHADINGS)
-        _choice("interp", self.interp, INTERPS)
-        _choice("dtype", self.dtype, tuple(DTYPES))
+        _choice("interp", self.interp, INTERPOLATIONS)
+        _choice("dtype", self.dtype, PRECISIONS)
         _choice("variant", self.variant, PATH_VARIANTS)
         if self.tessellation is not None and not (_is_int(self.tessellation) and self.tessellation >= 1):
             raise ValueError(f"tessellation: must be None (the scene's own) or an integer >= 1, "

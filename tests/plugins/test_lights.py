@@ -146,10 +146,10 @@ def test_wide_spot_uses_zero_to_the_zero_equals_one_beyond_ninety_degrees(varian
 def test_a_point_exactly_on_the_cone_edge_is_inside_in_every_variant(variant, cutoff, axis, point):
     """ψ = cutoff is inside (ψ <= cutoff) in the JIT (float32) and the scalar variant, whose Python plugin code runs
     in float64: with 2·sin²(45°) = 1 − 2e-16 as the edge a 90° cone would leave ψ = 90° out there. The plugin, the
-    oracle and the rasterizer share one edge, :func:`plugins.cone_edge` (exact: 1 at 90°, 2 at 180°)."""
+    oracle and the rasterizer share one edge, :func:`plugins.common.cone_edge` (exact: 1 at 90°, 2 at 180°)."""
     from harness.scene import SpotLight
     from harness.shading import light_at
-    from plugins import cone_edge
+    from plugins.common import cone_edge
 
     assert (cone_edge(90.0), cone_edge(180.0)) == (1.0, 2.0)
     light = mi.load_dict({"type": "phong_spot", "direction": list(axis), "cutoff": cutoff, "exponent": 0.0,

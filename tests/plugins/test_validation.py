@@ -8,6 +8,7 @@ import mitsuba as mi
 import pytest
 
 import plugins
+import plugins.common
 
 INVALID = [
     ({"type": "phong", "roughness": 0.1}, r"phong: unknown parameter 'roughness'; valid parameters are ka, kd"),
@@ -45,13 +46,13 @@ INVALID = [
 @pytest.mark.parametrize(("spec", "message"), INVALID, ids=lambda x: x["type"] if isinstance(x, dict) else "")
 def test_invalid_parameters_raise_value_error_naming_plugin_and_parameter(variant, spec, message):
     with pytest.raises(ValueError, match=message):
-        plugins.load_dict(spec)
+        plugins.common.load_dict(spec)
 
 
 def test_errors_inside_a_scene_name_the_scene_node(variant):
     scene = {"type": "scene", "ball": {"type": "sphere", "bsdf": {"type": "phong", "n": -3.0}}}
     with pytest.raises(ValueError, match=r"phong: parameter 'n' .* \(scene node 'ball.bsdf'\)"):
-        plugins.load_dict(scene)
+        plugins.common.load_dict(scene)
     # what plugins.load_dict exists for: Mitsuba reports the plugin's ValueError as a RuntimeError
     with pytest.raises(RuntimeError, match=r"ValueError: phong: parameter 'n'"):
         mi.load_dict(scene)
@@ -59,11 +60,11 @@ def test_errors_inside_a_scene_name_the_scene_node(variant):
 
 def test_other_loading_errors_pass_through_unchanged(variant):
     with pytest.raises(RuntimeError, match="no_such_plugin"):
-        plugins.load_dict({"type": "no_such_plugin"})
+        plugins.common.load_dict({"type": "no_such_plugin"})
 
 
 def test_valid_edge_values_are_accepted(variant):
     for spec in ({"type": "phong", "n": 0.0, "kd": 0.0}, {"type": "phong", "mode": "normalized", "kd": 0.4, "ks": 0.6},
                  {"type": "phong_spot", "cutoff": 0.0}, {"type": "phong_spot", "cutoff": 180.0},
                  {"type": "phong_point", "attenuation": [0, 0, 1e-9]}, {"type": "phong_integrator", "max_depth": 1}):
-        assert plugins.load_dict(spec) is not None
+        assert plugins.common.load_dict(spec) is not None

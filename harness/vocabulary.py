@@ -1,0 +1,35 @@
+"""The harness's words, each defined once and in one order; every other module imports them from here.
+
+The seed's model and the Mitsuba integrator share the terms and the integrator's modes, which the plugins
+define (:mod:`plugins.common`, importable without Mitsuba).
+"""
+
+from __future__ import annotations
+
+from plugins.common import INTEGRATOR_MODES, TERMS
+
+#: How a rasterizer shades a polygon, in the seed's order: one value per polygon; the model at the vertices,
+#: interpolated; the normals interpolated and the model at every pixel.
+SHADINGS = ("flat", "gouraud", "phong")
+#: How the rasterizer interpolates across a triangle: linearly in screen space (the seed's scanline
+#: formulas) or perspective-correctly (linearly on the surface, as Mitsuba does).
+INTERPOLATIONS = ("screen", "perspective")
+#: The arithmetic the rasterizer computes in.
+PRECISIONS = ("float32", "float64")
+#: What Mitsuba renders: the exact analytic shapes (the truth) or the rasterizer's triangles.
+GEOMETRIES = ("analytic", "mesh")
+#: The two renderers of a scene: Mitsuba with our plugins (the reference) and our rasterizer.
+BACKENDS = ("mitsuba", "raster")
+#: Mitsuba's modes: the seed's local model, deterministic at each pixel centre, or path tracing.
+MODES = INTEGRATOR_MODES
+#: What path mode does with a material whose kd + ks > 1, which its normalized BSDF cannot render.
+ENERGY_POLICIES = ("scale", "error")
+#: Image files the harness reads and another renderer may write.
+IMAGE_FORMATS = ("exr", "png", "npy")
+#: Mesh files ``harness export`` writes.
+MESH_FORMATS = ("obj", "ply", "json")
+#: The render plans :func:`harness.plan.resolve_plan` knows by name.
+PLAN_NAMES = ("minimal", "full")
+
+__all__ = ["BACKENDS", "ENERGY_POLICIES", "GEOMETRIES", "IMAGE_FORMATS", "INTERPOLATIONS", "MESH_FORMATS", "MODES",
+           "PLAN_NAMES", "PRECISIONS", "SHADINGS", "TERMS"]
