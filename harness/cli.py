@@ -226,7 +226,7 @@ def _write_render(out: Path, rgb, aovs, metadata: dict) -> None:
 
 
 def cmd_render(args) -> int:
-    from harness.export import resolve_scene
+    from harness.scene.catalog import resolve_scene
 
     given = _backend_options(args)
     out = Path(args.out)
@@ -270,23 +270,11 @@ def cmd_render(args) -> int:
 
 # -- refs -----------------------------------------------------------------------------------------------------
 
-CANONICAL_SCENES = ("ambient_sphere", "diffuse_sphere", "specular_sphere", "teapot", "spot_floor",
-                    "lowpoly_sphere", "mach_cylinder", "directional_scene")
-
-
-def canonical_scene_paths() -> list[Path]:
-    root = Path(__file__).resolve().parent.parent / "scenes"
-    return [root / f"{name}.toml" for name in CANONICAL_SCENES]
-
-
 def _scene_args(specs: list[str]) -> list[str]:
     """Scene files (or names of bundled scenes) as paths; the canonical scenes when none are given."""
-    from harness.export import scene_path
+    from harness.scene.catalog import scene_paths
 
-    if specs:
-        return [str(scene_path(spec)) for spec in specs]
-    return [str(p.relative_to(Path.cwd())) if p.is_relative_to(Path.cwd()) else str(p)
-            for p in canonical_scene_paths()]
+    return [str(p) for p in scene_paths(specs)]
 
 
 def cmd_refs_build(args) -> int:
@@ -478,8 +466,8 @@ def _fmt(value) -> str:
 
 def cmd_artefacts(args) -> int:
     from harness.analysis.run import run_artefacts
-    from harness.export import scene_path
     from harness.scene import load_scene
+    from harness.scene.catalog import scene_path
 
     scene = scene_path(args.scene)
     check_output_dir(args.out)

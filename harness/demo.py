@@ -400,9 +400,9 @@ def environment(variant: str) -> dict:
 
 def run_demo(out_dir: str | Path = "out/demo", *, quiet: bool = False) -> dict:
     """Run the whole demo into ``out_dir``; returns a summary (also written to ``summary.json``)."""
-    from harness.cli import canonical_scene_paths
     from harness.raster import compile as compile_raster
     from harness.report import write_report
+    from harness.scene.catalog import canonical_scene_paths
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)

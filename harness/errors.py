@@ -12,3 +12,15 @@ class SceneError(UserError, ValueError):
         self.file, self.key, self.message = str(file), key, message
         where = f"{self.file}: {key}: " if key else f"{self.file}: "
         super().__init__(where + message)
+
+
+class ParameterError(UserError, ValueError):
+    """A bad value for a parameter of a library function: ``str()`` is ``PARAMETER: problem``.
+
+    Libraries name their own parameters (``executor``, ``output_format``); the command line reports the error
+    under the flag that set that parameter (``--executor: …``), a Python caller sees the name it passed.
+    """
+
+    def __init__(self, parameter: str, message: str):
+        self.parameter, self.message = parameter, message
+        super().__init__(f"{parameter}: {message}")

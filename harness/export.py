@@ -21,7 +21,6 @@ right-handed, +x right, +y up, looking down −z; NDC z runs from −1 (near) to
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import math
 import re
@@ -68,45 +67,6 @@ SHADING_RULES = {
 
 # -- scenes by name or path, and resolution overrides --------------------------------------------------------
 
-def scene_path(spec: str | Path) -> Path:
-    """The scene file ``spec`` names: a TOML path, or the name of a scene in the ``scenes/`` folder (``teapot``).
-
-    Every verb that takes a scene resolves it here, so that each accepts both.
-
-    Raises
-    ------
-    harness.errors.UserError
-        If ``spec`` is neither an existing file nor the name of a bundled scene.
-    """
-    from harness.cli import canonical_scene_paths
-
-    path = Path(spec)
-    if path.is_file():
-        return path
-    bundled = {p.stem: p for p in sorted(canonical_scene_paths()[0].parent.glob("*.toml"))}
-    if str(spec) in bundled:
-        found = bundled[str(spec)]
-        return found.relative_to(Path.cwd()) if found.is_relative_to(Path.cwd()) else found
-    if path.suffix or len(path.parts) > 1:  # spelled as a file: say only that it is missing
-        raise UserError(f"{spec}: no such scene file")
-    raise UserError(f"{spec}: no such scene file, nor a bundled scene ({', '.join(bundled)})")
-
-
-def resolve_scene(spec: str | Path | m.Scene) -> m.Scene:
-    """A scene from a TOML path, the name of a bundled scene (:func:`scene_path`), or a Scene.
-
-    Raises
-    ------
-    harness.errors.UserError
-        If ``spec`` is neither an existing file nor the name of a bundled scene (or the file is invalid).
-    """
-    from harness.scene import load_scene
-
-    if isinstance(spec, m.Scene):
-        return spec
-    return load_scene(scene_path(spec))
-
-
 def parse_size(text: str, option: str = "--size") -> tuple[int, int]:
     """``"64x48"`` -> (64, 48), within the scene format's caps (:func:`harness.scene.load.check_resolution`).
 
@@ -125,22 +85,6 @@ def parse_size(text: str, option: str = "--size") -> tuple[int, int]:
     if too_large:
         raise UserError(f"{option}: {too_large}")
     return width, height
-
-
-def with_size(scene: m.Scene, size: tuple[int, int] | None) -> m.Scene:
-    """``scene`` with its camera's resolution replaced (the field of view along the width is kept)."""
-    if size is None:
-        return scene
-    from harness.scene.load import check_resolution
-
-    width, height = size
-    if width < 1 or height < 1:
-        raise ValueError(f"size: width and height must be >= 1, got {size}")
-    too_large = check_resolution(width, height)
-    if too_large:
-        raise ValueError(f"size: {too_large}")
-    camera = dataclasses.replace(scene.camera, width=int(width), height=int(height))
-    return dataclasses.replace(scene, camera=camera)
 
 
 # -- camera --------------------------------------------------------------------------------------------------
@@ -323,6 +267,7 @@ def export_scene(scene: m.Scene, out_dir: str | Path, *, formats=MESH_FORMATS) -
 
 def cmd_export(args) -> int:
     from harness.cli import EXIT_OK, print_json
+    from harness.scene.catalog import resolve_scene, with_size
 
     size = parse_size(args.size) if args.size else None
     check_output_dir(args.out)

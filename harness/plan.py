@@ -597,8 +597,8 @@ def add_commands(subparsers, parser_class) -> None:
 
 
 def _cmd_plan(args) -> int:
-    from harness.cli import EXIT_OK, canonical_scene_paths, print_json, table
-    from harness.export import resolve_scene
+    from harness.cli import EXIT_OK, print_json, table
+    from harness.scene.catalog import canonical_scene_paths, resolve_scene
 
     scenes = [resolve_scene(p) for p in (args.scenes or canonical_scene_paths())]
     backends = args.backend or list(BACKENDS)

@@ -74,7 +74,7 @@ def reference_image(scene, *, geometry: str = "mesh", size: tuple[int, int] | No
     size
         (width, height) instead of the scene's resolution.
     """
-    from harness.export import resolve_scene, with_size
+    from harness.scene.catalog import resolve_scene, with_size
     from harness.validate import cache_path, load_reference
 
     resolved = with_size(resolve_scene(scene), size)
@@ -156,9 +156,9 @@ def assert_image_matches(image, *, scene, shading: str, against: str = "mesh",
     ValueError
         For an unknown shading, geometry or threshold.
     """
-    from harness.export import resolve_scene, with_size
     from harness.imageio import read_image
     from harness.raster import render
+    from harness.scene.catalog import resolve_scene, with_size
     from harness.validate import _write_failure_maps, cache_dir_default, judge
     from harness.vocabulary import GEOMETRIES, SHADINGS
 

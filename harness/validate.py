@@ -575,8 +575,9 @@ def validate(command: str, scenes: Sequence, *, shadings: Sequence[str] = SHADIN
     harness.errors.UserError
         For bad arguments (command, shading, scenes, format, timeout), before anything runs.
     """
-    from harness.export import export_scene, resolve_scene, with_size
+    from harness.export import export_scene
     from harness.raster import render
+    from harness.scene.catalog import resolve_scene, with_size
 
     argv = check_command(command, shadings)
     unknown = [s for s in shadings if s not in SHADINGS]
@@ -706,8 +707,9 @@ def write_junit(path: str | Path, cases: Sequence[Case], command: str) -> None:
 # -- CLI -----------------------------------------------------------------------------------------------------
 
 def cmd_validate(args) -> int:
-    from harness.cli import EXIT_FAILED, EXIT_OK, canonical_scene_paths, parse_thresholds, print_json, table
+    from harness.cli import EXIT_FAILED, EXIT_OK, parse_thresholds, print_json, table
     from harness.export import parse_size
+    from harness.scene.catalog import canonical_scene_paths
 
     thresholds = parse_thresholds(args.fail_above) if args.fail_above else None
     size = parse_size(args.size) if args.size else None

@@ -14,8 +14,9 @@ from pathlib import Path
 
 import pytest
 
-from harness.cli import CANONICAL_SCENES, main
+from harness.cli import main
 from harness.scene import load_scene
+from harness.scene.catalog import CANONICAL_SCENES
 from harness.scene.energy import energy_scales
 
 ROOT = Path(__file__).resolve().parent.parent

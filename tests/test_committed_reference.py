@@ -11,8 +11,9 @@ import pytest
 from environment_support import require_llvm
 
 from harness import refs
-from harness.cli import CANONICAL_SCENES, main
+from harness.cli import main
 from harness.mitsuba.variant import select_variant
+from harness.scene.catalog import CANONICAL_SCENES
 
 ROOT = Path(__file__).resolve().parent.parent
 COMMITTED = ROOT / "reference" / "canonical"

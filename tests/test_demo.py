@@ -27,7 +27,7 @@ def demo(tmp_path_factory):
 
 
 def test_demo_writes_report_summary_and_every_shading_of_every_canonical_scene(demo):
-    from harness.cli import CANONICAL_SCENES
+    from harness.scene.catalog import CANONICAL_SCENES
 
     out, summary = demo
     assert Path(summary["report"]) == out / "index.html"
@@ -42,7 +42,7 @@ def test_demo_writes_report_summary_and_every_shading_of_every_canonical_scene(d
 
 def test_rerun_reuses_the_reference_set(demo):
     from harness import refs
-    from harness.cli import canonical_scene_paths
+    from harness.scene.catalog import canonical_scene_paths
 
     out, _ = demo
     events = []

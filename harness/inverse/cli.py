@@ -57,7 +57,7 @@ def _read_images(paths: list[str]):
 
 
 def _load_scenes(paths: list[str], size: tuple[int, int]):
-    from harness.export import resolve_scene
+    from harness.scene.catalog import resolve_scene
 
     scenes = []
     for path in paths:

@@ -43,8 +43,8 @@ def cmd_sweep(args) -> int:
     from rich.progress import Progress
 
     from harness.cli import EXIT_FAILED, EXIT_OK, plural, print_json, table
-    from harness.export import scene_path
     from harness.paths import check_output_dir
+    from harness.scene.catalog import scene_path
     from harness.sweep.output import analyse, write_outputs
     from harness.sweep.run import run_sweep
 

@@ -16,8 +16,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from harness.cli import CANONICAL_SCENES
 from harness.scene import loads
+from harness.scene.catalog import CANONICAL_SCENES
 from harness.shading import error_model as E
 from harness.shading.visibility import uncertain_visibility
 

@@ -7,9 +7,9 @@ import json
 import pytest
 from plan_scenes import directional, floor, point, sphere
 
-from harness.cli import canonical_scene_paths
 from harness.plan import TERMS, Plan, derive_plan, full_plan, planned_scene, resolve_plan
 from harness.scene import load_scene
+from harness.scene.catalog import canonical_scene_paths
 
 COLOURED = "[0.9, 0.5, 0.2]"
 

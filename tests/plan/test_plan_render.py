@@ -17,10 +17,10 @@ import pytest
 from environment_support import require_llvm
 from plan_scenes import floor, point, sphere
 
-from harness.cli import CANONICAL_SCENES
 from harness.mitsuba.render import render_scene
 from harness.plan import derive_plan, full_plan, render_raster
 from harness.scene import loads
+from harness.scene.catalog import CANONICAL_SCENES
 
 MONO_RTOL = 4 * 2.0**-23
 #: The colour AOVs, compared like the image; the geometric AOVs do not depend on the plan at all.

@@ -355,8 +355,8 @@ def test_the_readmes_screen_against_perspective_range_is_what_the_canonical_scen
     of the scenes where they differ at all, as the README states them."""
     from readme_support import assert_near, stated
 
-    from harness.cli import CANONICAL_SCENES
     from harness.scene import load_scene
+    from harness.scene.catalog import CANONICAL_SCENES
 
     differences = []
     for name in CANONICAL_SCENES:

@@ -14,9 +14,10 @@ import pytest
 from validate_support import EXAMPLES, SIZE
 
 from harness.cli import main
-from harness.export import export_scene, pixel_centre_ndc, resolve_scene, with_size
+from harness.export import export_scene, pixel_centre_ndc
 from harness.raster import projection
 from harness.scene import model as m
+from harness.scene.catalog import resolve_scene, with_size
 
 #: Mitsuba computes in float32: a pixel position of order 10² px carries a rounding error of order 1e-5 px.
 MITSUBA_PIXEL_TOLERANCE = 1e-4

@@ -13,7 +13,8 @@ import pytest
 from validate_support import EXAMPLES, ROOT, SIZE
 
 from harness import testing
-from harness.export import export_scene, resolve_scene, with_size
+from harness.export import export_scene
+from harness.scene.catalog import resolve_scene, with_size
 
 pytest_plugins = ["pytester"]
 

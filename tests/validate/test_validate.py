@@ -243,8 +243,8 @@ def test_reference_set_folder_supplies_the_references(small_scene_file, tmp_path
 
 
 def test_references_are_rendered_once_then_read_from_the_cache(tmp_path, monkeypatch):
-    from harness.export import resolve_scene, with_size
     from harness.mitsuba import render as mitsuba_render
+    from harness.scene.catalog import resolve_scene, with_size
     from harness.validate import load_reference
 
     scene = with_size(resolve_scene("specular_sphere"), (16, 12))
@@ -264,7 +264,7 @@ def test_references_are_rendered_once_then_read_from_the_cache(tmp_path, monkeyp
 def test_highlight_location_covers_the_reference_specular_lobe():
     """The region named "in the highlight" is where the reference's specular term reaches LOBE_FRACTION of
     its peak, wider than the highlight mask (specular > diffuse + ambient) that a wrong n spills out of."""
-    from harness.export import resolve_scene, with_size
+    from harness.scene.catalog import resolve_scene, with_size
     from harness.validate import Reference, locate
 
     scene = with_size(resolve_scene("specular_sphere"), SIZE)
