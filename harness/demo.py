@@ -28,7 +28,8 @@ from pathlib import Path
 import numpy as np
 
 from harness.imageio import write_exr_image, write_png_preview
-from harness.refs import Item, write_json_atomic
+from harness.jsonio import write_json
+from harness.refs import Item
 from harness.vocabulary import SHADINGS
 
 #: The metrics the report shows per scene (all of them are in metrics.json).
@@ -140,7 +141,7 @@ def render_and_compare(out: Path, ref_dir: Path, scenes: list[str], stages: Stag
             summary_rows.append([stem, shading, whole["rmse"], interior["rmse"], whole["flip"],
                                  metrics.get("highlight", {}).get("max_abs"), sum(result.timings.values()) * 1e3])
             advance()
-        write_json_atomic(compare_dir / "metrics.json", all_metrics)
+        write_json(compare_dir / "metrics.json", all_metrics)
         report_scenes.append({
             "name": stem, "description": _description(scene_file),
             "reference": {"png": _relative(ref_dir / f"{stem}.png", out),
@@ -441,7 +442,7 @@ def run_demo(out_dir: str | Path = "out/demo", *, quiet: bool = False) -> dict:
     }
     index = write_report(out, model)
     summary = {"report": str(index), "rows": summary_rows, "stage_seconds": stages.times}
-    write_json_atomic(out / "summary.json", summary)
+    write_json(out / "summary.json", summary)
     return summary
 
 

@@ -21,7 +21,6 @@ right-handed, +x right, +y up, looking down −z; NDC z runs from −1 (near) to
 
 from __future__ import annotations
 
-import json
 import math
 import re
 from pathlib import Path
@@ -29,6 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from harness.errors import UserError
+from harness.jsonio import dumps
 from harness.paths import check_output_dir, safe_name
 from harness.scene import model as m
 from harness.vocabulary import MESH_FORMATS
@@ -226,7 +226,7 @@ def export_scene(scene: m.Scene, out_dir: str | Path, *, formats=MESH_FORMATS) -
     unknown = [f for f in formats if f not in MESH_FORMATS]
     if unknown or not formats:
         raise ValueError(f"formats: choose one or more of {MESH_FORMATS}, got {formats!r}")
-    from harness.refs import write_json_atomic
+    from harness.jsonio import write_json
 
     out = Path(out_dir)
     (out / MESH_DIR).mkdir(parents=True, exist_ok=True)
@@ -242,7 +242,7 @@ def export_scene(scene: m.Scene, out_dir: str | Path, *, formats=MESH_FORMATS) -
             elif fmt == "ply":
                 path.write_text(ply_text(obj.name, mesh))
             else:
-                path.write_text(json.dumps(json_mesh(mesh)))
+                path.write_text(dumps(json_mesh(mesh), indent=None, sort_keys=False))
             files[fmt] = f"{MESH_DIR}/{path.name}"
         objects.append({"name": obj.name, "id": obj.index + 1, "shape": obj.shape, "material": obj.material,
                         "smooth": obj.smooth, "vertices": len(mesh.p_world), "triangles": len(mesh.faces),
@@ -259,7 +259,7 @@ def export_scene(scene: m.Scene, out_dir: str | Path, *, formats=MESH_FORMATS) -
         "shading": SHADING_RULES,
     }
     path = out / SCENE_FILE
-    write_json_atomic(path, record)
+    write_json(path, record)
     return path
 
 

@@ -53,6 +53,7 @@ import numpy as np
 
 from harness.errors import UserError
 from harness.executors import ATTEMPTS
+from harness.jsonio import write_json
 from harness.paths import safe_name
 
 MANIFEST = "manifest.json"
@@ -89,13 +90,6 @@ def sha256_file(path: Path) -> str:
         for block in iter(lambda: f.read(1 << 20), b""):
             h.update(block)
     return h.hexdigest()
-
-
-def write_json_atomic(path: Path, data) -> None:
-    from harness.imageio import atomic_path
-
-    with atomic_path(path) as tmp:
-        tmp.write_text(json.dumps(data, indent=2, sort_keys=True) + "\n")
 
 
 def environment() -> dict:
@@ -175,7 +169,7 @@ def render_item(item: Item, out_dir: str, variant: str = "auto", *, base_dir: st
         # Material -> the factor path mode divided its kd and ks by (harness.scene.energy); {} in phong mode.
         "energy": {scale.material: scale.factor for scale in scales},
     }
-    write_json_atomic(out / ITEMS_DIR / f"{item.key}.json", record)
+    write_json(out / ITEMS_DIR / f"{item.key}.json", record)
     return record
 
 
@@ -307,7 +301,7 @@ def _build(items: list[Item], out: Path, *, variant: str, workers: int, executor
         old = {}
     for k, v in old.items():
         manifest["items"].setdefault(k, v)
-    write_json_atomic(out / MANIFEST, manifest)
+    write_json(out / MANIFEST, manifest)
     return manifest
 
 

@@ -608,9 +608,9 @@ def validate(command: str, scenes: Sequence, *, shadings: Sequence[str] = SHADIN
             cases.append(case)
             if progress:
                 progress(case)
-    from harness.refs import write_json_atomic
+    from harness.jsonio import write_json
 
-    write_json_atomic(out / "validate.json", {"command": command, "cases": [c.to_json() for c in cases]})
+    write_json(out / "validate.json", {"command": command, "cases": [c.to_json() for c in cases]})
     return cases
 
 
@@ -684,6 +684,7 @@ def table_rows(cases: Sequence[Case], against: str = "mesh") -> tuple[list[str],
 def write_junit(path: str | Path, cases: Sequence[Case], command: str) -> None:
     """JUnit XML: a ``testcase`` per scene and shading mode, with a ``failure`` (the diagnosis) if failed."""
     from harness.imageio import atomic_path
+    from harness.jsonio import dumps
 
     failures = sum(not c.passed for c in cases)
     suite = ET.Element("testsuite", name="harness validate", tests=str(len(cases)), failures=str(failures),
@@ -692,7 +693,7 @@ def write_junit(path: str | Path, cases: Sequence[Case], command: str) -> None:
     for case in cases:
         element = ET.SubElement(suite, "testcase", classname=f"validate.{case.scene}", name=case.shading,
                                 time=f"{case.seconds:.3f}")
-        details = json.dumps(case.to_json(), indent=1, default=str)
+        details = dumps(case.to_json(), indent=1)
         if not case.passed:
             failure = ET.SubElement(element, "failure", message=case.diagnosis, type="ValidationFailure")
             failure.text = "\n".join(filter(None, [*(case.verdict.failures if case.verdict else []),

@@ -29,8 +29,9 @@ from pathlib import Path
 
 import numpy as np
 
-from harness.analysis.output import figure, save_figure, write_json
+from harness.analysis.output import figure, save_figure
 from harness.analysis.polygons import PolygonMap, polygon_map
+from harness.jsonio import write_json
 from harness.metrics._core import luminance
 from harness.scene import loads
 from harness.scene import model as m
@@ -313,5 +314,5 @@ def analyse_flat(scene: m.Scene, flat_render, reference, reference_mesh, polygon
         result["assumptions"] = assumption_study(progress=progress)
         plot_assumptions(out_dir / "flat_assumptions.png", result["assumptions"])
         result["figures"].append("flat_assumptions.png")
-    write_json(out_dir / "flat.json", result)
+    write_json(out_dir / "flat.json", result, sort_keys=False)
     return result

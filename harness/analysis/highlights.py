@@ -32,7 +32,8 @@ from pathlib import Path
 
 import numpy as np
 
-from harness.analysis.output import figure, save_figure, write_json
+from harness.analysis.output import figure, save_figure
+from harness.jsonio import write_json
 from harness.metrics._core import luminance
 from harness.scene import model as m
 from harness.scene.geometry import TriangleMesh
@@ -353,7 +354,7 @@ def analyse_highlights(scene: m.Scene, reference, renders: Mapping[str, object],
     specular_objects = [obj for obj in scene.objects if is_specular(scene.material_of(obj))]
     if not specular_objects or not luminance(reference.aovs["specular"]).max() > 0:
         result["reason"] = "no specular light in the reference"
-        write_json(out_dir / "highlights.json", result)
+        write_json(out_dir / "highlights.json", result, sort_keys=False)
         return result
     result["applicable"] = True
     result["scene"] = {name: highlight_measures(r.aovs["specular"], reference.aovs["specular"])
@@ -371,5 +372,5 @@ def analyse_highlights(scene: m.Scene, reference, renders: Mapping[str, object],
         shown = [t for t in tessellations if t in (4, 8, 16, 32, 64)] or list(tessellations)
         plot_images(out_dir / "highlights_images.png", scene, reference.aovs["specular"], swept, shown)
         result["figures"] = ["highlights_sweep.png", "highlights_images.png"]
-    write_json(out_dir / "highlights.json", result)
+    write_json(out_dir / "highlights.json", result, sort_keys=False)
     return result

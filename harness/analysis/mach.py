@@ -39,8 +39,9 @@ from pathlib import Path
 import numpy as np
 from scipy import ndimage
 
-from harness.analysis.output import figure, save_figure, write_json
+from harness.analysis.output import figure, save_figure
 from harness.analysis.polygons import PolygonMap
+from harness.jsonio import write_json
 from harness.metrics._core import luminance
 
 #: FLIP's default observer: a 0.7 m wide, 3840-pixel display viewed from 0.7 m (Andersson et al. 2020).
@@ -365,7 +366,7 @@ def analyse_mach_bands(reference, renders: Mapping[str, object], polygons: Polyg
               "figures": []}
     if not valid.any():
         result["reason"] = "the renders and the reference show no object at the same pixels"
-        write_json(out_dir / "mach.json", result)
+        write_json(out_dir / "mach.json", result, sort_keys=False)
         return result
     responses = {}
     for name, render in renders.items():
@@ -378,5 +379,5 @@ def analyse_mach_bands(reference, renders: Mapping[str, object], polygons: Polyg
                       {name: r.rgb for name, r in renders.items()}, responses, crossings, valid)
         plot_band_maps(out_dir / "mach_band_maps.png", responses, valid)
         result["figures"] = ["mach_profiles.png", "mach_band_maps.png"]
-    write_json(out_dir / "mach.json", result)
+    write_json(out_dir / "mach.json", result, sort_keys=False)
     return result

@@ -9,8 +9,8 @@ from pathlib import Path
 from harness.analysis.flat import analyse_flat
 from harness.analysis.highlights import EXPONENTS, ORIENTATIONS, TESSELLATIONS, analyse_highlights
 from harness.analysis.mach import Viewing, analyse_mach_bands
-from harness.analysis.output import jsonable, write_json
 from harness.analysis.polygons import polygon_map
+from harness.jsonio import jsonable, write_json
 from harness.scene import load_scene
 from harness.vocabulary import SHADINGS
 
@@ -100,5 +100,5 @@ def run_artefacts(scene_path: str | os.PathLike, out_dir: str | os.PathLike, *,
                        "reference": {"geometry": "analytic", "variant": reference.variant},
                        "mach": mach, "highlights": highlights, "flat": flat,
                        "files": ["artefacts.json", *files]})
-    write_json(out / "artefacts.json", result)
+    write_json(out / "artefacts.json", result, sort_keys=False)
     return result

@@ -173,7 +173,8 @@ def cmd_fit(args) -> int:
     from harness.cli import print_json, table
     from harness.imageio import write_exr_image, write_png_preview
     from harness.inverse.fit import fit_by_rendering
-    from harness.inverse.output import plot_convergence, write_json, write_map_png, write_normal_png
+    from harness.inverse.output import plot_convergence, write_map_png, write_normal_png
+    from harness.jsonio import write_json
     from harness.mitsuba.variant import check_variant
 
     check_output_dir(args.out)

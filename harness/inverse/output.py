@@ -9,6 +9,7 @@ import numpy as np
 
 from harness.imageio import atomic_path, split_aovs, srgb_decode, write_exr, write_png_preview
 from harness.inverse.photometric import STATUS, PhotometricResult, angular_error_deg, error_stats
+from harness.jsonio import write_json
 
 
 def write_normal_png(path: str | Path, normals: np.ndarray) -> None:
@@ -52,23 +53,6 @@ def write_map_png(path: str | Path, values: np.ndarray, *, label: str, log: bool
     with atomic_path(path) as temporary:
         figure.savefig(temporary, format="png")
     plt.close(figure)
-
-
-def write_json(path: str | Path, data) -> None:
-    """Pretty-printed JSON, atomically; NaN and inf become ``null``."""
-    def clean(value):
-        if isinstance(value, dict):
-            return {str(k): clean(v) for k, v in value.items()}
-        if isinstance(value, list | tuple):
-            return [clean(v) for v in value]
-        if isinstance(value, np.generic):
-            value = value.item()
-        if isinstance(value, float) and not np.isfinite(value):
-            return None
-        return value
-
-    with atomic_path(path) as temporary:
-        temporary.write_text(json.dumps(clean(data), indent=2, sort_keys=True) + "\n")
 
 
 def photometric_summary(result: PhotometricResult, truth_normals: np.ndarray | None = None) -> dict:

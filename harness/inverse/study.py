@@ -31,8 +31,9 @@ from pathlib import Path
 import numpy as np
 
 from harness.inverse.fit import fit_by_rendering
-from harness.inverse.output import plot_convergence, write_json
+from harness.inverse.output import plot_convergence
 from harness.inverse.photometric import angular_error_deg, error_stats, photometric_stereo
+from harness.jsonio import write_json
 from harness.scene import model as m
 
 #: The baseline of the study.

@@ -10,8 +10,9 @@ from pathlib import Path
 
 import numpy as np
 
-from harness.analysis.output import figure, save_figure, write_json
+from harness.analysis.output import figure, save_figure
 from harness.imageio import atomic_path
+from harness.jsonio import write_json
 from harness.paths import safe_name
 from harness.sweep import CLOCKS, FAMILIES, MASKS, METRICS
 from harness.sweep.analysis import (
@@ -99,7 +100,7 @@ def write_outputs(out: str | Path, model: dict) -> list[Path]:
                     clock=model["selection"]["clock"])
         scene["plot"] = str(path)
         written.append(path)
-    write_json(out / "sweep.json", model)
+    write_json(out / "sweep.json", model, sort_keys=False)
     with atomic_path(out / "sweep.csv") as temporary:
         temporary.write_text(csv_text(model))
     with atomic_path(out / "summary.txt") as temporary:

@@ -215,9 +215,9 @@ def read_results(path: Path) -> list[dict]:
 
 
 def _append(path: Path, record: dict) -> None:
-    from harness.analysis.output import jsonable
+    from harness.jsonio import dumps
 
-    text = json.dumps(jsonable(record), allow_nan=False) + "\n"
+    text = dumps(record, indent=None, sort_keys=False) + "\n"
     with path.open("a") as f:
         f.write(text)
         f.flush()

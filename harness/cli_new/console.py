@@ -1,0 +1,158 @@
+"""What every verb of the command line shares: exit codes, the parser, option types, printing, and turning a
+library's errors about its parameters into errors about the flags that set them.
+
+Nothing outside :mod:`harness.cli` imports this: libraries raise :class:`harness.errors.UserError` (a
+:class:`harness.errors.ParameterError` names the parameter), only the command line speaks of flags.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import json
+import math
+import re
+import sys
+from collections.abc import Iterator
+
+from harness.errors import ParameterError, UserError
+
+EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
+
+
+class Parser(argparse.ArgumentParser):
+    """argparse with one-line errors (exit 2, no usage block) that remembers which (sub)command parsed the
+    arguments, so that a library's :class:`~harness.errors.ParameterError` can be reported under its flag."""
+
+    def error(self, message: str):
+        raise UserError(f"{self.prog}: {message}")
+
+    def parse_known_args(self, args=None, namespace=None):
+        namespace, rest = super().parse_known_args(args, namespace)
+        if getattr(namespace, "parser", None) is None:  # the innermost subcommand's parser runs first
+            namespace.parser = self
+        return namespace, rest
+
+
+def flag_for(parser: argparse.ArgumentParser | None, parameter: str) -> str | None:
+    """The option of ``parser`` that sets ``parameter`` (its dest), e.g. ``output_format`` -> ``--output-format``."""
+    for action in getattr(parser, "_actions", ()):
+        if action.dest == parameter and action.option_strings:
+            return max(action.option_strings, key=len)
+    return None
+
+
+def reported(error: UserError, parser: argparse.ArgumentParser | None) -> str:
+    """The one line to print for ``error``: a ParameterError under the flag of its parameter, where there is one."""
+    if isinstance(error, ParameterError):
+        flag = flag_for(parser, error.parameter)
+        if flag:
+            return f"{flag}: {error.message}"
+    return str(error)
+
+
+@contextlib.contextmanager
+def translated(**flags: str) -> Iterator[None]:
+    """Report a ParameterError about one of ``flags``' parameters under that flag (for a parameter fed by an
+    option of another name, e.g. ``translated(thresholds="--fail-above")``)."""
+    try:
+        yield
+    except ParameterError as error:
+        if error.parameter in flags:
+            raise UserError(f"{flags[error.parameter]}: {error.message}") from None
+        raise
+
+
+def int_option(option: str, lo: int | None = None, hi: int | None = None, *, integral_float: bool = False):
+    """An argparse ``type``: an integer within [``lo``, ``hi``], else a UserError naming ``option``.
+
+    ``integral_float`` also takes an integral number written as a float (``1e3``, ``1e5``), as help texts
+    write large counts.
+    """
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            value = None
+            if integral_float:
+                try:
+                    number = float(text)
+                except ValueError:
+                    number = math.nan
+                if math.isfinite(number) and number.is_integer():
+                    value = int(number)
+        if value is None:
+            kind = "an integer (e.g. 1000 or 1e3)" if integral_float else "an integer"
+            raise UserError(f"{option}: expected {kind}, got {text!r}")
+        if lo is not None and value < lo:
+            raise UserError(f"{option}: must be >= {lo}, got {value}")
+        if hi is not None and value > hi:
+            raise UserError(f"{option}: must be <= {hi}, got {value}")
+        return value
+
+    return parse
+
+
+def float_option(option: str, lo: float | None = None, *, lo_open: bool = False):
+    """An argparse ``type``: a finite number >= ``lo`` (> ``lo`` with ``lo_open``), else a UserError naming
+    ``option``."""
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise UserError(f"{option}: expected a number, got {text!r}") from None
+        if not math.isfinite(value):
+            raise UserError(f"{option}: must be a finite number, got {text}")
+        if lo is not None and (value <= lo if lo_open else value < lo):
+            raise UserError(f"{option}: must be {'>' if lo_open else '>='} {lo:g}, got {value:g}")
+        return value
+
+    return parse
+
+
+def parse_size(text: str, option: str = "--size") -> tuple[int, int]:
+    """``"64x48"`` -> (64, 48), within the scene format's caps (:func:`harness.scene.load.check_resolution`).
+
+    Raises
+    ------
+    harness.errors.UserError
+        Naming ``option`` unless the text is WIDTHxHEIGHT with positive integers within the caps.
+    """
+    from harness.scene.load import check_resolution
+
+    match = re.fullmatch(r"\s*(\d+)\s*[xX×]\s*(\d+)\s*", text)
+    if not match or int(match[1]) < 1 or int(match[2]) < 1:
+        raise UserError(f"{option}: expected WIDTHxHEIGHT with positive integers (e.g. 64x48), got {text!r}")
+    width, height = int(match[1]), int(match[2])
+    too_large = check_resolution(width, height)
+    if too_large:
+        raise UserError(f"{option}: {too_large}")
+    return width, height
+
+
+def plural(count: int, noun: str) -> str:
+    """``1 problem``, ``2 problems``."""
+    return f"{count} {noun}" if count == 1 else f"{count} {noun}s"
+
+
+def print_json(data) -> None:
+    json.dump(data, sys.stdout, indent=2, sort_keys=True, default=str)
+    sys.stdout.write("\n")
+
+
+def table(title: str, columns: list[str], rows: list[list]) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    out = Table(title=title)
+    for c in columns:
+        out.add_column(c)
+    for r in rows:
+        out.add_row(*[str(x) for x in r])
+    # Not a terminal (a pipe, a CI log): no width to fit, so don't truncate the numbers to 80 columns.
+    Console(width=None if sys.stdout.isatty() else 200).print(out)
+
+
+def warn(message: str) -> None:
+    """One line on stderr that does not change the exit status."""
+    print(f"harness: warning: {message}", file=sys.stderr)
