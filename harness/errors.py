@@ -15,12 +15,17 @@ class SceneError(UserError, ValueError):
 
 
 class ParameterError(UserError, ValueError):
-    """A bad value for a parameter of a library function: ``str()`` is ``PARAMETER: problem``.
+    """A bad value for a parameter of a library function: ``str()`` is ``PARAMETER: problem`` (or
+    ``PARAMETER VALUE: problem`` when the value is named).
 
     Libraries name their own parameters (``executor``, ``output_format``); the command line reports the error
     under the flag that set that parameter (``--executor: …``), a Python caller sees the name it passed.
     """
 
-    def __init__(self, parameter: str, message: str):
-        self.parameter, self.message = parameter, message
-        super().__init__(f"{parameter}: {message}")
+    def __init__(self, parameter: str, message: str, *, value: str | None = None):
+        self.parameter, self.message, self.value = parameter, message, value
+        super().__init__(self.under(parameter))
+
+    def under(self, name: str) -> str:
+        """The error as reported under ``name`` (the parameter's, or a flag's)."""
+        return f"{name} {self.value}: {self.message}" if self.value is not None else f"{name}: {self.message}"

@@ -36,7 +36,7 @@ from concurrent.futures.process import BrokenProcessPool
 from multiprocessing.connection import wait as wait_for_ready
 from typing import Any, Protocol, TypeVar
 
-from harness.errors import UserError
+from harness.errors import ParameterError
 
 #: How many times an item may die with its worker before the run gives up on it.
 ATTEMPTS = 3
@@ -64,7 +64,7 @@ class WorkerLostError(RuntimeError):
 
 def _check(workers: int, attempts: int) -> None:
     if workers < 1:
-        raise UserError(f"--workers: must be at least 1, got {workers}")
+        raise ParameterError("workers", f"must be at least 1, got {workers}")
     if attempts < 1:
         raise ValueError(f"attempts: must be at least 1, got {attempts}")
 
@@ -321,14 +321,15 @@ def run_dask(fn: Callable[..., Any], items: Sequence[ItemT], *, workers: int = 1
         import dask
         from distributed import Client, KilledWorker, LocalCluster, as_completed
     except ImportError:
-        raise UserError("--executor dask needs dask.distributed: pip install 'dask[distributed]'") from None
+        raise ParameterError("executor", "needs dask.distributed: pip install 'dask[distributed]'", value="dask") \
+            from None
 
     with contextlib.ExitStack() as stack:
         if scheduler:
             try:
                 client = stack.enter_context(Client(scheduler, timeout="20s"))
             except OSError as exc:
-                raise UserError(f"--scheduler: cannot reach the dask scheduler at {scheduler} ({exc})") \
+                raise ParameterError("scheduler", f"cannot reach the dask scheduler at {scheduler} ({exc})") \
                     from None
         else:
             # The scheduler runs in this process and reads allowed-failures when it starts.

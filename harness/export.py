@@ -22,14 +22,12 @@ right-handed, +x right, +y up, looking down −z; NDC z runs from −1 (near) to
 from __future__ import annotations
 
 import math
-import re
 from pathlib import Path
 
 import numpy as np
 
-from harness.errors import UserError
 from harness.jsonio import dumps
-from harness.paths import check_output_dir, safe_name
+from harness.paths import safe_name
 from harness.scene import model as m
 from harness.vocabulary import MESH_FORMATS
 
@@ -66,25 +64,6 @@ SHADING_RULES = {
 
 
 # -- scenes by name or path, and resolution overrides --------------------------------------------------------
-
-def parse_size(text: str, option: str = "--size") -> tuple[int, int]:
-    """``"64x48"`` -> (64, 48), within the scene format's caps (:func:`harness.scene.load.check_resolution`).
-
-    Raises
-    ------
-    harness.errors.UserError
-        Naming ``option`` unless the text is WIDTHxHEIGHT with positive integers within the caps.
-    """
-    from harness.scene.load import check_resolution
-
-    match = re.fullmatch(r"\s*(\d+)\s*[xX×]\s*(\d+)\s*", text)
-    if not match or int(match[1]) < 1 or int(match[2]) < 1:
-        raise UserError(f"{option}: expected WIDTHxHEIGHT with positive integers (e.g. 64x48), got {text!r}")
-    width, height = int(match[1]), int(match[2])
-    too_large = check_resolution(width, height)
-    if too_large:
-        raise UserError(f"{option}: {too_large}")
-    return width, height
 
 
 # -- camera --------------------------------------------------------------------------------------------------
@@ -261,36 +240,3 @@ def export_scene(scene: m.Scene, out_dir: str | Path, *, formats=MESH_FORMATS) -
     path = out / SCENE_FILE
     write_json(path, record)
     return path
-
-
-# -- CLI -----------------------------------------------------------------------------------------------------
-
-def cmd_export(args) -> int:
-    from harness.cli import EXIT_OK, print_json
-    from harness.scene.catalog import resolve_scene, with_size
-
-    size = parse_size(args.size) if args.size else None
-    check_output_dir(args.out)
-    scene = with_size(resolve_scene(args.scene), size)
-    formats = MESH_FORMATS if args.format == "all" else (args.format,)
-    path = export_scene(scene, args.out, formats=formats)
-    if args.json:
-        print_json({"scene": str(path), "formats": list(formats), "width": scene.camera.width,
-                    "height": scene.camera.height})
-    else:
-        print(f"wrote {path} and {len(scene.objects)} mesh(es) as {', '.join(formats)} in "
-              f"{Path(args.out) / MESH_DIR}")
-    return EXIT_OK
-
-
-def add_commands(subparsers, parser_class) -> None:
-    """Register ``harness export``."""
-    e = subparsers.add_parser("export", help="write a scene's meshes, materials, lights and camera for "
-                                             "another renderer")
-    e.add_argument("scene", help="scene file or canonical scene name")
-    e.add_argument("--format", choices=FORMAT_CHOICES, default="all",
-                   help="mesh format (scene.json with materials, lights and camera is always written)")
-    e.add_argument("--out", required=True, help="folder to write scene.json and meshes/ into")
-    e.add_argument("--size", metavar="WxH", help="override the camera's resolution (e.g. 64x48)")
-    e.add_argument("--json", action="store_true")
-    e.set_defaults(func=cmd_export)

@@ -51,10 +51,11 @@ from pathlib import Path
 
 import numpy as np
 
-from harness.errors import UserError
+from harness.errors import ParameterError, UserError
 from harness.executors import ATTEMPTS
 from harness.jsonio import write_json
 from harness.paths import safe_name
+from harness.vocabulary import TERMS
 
 MANIFEST = "manifest.json"
 ITEMS_DIR = ".items"
@@ -364,11 +365,11 @@ def remove_strays(out: Path) -> None:
 
 def check_executor(executor: str, scheduler: str | None, workers: int) -> None:
     if executor not in ("local", "dask"):
-        raise UserError(f"--executor: must be 'local' or 'dask', got {executor!r}")
+        raise ParameterError("executor", f"must be 'local' or 'dask', got {executor!r}")
     if scheduler and executor != "dask":
-        raise UserError("--scheduler: a dask scheduler address needs --executor dask")
+        raise ParameterError("scheduler", "a dask scheduler address needs the dask executor")
     if workers < 1:
-        raise UserError(f"--workers: must be at least 1, got {workers}")
+        raise ParameterError("workers", f"must be at least 1, got {workers}")
 
 
 def _run(todo: list[Item], out: Path, *, variant: str, workers: int, executor: str, scheduler: str | None,
@@ -562,7 +563,7 @@ def _render_differences(exr: Path, key: str, record: dict, scene) -> list[Proble
     at_old = E.term_bounds(scene, p_old, n_old, index, E.MITSUBA, position_error=apart, normal_error=turned,
                            visibility=visibility)
     own = E.term_bounds(scene, p_new, n_new, index, E.MITSUBA, visibility=visibility)
-    for k, term in enumerate(E.TERMS):
+    for k, term in enumerate(TERMS):
         values = new[term][covered]
         low, high = at_old.low[:, k] - own.width[:, k], at_old.high[:, k] + own.width[:, k]
         out = ((values < low) | (values > high)).any(axis=-1)

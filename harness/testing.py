@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from harness.errors import UserError
+from harness.text import fmt
 
 
 @dataclasses.dataclass(frozen=True)
@@ -87,7 +87,8 @@ def reference_image(scene, *, geometry: str = "mesh", size: tuple[int, int] | No
 
 def _thresholds(keywords: dict) -> list[tuple[str, str, float]] | None:
     """``rmse=0.01`` / ``rmse__interior=0.01`` -> ``[("rmse", "all" / "interior", 0.01)]``."""
-    from harness.cli import parse_thresholds
+    from harness.errors import ParameterError
+    from harness.metrics.thresholds import threshold
 
     if not keywords:
         return None
@@ -95,10 +96,10 @@ def _thresholds(keywords: dict) -> list[tuple[str, str, float]] | None:
     for name, value in keywords.items():
         metric, _, mask = name.partition("__")
         try:
-            out += parse_thresholds([f"{metric}@{mask or 'all'}={value}"])
-        except UserError as exc:
-            raise ValueError(f"{name}={value!r}: {str(exc).removeprefix('--fail-above: ')} (thresholds are "
-                             "METRIC=VALUE or METRIC__MASK=VALUE)") from None
+            out.append(threshold(metric, mask or "all", value, label=f"{name}={value!r}"))
+        except ParameterError as exc:
+            raise ValueError(f"{name}={value!r}: {exc.message} (thresholds are METRIC=VALUE or METRIC__MASK=VALUE)") \
+                from None
     return out
 
 
@@ -108,7 +109,7 @@ def _message(title: str, verdict, maps: Path | None) -> str:
         lines.append(f"  {'check':<22}{'value':>12}{'ours':>12}{'limit':>12}{'other ref':>12}{'(ours)':>12}")
         for check in verdict.checks:
             other, other_ours = verdict.other.get(check.key, (None, None))
-            cells = [_fmt(v) for v in (check.value, check.ours, check.limit, other, other_ours)]
+            cells = [fmt(v) for v in (check.value, check.ours, check.limit, other, other_ours)]
             lines.append(f"  {check.key:<22}" + "".join(f"{c:>12}" for c in cells))
     lines += [f"  FAIL {failure}" for failure in verdict.failures]
     if maps is not None:
@@ -116,8 +117,6 @@ def _message(title: str, verdict, maps: Path | None) -> str:
     return "\n".join(lines)
 
 
-def _fmt(value) -> str:
-    return "–" if value is None else f"{value:.4g}"
 
 
 def assert_image_matches(image, *, scene, shading: str, against: str = "mesh",
@@ -159,7 +158,7 @@ def assert_image_matches(image, *, scene, shading: str, against: str = "mesh",
     from harness.imageio import read_image
     from harness.raster import render
     from harness.scene.catalog import resolve_scene, with_size
-    from harness.validate import _write_failure_maps, cache_dir_default, judge
+    from harness.validate import cache_dir_default, judge, write_failure_maps
     from harness.vocabulary import GEOMETRIES, SHADINGS
 
     if shading not in SHADINGS:
@@ -184,7 +183,7 @@ def assert_image_matches(image, *, scene, shading: str, against: str = "mesh",
         root = Path(maps_dir or _settings.maps_dir or default)
         maps = root / f"{resolved.name}-{shading}"
         maps.mkdir(parents=True, exist_ok=True)
-        _write_failure_maps(maps, np.asarray(image, dtype=np.float64), refs[against], ours)
+        write_failure_maps(maps, np.asarray(image, dtype=np.float64), refs[against], ours)
     title = (f"the image is not a correct {shading} rendering of {resolved.name} (thresholds against the "
              f"{against} reference): {verdict.diagnosis}")
     raise AssertionError(_message(title, verdict, maps))

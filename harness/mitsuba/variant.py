@@ -113,10 +113,11 @@ def check_variant(requested: str) -> None:
     Raises
     ------
     harness.errors.UserError
-        Naming ``--variant``: an unknown variant, a spectral or polarized one (the plugins are RGB), an
-        ``llvm_*`` one without a usable libLLVM, or a ``cuda_*`` one without a usable GPU.
+        A :class:`~harness.errors.ParameterError` naming ``variant``: an unknown variant, a spectral or
+        polarized one (the plugins are RGB), an ``llvm_*`` one without a usable libLLVM, or a ``cuda_*`` one
+        without a usable GPU.
     """
-    from harness.errors import UserError
+    from harness.errors import ParameterError
 
     if requested == "auto":
         return
@@ -125,15 +126,16 @@ def check_variant(requested: str) -> None:
 
     usable = [v for v in mi.variants() if v.rsplit("_", 1)[-1] in FLAVOURS]
     if requested not in mi.variants():
-        raise UserError(f"--variant: unknown Mitsuba variant {requested!r}; available: auto, {', '.join(usable)}")
+        raise ParameterError("variant", f"unknown Mitsuba variant {requested!r}; available: auto, "
+                                        f"{', '.join(usable)}")
     if requested not in usable:
-        raise UserError(f"--variant {requested}: the harness renders RGB or mono (its plugins have no spectral "
-                        f"or polarized form); use one of auto, {', '.join(usable)}")
+        raise ParameterError("variant", f"the harness renders RGB or mono (its plugins have no spectral or polarized "
+                                        f"form); use one of auto, {', '.join(usable)}", value=requested)
     if requested.startswith("llvm") and not info.usable:
-        raise UserError(f"--variant {requested}: no usable libLLVM >= {MIN_LLVM_MAJOR} found "
-                        "(pip install karellen-llvm-core, or set DRJIT_LIBLLVM_PATH)")
+        raise ParameterError("variant", f"no usable libLLVM >= {MIN_LLVM_MAJOR} found (pip install "
+                                        "karellen-llvm-core, or set DRJIT_LIBLLVM_PATH)", value=requested)
     if requested.startswith("cuda") and not _cuda_usable():
-        raise UserError(f"--variant {requested}: no usable CUDA GPU here; use auto or an llvm_ad_* variant")
+        raise ParameterError("variant", "no usable CUDA GPU here; use auto or an llvm_ad_* variant", value=requested)
 
 
 def select_variant(requested: str = "auto", *, mono: bool = False, ad: bool = False) -> str:

@@ -1,6 +1,6 @@
 """Numerical stability at the extremes: both backends, both precisions, against the float64 oracle.
 
-``harness stability [--json]`` (:mod:`harness.stability.cli`) runs:
+``harness stability [--strict] [--json]`` (:mod:`harness.cli.stability`) runs:
 
 - :mod:`harness.stability.cosn`: cosⁿα in float32, the naive ``pow(R·V, n)`` against the stable
   ``exp(n·log1p(−|R−V|²/2))`` that the oracle, the plugins and the rasterizer use, over n and α;

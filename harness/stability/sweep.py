@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import math
 import tempfile
+from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -459,6 +460,14 @@ class TranslationCase:
 
 
 TRANSLATIONS = (1e3, 1e5)
+
+
+def summary(rows) -> dict:
+    """Per backend and precision: rows accurate, bounded only, failed and skipped (:attr:`Row.status`)."""
+    out: dict[str, Counter] = {}
+    for row in rows:
+        out.setdefault(f"{row.backend} {row.precision}", Counter())[row.status] += 1
+    return {key: {s: counts[s] for s in ("accurate", "bounded only", "FAIL", "skipped")} for key, counts in out.items()}
 
 
 def run_sweep(progress: Callable[[str], None] | None = None) -> list[Row]:

@@ -7,7 +7,7 @@
 
 Modules: :mod:`~harness.sweep.config` (configs and presets), :mod:`~harness.sweep.run` (references,
 timing, resumable measurement), :mod:`~harness.sweep.analysis` (Pareto front, budget, sentences),
-:mod:`~harness.sweep.output` (JSON, CSV, summary, plots), :mod:`~harness.sweep.cli` (``harness sweep``).
+:mod:`~harness.sweep.output` (JSON, CSV, summary, plots), :mod:`harness.cli.sweep` (``harness sweep``).
 This package itself holds only the names the command line offers, so that building the parser imports
 neither the rasterizer nor matplotlib.
 """
@@ -20,3 +20,7 @@ FAMILIES = ("truth", "path")
 PRESETS = ("quick", "full")
 #: How a config is timed (both, always): CPU time of the rendering thread, and wall time.
 CLOCKS = ("cpu", "wall")
+#: The canonical scenes swept by default: those whose objects are analytic, and the teapot (against its
+#: finest mesh). The ambient-only sphere is left out: no shading mode changes it.
+DEFAULT_SCENES = ("specular_sphere", "lowpoly_sphere", "diffuse_sphere", "mach_cylinder", "spot_floor",
+                  "directional_scene", "teapot")

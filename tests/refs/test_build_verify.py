@@ -204,11 +204,12 @@ def test_scene_that_fails_to_load_is_named_and_nothing_is_rendered(tmp_path, tin
     assert not list(out.glob("*.exr"))
 
 
-@pytest.mark.parametrize(("options", "flag"), [
-    ({"executor": "threads"}, "--executor"),
-    ({"scheduler": "tcp://127.0.0.1:8786"}, "--scheduler"),
-    ({"workers": 0}, "--workers"),
-])
-def test_bad_executor_options_are_refused(tmp_path, tiny_items, options, flag):
-    with pytest.raises(UserError, match=flag):
+@pytest.mark.parametrize("options", [{"executor": "threads"}, {"scheduler": "tcp://127.0.0.1:8786"}, {"workers": 0}])
+def test_bad_executor_options_are_refused_naming_the_parameter_not_a_flag(tmp_path, tiny_items, options):
+    """A Python caller is told about the parameter it passed; only the command line speaks of flags."""
+    from harness.errors import ParameterError
+
+    (parameter,) = options
+    with pytest.raises(ParameterError, match=f"^{parameter}: ") as error:
         refs.build(tiny_items, tmp_path / "set", **options)
+    assert error.value.parameter == parameter and "--" not in str(error.value)

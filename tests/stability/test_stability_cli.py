@@ -58,8 +58,8 @@ def test_the_readmes_stability_figures_are_what_the_sweep_measures(sweep_rows):
     from readme_support import assert_near, stated, stated_number
 
     from harness.shading.error_model import accurate_up_to
-    from harness.stability.cli import summary
     from harness.stability.cosn import cos_power_row, issue_example
+    from harness.stability.sweep import summary
 
     counts = summary(sweep_rows)
     accurate = stated(r"Today (\d+), (\d+) and (\d+) rows are accurate")

@@ -4,20 +4,11 @@ from __future__ import annotations
 
 import math
 import sys
-from pathlib import Path
 
+from harness.cli.console import EXIT_FAILED, EXIT_OK, check_output_dir, int_option, plural, print_json, table
 from harness.errors import UserError
-from harness.sweep import CLOCKS, MASKS, METRICS, PRESETS
-
-#: The canonical scenes swept by default: those whose objects are analytic, and the teapot (against its
-#: finest mesh). The ambient-only sphere is left out: no shading mode changes it.
-DEFAULT_SCENES = ("specular_sphere", "lowpoly_sphere", "diffuse_sphere", "mach_cylinder", "spot_floor",
-                  "directional_scene", "teapot")
-
-
-def default_scene_paths() -> list[Path]:
-    root = Path(__file__).resolve().parent.parent.parent / "scenes"
-    return [root / f"{name}.toml" for name in DEFAULT_SCENES]
+from harness.scene.catalog import SCENES_DIR
+from harness.sweep import CLOCKS, DEFAULT_SCENES, MASKS, METRICS, PRESETS
 
 
 def parse_budgets(items: list[str]) -> list[tuple[str, float]]:
@@ -42,8 +33,6 @@ def parse_budgets(items: list[str]) -> list[tuple[str, float]]:
 def cmd_sweep(args) -> int:
     from rich.progress import Progress
 
-    from harness.cli import EXIT_FAILED, EXIT_OK, plural, print_json, table
-    from harness.paths import check_output_dir
     from harness.scene.catalog import scene_path
     from harness.sweep.output import analyse, write_outputs
     from harness.sweep.run import run_sweep
@@ -53,7 +42,7 @@ def cmd_sweep(args) -> int:
         raise UserError(f"--threads: must be 0 (all cores) or more, got {args.threads}")
     if args.clock == "cpu" and args.threads != 1:
         raise UserError("--clock cpu: times the rendering thread only; it needs --threads 1")
-    scenes = [str(scene_path(s)) for s in args.scenes] or [str(p) for p in default_scene_paths()]
+    scenes = [str(scene_path(s)) for s in args.scenes] or [str(SCENES_DIR / f"{name}.toml") for name in DEFAULT_SCENES]
     check_output_dir(args.out)
     with Progress(disable=args.json or not sys.stderr.isatty(), transient=True) as bar:
         task = bar.add_task("sweep", total=None)
@@ -99,7 +88,6 @@ def cmd_sweep(args) -> int:
 
 
 def add_commands(subparsers, parser_class) -> None:
-    from harness.cli import int_option
 
     s = subparsers.add_parser("sweep", help="error against time of the rendering knobs, Pareto front")
     s.add_argument("scenes", nargs="*", help=f"scene files or bundled scene names (default: "

@@ -11,9 +11,12 @@ import argparse
 import contextlib
 import json
 import math
+import os
 import re
 import sys
+import tempfile
 from collections.abc import Iterator
+from pathlib import Path
 
 from harness.errors import ParameterError, UserError
 
@@ -47,7 +50,7 @@ def reported(error: UserError, parser: argparse.ArgumentParser | None) -> str:
     if isinstance(error, ParameterError):
         flag = flag_for(parser, error.parameter)
         if flag:
-            return f"{flag}: {error.message}"
+            return error.under(flag)
     return str(error)
 
 
@@ -59,7 +62,7 @@ def translated(**flags: str) -> Iterator[None]:
         yield
     except ParameterError as error:
         if error.parameter in flags:
-            raise UserError(f"{flags[error.parameter]}: {error.message}") from None
+            raise UserError(error.under(flags[error.parameter])) from None
         raise
 
 
@@ -128,6 +131,74 @@ def parse_size(text: str, option: str = "--size") -> tuple[int, int]:
     if too_large:
         raise UserError(f"{option}: {too_large}")
     return width, height
+
+
+def _probe(folder: Path, option: str, path: Path) -> None:
+    """Create and delete a file in ``folder``: the one test that a read-only file system, missing
+    permissions and pseudo-file systems (``/sys``, ``/proc``) all fail alike."""
+    try:
+        descriptor, probe = tempfile.mkstemp(prefix=".harness-write-test-", dir=folder)
+    except OSError as exc:
+        raise UserError(f"{option}: cannot write {path}: {exc.strerror or exc} (in {folder})") from None
+    os.close(descriptor)
+    os.unlink(probe)
+
+
+def _existing_ancestor(path: Path, option: str, original: Path) -> Path:
+    """The nearest folder above ``path`` that exists; UserError when that is a file."""
+    folder = path.parent
+    while not os.path.lexists(folder):
+        folder = folder.parent
+    if not folder.is_dir():
+        raise UserError(f"{option}: cannot write {original}: {folder} is a file, not a folder")
+    return folder
+
+
+def check_output_file(path: str | os.PathLike, option: str = "--out") -> Path:
+    """Check, without creating anything, that a file can be written at ``path``; return it as a Path.
+
+    Missing folders above it count as creatable when the nearest existing one is a writable folder.
+
+    Raises
+    ------
+    harness.errors.UserError
+        Naming ``option`` when ``path`` is a folder, a folder above it is a file, or the nearest existing
+        folder cannot be written.
+    """
+    original = Path(path)
+    absolute = Path(os.path.abspath(original))
+    if absolute.is_dir():
+        raise UserError(f"{option}: {original} is a folder; give the name of a file to write")
+    if os.path.lexists(absolute) and not absolute.is_file():
+        raise UserError(f"{option}: {original} exists and is not a regular file")
+    _probe(_existing_ancestor(absolute, option, original), option, original)
+    return original
+
+
+def check_output_dir(path: str | os.PathLike, option: str = "--out") -> Path:
+    """Check, without creating anything, that ``path`` is or can become a writable folder; return it.
+
+    Raises
+    ------
+    harness.errors.UserError
+        Naming ``option`` when ``path`` or a folder above it is a file, or it cannot be written.
+    """
+    original = Path(path)
+    absolute = Path(os.path.abspath(original))
+    if absolute.is_dir():
+        _probe(absolute, option, original)
+        return original
+    if os.path.lexists(absolute):
+        raise UserError(f"{option}: {original} is a file, not a folder")
+    _probe(_existing_ancestor(absolute, option, original), option, original)
+    return original
+
+
+def scene_args(specs: list[str]) -> list[str]:
+    """Scene files (or names of bundled scenes) as paths; the canonical scenes when none are given."""
+    from harness.scene.catalog import scene_paths
+
+    return [str(p) for p in scene_paths(specs)]
 
 
 def plural(count: int, noun: str) -> str:

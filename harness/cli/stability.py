@@ -8,26 +8,15 @@ from __future__ import annotations
 
 import sys
 import time
-from collections import Counter
 
-
-def _fmt(value) -> str:
-    return "–" if value is None else f"{value:.2g}"
-
-
-def summary(rows) -> dict:
-    """Per backend and precision: rows accurate, bounded only, failed and skipped (:attr:`Row.status`)."""
-    out: dict[str, Counter] = {}
-    for row in rows:
-        out.setdefault(f"{row.backend} {row.precision}", Counter())[row.status] += 1
-    return {key: {s: counts[s] for s in ("accurate", "bounded only", "FAIL", "skipped")} for key, counts in out.items()}
+from harness.cli.console import EXIT_FAILED, EXIT_OK, print_json, table
+from harness.text import fmt
 
 
 def cmd_stability(args) -> int:
-    from harness.cli import EXIT_FAILED, EXIT_OK, print_json, table
     from harness.shading.error_model import ACCURATE_FRACTION, accurate_up_to
     from harness.stability.cosn import cos_power_table, issue_example
-    from harness.stability.sweep import run_sweep
+    from harness.stability.sweep import run_sweep, summary
 
     start = time.perf_counter()
     cos_rows = cos_power_table()
@@ -49,7 +38,7 @@ def cmd_stability(args) -> int:
     table("cosⁿα in float32 vs float64 on the same vectors: max relative error over 512 orientations",
           ["n", "α", "cosⁿα", "naive pow(R·V, n)", "stable exp(n·log1p(−|R−V|²/2))", "stable bound",
            "max value naive / stable", "verdict"],
-          [[f"{r.n:g}", f"{r.alpha:g}", f"{r.exact:.4g}", _fmt(r.naive_error), _fmt(r.stable_error),
+          [[f"{r.n:g}", f"{r.alpha:g}", f"{r.exact:.4g}", fmt(r.naive_error, 2), fmt(r.stable_error, 2),
             f"{r.stable_bound:.2g}", f"{r.naive_max_value:.6g} / {r.stable_max_value:.6g}",
             "pass" if r.passed else "FAIL"] for r in cos_rows])
     print(f"cos({example['alpha']:g})^{example['n']:g}: exact {example['exact']:.6f}, naive float32 "
@@ -61,8 +50,8 @@ def cmd_stability(args) -> int:
     table("stability sweep: each value in the error model's interval; errors as a fraction of the case's scale",
           ["case", "what", "backend", "precision", "max error", "allowed", "used", "accurate", "at threshold",
            "beyond precision", "finite?", "in interval?", "verdict"],
-          [[r.case, r.what, r.backend, r.precision, _fmt(r.verdict and r.verdict.max_error),
-            _fmt(r.verdict and r.verdict.tolerance), _fmt(r.verdict and r.verdict.usage), cell(r, "accurate"),
+          [[r.case, r.what, r.backend, r.precision, fmt(r.verdict and r.verdict.max_error, 2),
+            fmt(r.verdict and r.verdict.tolerance, 2), fmt(r.verdict and r.verdict.usage, 2), cell(r, "accurate"),
             cell(r, "at_threshold"), cell(r, "beyond_precision"),
             "–" if r.verdict is None else "yes" if r.verdict.finite else "NO",
             "–" if r.verdict is None else "yes" if r.verdict.within else "NO",

@@ -15,8 +15,9 @@ from pathlib import Path
 
 import numpy as np
 
+from harness.cli.console import check_output_dir, float_option, int_option, print_json, table
 from harness.errors import UserError
-from harness.paths import check_output_dir
+from harness.text import fmt
 
 
 def _vector(text: str, option: str) -> list[float]:
@@ -108,7 +109,6 @@ def _ambient(text: str, size: tuple[int, int], count: int):
 
 
 def cmd_photometric(args) -> int:
-    from harness.cli import print_json, table
     from harness.inverse.lights import light_field, lights_for_images, needs_positions
     from harness.inverse.output import write_photometric
     from harness.inverse.photometric import photometric_stereo
@@ -170,7 +170,6 @@ def _assignments(items: list[str], option: str) -> dict:
 
 
 def cmd_fit(args) -> int:
-    from harness.cli import print_json, table
     from harness.imageio import write_exr_image, write_png_preview
     from harness.inverse.fit import fit_by_rendering
     from harness.inverse.output import plot_convergence, write_map_png, write_normal_png
@@ -215,8 +214,8 @@ def cmd_fit(args) -> int:
         return 0
     if sys.stderr.isatty():
         print(file=sys.stderr)  # end the progress line
-    rows = [[name, _fmt(fit.initial.get(name)), _fmt(value), _fmt(fit.final_errors().get(name)),
-             _fmt(fit.sensitivity.get(name)) + (" (not determined)" if name in fit.undetermined() else "")]
+    rows = [[name, fmt(fit.initial.get(name)), fmt(value), fmt(fit.final_errors().get(name)),
+             fmt(fit.sensitivity.get(name)) + (" (not determined)" if name in fit.undetermined() else "")]
             for name, value in fit.values.items() if name != "normals"]
     table(f"fit ({fit.method}, {fit.iterations} iterations, loss {fit.history['loss'][0]:.3g} -> "
           f"{fit.history['loss'][-1]:.3g})", ["parameter", "start", "fitted", "error vs --truth", "sensitivity"],
@@ -225,18 +224,8 @@ def cmd_fit(args) -> int:
     return 0
 
 
-def _fmt(value) -> str:
-    if value is None:
-        return "–"
-    if isinstance(value, list):
-        return ", ".join(f"{v:.4g}" for v in value)
-    return f"{value:.4g}"
-
-
 def _fraction(option: str):
     """An argparse ``type``: a number in [0, 1)."""
-    from harness.cli import float_option
-
     number = float_option(option, 0.0)
 
     def parse(text: str) -> float:
@@ -250,7 +239,6 @@ def _fraction(option: str):
 
 def add_commands(subparsers, parser_class) -> None:
     """Add ``harness inverse photometric`` and ``harness inverse fit``."""
-    from harness.cli import float_option, int_option
     from harness.inverse.fit import DEFAULT_ITERATIONS, FIT_PARAMETERS, METHODS
     from harness.inverse.photometric import DEFAULT_MAX_CONDITION
 

@@ -1,0 +1,53 @@
+"""The ``harness`` command line: ``harness VERB [NOUN] …``, the only top layer (nothing below imports it).
+
+Exit status: 0 = ok, 1 = a threshold or a check failed, 2 = bad input or usage, 130 = interrupted (Ctrl-C),
+143 = terminated (SIGTERM, handled like Ctrl-C: worker processes stopped, temporaries removed; see
+:mod:`harness.interrupts`). User mistakes are printed as one line on stderr, without a traceback, and so is
+an interrupt ("harness: interrupted", "harness: terminated"). A library's
+:class:`~harness.errors.ParameterError` is reported under the flag that set the parameter. ``--json`` prints
+machine-readable output on stdout.
+
+One module per verb family (:data:`VERB_MODULES`), each with ``add_commands(subparsers, parser_class)`` whose
+handlers take the parsed ``args`` and return an exit status; what they share is :mod:`harness.cli.console`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from harness.cli.console import EXIT_OK, EXIT_USAGE, Parser, reported
+from harness.errors import UserError
+
+#: The verb families, in the order ``harness --help`` lists them.
+VERB_MODULES: tuple[str, ...] = tuple(f"harness.cli.{name}" for name in (
+    "render", "refs", "compare", "demo", "analysis", "bench", "plan", "export", "validate", "sweep", "stability",
+    "inverse"))
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = Parser(prog="harness", description=__doc__.split("\n")[0])
+    verbs = parser.add_subparsers(dest="verb", required=True, parser_class=Parser)
+    for name in VERB_MODULES:
+        importlib.import_module(name).add_commands(verbs, Parser)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    from harness import interrupts
+
+    args = None
+    try:
+        with interrupts.handled(), interrupts.unwrapped():
+            args = build_parser().parse_args(argv)
+            return args.func(args)
+    except UserError as exc:
+        print(reported(exc, getattr(args, "parser", None)), file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        print(f"harness: {interrupts.describe()}", file=sys.stderr)
+        return interrupts.exit_status()
+    except BrokenPipeError:  # e.g. `harness … --json | head`
+        sys.stderr.close()
+        return EXIT_OK

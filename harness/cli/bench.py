@@ -1,0 +1,119 @@
+"""``harness bench mitsuba|raster|plans|refs``: benchmarks, as ratios against a baseline of the same run."""
+
+from __future__ import annotations
+
+from harness.cli.console import EXIT_OK, int_option, parse_size, print_json, scene_args, table
+from harness.errors import UserError
+from harness.text import fmt
+
+
+def cmd_bench_mitsuba(args) -> int:
+    from harness.bench import bench_mitsuba
+
+    result = bench_mitsuba(size=args.size, repeats=args.repeats, variant=args.variant)
+    if args.json:
+        print_json(result)
+        return EXIT_OK
+    rows = [[name, f"{c['median_s'] * 1e3:.1f}", f"{c['compile_s']:.2f}"] for name, c in result["cases"].items()]
+    table(f"Mitsuba {result['variant']}, {args.size}², median of {args.repeats}", ["case", "ms", "first (s)"], rows)
+    goal = result["goal_ratio"]
+    rows = [[k, f"{v:.3f}", "(extra output)" if k.endswith("aovs") else
+             f"within {goal}x" if v <= goal else f"over {goal}x"] for k, v in result["ratios"].items()]
+    table(f"ratios (design goal <= {goal}; informative, not a check)", ["ours / built-in", "ratio",
+                                                                        f"vs {goal}x"], rows)
+    return EXIT_OK
+
+
+def cmd_bench_raster(args) -> int:
+    from harness.bench import bench_raster
+
+    records = bench_raster(args.triangles or (1_000, 10_000, 100_000, 1_000_000), args.size or (512, 1024),
+                           args.shading or ("flat", "gouraud", "phong"), repeats=args.repeats,
+                           mitsuba=not args.no_mitsuba)
+    if args.json:
+        print_json(records)
+        return EXIT_OK
+    rows = [[r["triangles"], f"{r['width']}²", r["shading"], f"{r['ms_per_frame']:.1f}", f"{r['triangles_per_s']:.3g}",
+             fmt(r["mitsuba_ms"]), fmt(r["ratio"])] for r in records]
+    table(f"rasterizer, median of {args.repeats} after compilation (compile/cache load "
+           f"{records[0]['compile_s']:.2f} s)", ["triangles", "size", "shading", "ms/frame", "triangles/s",
+                                                   "Mitsuba ms (same mesh)", "raster / Mitsuba"], rows)
+    return EXIT_OK
+
+
+def cmd_bench_plans(args) -> int:
+    from harness.plan import bench_plans
+
+    result = bench_plans(scene_args(args.scenes), repeats=args.repeats, resolution=parse_size(args.size))
+    if args.json:
+        print_json(result)
+        return EXIT_OK
+    rows = [[name, backend, f"{b['full_s'] * 1e3:.2f}", f"{b['minimal_s'] * 1e3:.2f}", f"{b['ratio']:.2f}"]
+            for name, backends in result["scenes"].items() for backend, b in backends.items()]
+    table(f"minimal vs full render plan, median of {args.repeats}", ["scene", "backend", "full ms", "minimal ms",
+                                                                      "minimal / full"], rows)
+    print("geometric mean minimal / full: " + ", ".join(f"{k} {v:.2f}" for k, v in result["ratios"].items()))
+    return EXIT_OK
+
+
+def cmd_bench_refs(args) -> int:
+    from harness.refs import bench_refs
+
+    try:
+        workers = [int(w) for w in args.workers.split(",")]
+    except ValueError:
+        raise UserError(f"--workers: expected a comma-separated list of integers, got {args.workers!r}") from None
+    if min(workers) < 1:
+        raise UserError(f"--workers: each count must be >= 1, got {args.workers}")
+    result = bench_refs(scene_args(args.scenes), workers=workers, executor=args.executor,
+                        scheduler=args.scheduler, repeat=args.repeat)
+    if args.json:
+        print_json(result)
+        return EXIT_OK
+    rows = [[r["workers"], f"{r['seconds']:.2f}", f"{r['images_per_minute']:.0f}", f"{r['speedup']:.2f}"]
+            for r in result["runs"]]
+    table(f"reference build, {result['items']} images, executor {result['executor']}",
+           ["workers", "seconds", "images/min", "speed-up vs first"], rows)
+    print(f"scaling ratio: {result['scaling']:.2f}")
+    return EXIT_OK
+
+
+#: The largest side of a square ``bench`` image: :data:`harness.scene.load.MAX_PIXELS` is 4096².
+MAX_SQUARE_SIDE = 4096
+
+
+def add_commands(sub, Parser) -> None:
+    from harness.scene.load import MAX_TRIANGLES
+
+    bench = sub.add_parser("bench", help="benchmarks (ratios against a baseline of the same run)").add_subparsers(
+        dest="noun", required=True, parser_class=Parser)
+    bm = bench.add_parser("mitsuba", help="our BSDF / emitter / integrator vs Mitsuba's built-ins")
+    bm.add_argument("--size", type=int_option("--size", 1, MAX_SQUARE_SIDE), default=512, help="image side")
+    bm.add_argument("--repeats", type=int_option("--repeats", 1), default=5)
+    bm.add_argument("--variant", default="auto")
+    bm.add_argument("--json", action="store_true")
+    bm.set_defaults(func=cmd_bench_mitsuba)
+    bra = bench.add_parser("raster", help="rasterizer ms/frame and triangles/s beside Mitsuba on the same mesh")
+    bra.add_argument("--triangles", type=int_option("--triangles", 1, MAX_TRIANGLES, integral_float=True),
+                     action="append", help="(repeatable; default 1e3, 1e4, 1e5, 1e6)")
+    bra.add_argument("--size", type=int_option("--size", 1, MAX_SQUARE_SIDE), action="append",
+                     help="image side (repeatable; default 512, 1024)")
+    bra.add_argument("--shading", action="append", choices=("flat", "gouraud", "phong"))
+    bra.add_argument("--repeats", type=int_option("--repeats", 1), default=5)
+    bra.add_argument("--no-mitsuba", action="store_true", help="skip the Mitsuba column")
+    bra.add_argument("--json", action="store_true")
+    bra.set_defaults(func=cmd_bench_raster)
+    bp = bench.add_parser("plans", help="time saved by each scene's minimal render plan against modelling everything")
+    bp.add_argument("scenes", nargs="*", help="scene files or bundled scene names (default: the canonical scenes)")
+    bp.add_argument("--repeats", type=int_option("--repeats", 1), default=5)
+    bp.add_argument("--size", default="320x240", help="render size WIDTHxHEIGHT (default 320x240)")
+    bp.add_argument("--json", action="store_true")
+    bp.set_defaults(func=cmd_bench_plans)
+    br = bench.add_parser("refs", help="reference-set build speed for 1, 2, … workers")
+    br.add_argument("scenes", nargs="*", help="scene files or bundled scene names (default: the canonical scenes)")
+    br.add_argument("--workers", default="1,2")
+    br.add_argument("--executor", choices=("local", "dask"), default="local")
+    br.add_argument("--scheduler", default=None)
+    br.add_argument("--repeat", type=int_option("--repeat", 1), default=1)
+    br.add_argument("--json", action="store_true")
+    br.set_defaults(func=cmd_bench_refs)

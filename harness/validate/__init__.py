@@ -1,0 +1,54 @@
+"""Validate any renderer's flat / Gouraud / Phong images against the references, through a command line.
+
+``harness validate --cmd "RENDERER {scene} {out} --shading {shading}"`` exports every scene
+(:mod:`harness.export`), runs the command once per scene and shading mode, reads the image it wrote at
+``{out}`` (EXR, PNG or ``.npy``) and judges it (:func:`judge`):
+
+- against the Mitsuba reference of the *same mesh* (``geometry="mesh"``: the exported triangles and vertex
+  normals, Phong-shaded per pixel) and against the analytic truth (``geometry="analytic"``); both are
+  reported, the thresholds apply to one of them (``against``, the same-mesh one by default);
+- next to the harness's own rasterizer with the same shading mode (``ours``), which shows what the shading
+  method itself costs. Default thresholds (no ``--fail-above``): on each of :data:`DEFAULT_CHECK_MASKS`,
+  ``rmse <= BASELINE_FACTOR × ours + display floor`` (:func:`default_thresholds`);
+- for what the metrics do not say: a crash (exit status and the last lines of stderr), a timeout, a missing,
+  unreadable or wrongly sized image, NaNs, a black image, and an image that is upside down, mirrored
+  left-right or both (:data:`ORIENTATIONS`): it is much closer to ours once flipped back. The failure is
+  named, and located (:func:`locate`): in the highlight, at the silhouettes, on the background or across
+  the shading.
+
+Placeholders of ``--cmd`` (:data:`PLACEHOLDERS`): ``{scene}`` the exported ``scene.json``, ``{scene_dir}`` its
+folder, ``{out}`` the image to write, ``{shading}``, ``{width}``, ``{height}``, ``{name}`` (the scene's name),
+``{python}`` the Python interpreter running the harness;
+``{{`` and ``}}`` are literal braces. The command is split like a shell would (:func:`shlex.split`) and run
+without a shell, in its own process group, which a timeout kills entirely.
+
+References come from a reference set (``--refs DIR``, built by ``harness refs build --geometry both``) or are
+rendered with Mitsuba once and cached by scene content (:func:`load_reference`, ``--cache``).
+"""
+
+from harness.validate.diagnose import LOBE_FRACTION, ORIENTATIONS, locate, orientation
+from harness.validate.judge import BASELINE_FACTOR, DEFAULT_CHECK_MASKS, Check, Verdict, default_thresholds, judge
+from harness.validate.junit import write_junit
+from harness.validate.references import (
+    CACHE_ENV,
+    DEFAULT_CACHE,
+    Reference,
+    cache_dir_default,
+    cache_path,
+    load_reference,
+)
+from harness.validate.runner import (
+    DEFAULT_TIMEOUT,
+    PLACEHOLDERS,
+    Case,
+    Run,
+    check_command,
+    run_command,
+    validate,
+    write_failure_maps,
+)
+
+__all__ = ["BASELINE_FACTOR", "CACHE_ENV", "DEFAULT_CACHE", "DEFAULT_CHECK_MASKS", "DEFAULT_TIMEOUT", "LOBE_FRACTION",
+           "ORIENTATIONS", "PLACEHOLDERS", "Case", "Check", "Reference", "Run", "Verdict", "cache_dir_default",
+           "cache_path", "check_command", "default_thresholds", "judge", "load_reference", "locate", "orientation",
+           "run_command", "validate", "write_failure_maps", "write_junit"]

@@ -1,0 +1,166 @@
+"""Judging one image against the references: thresholds (default: calibrated on our own rasterizer), problems
+the metrics do not show (a black, reflected, wrongly sized or NaN image), and where a failure lies."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from harness.validate.diagnose import locate, orientation, rms
+from harness.validate.references import Reference
+
+#: The masks that default thresholds check: the silhouette band is left out because coverage of the
+#: pixels an edge passes within a rounding error of is decided differently by every rasterizer (GPUs
+#: snap vertices to 1/256 pixel), and a single such pixel outweighs all shading differences.
+DEFAULT_CHECK_MASKS = ("interior", "highlight")
+
+
+#: A correct implementation of a shading method may differ from ours in its free choices (perspective-
+#: correct or screen-space interpolation, where flat shading evaluates the model, float32 arithmetic);
+#: twice our error leaves room for those. In Phong mode, whose own error is small, shading mistakes such as
+#: a wrong n exceed it many times over; in flat and Gouraud mode, whose own error is large, only gross
+#: ones do (which is why reflected images are recognised separately, by ORIENTATION_GAIN).
+BASELINE_FACTOR = 2.0
+
+
+@dataclass
+class Check:
+    """One threshold: ``metric@mask`` of the test image against the reference, with ours for comparison."""
+
+    metric: str
+    mask: str
+    limit: float
+    value: float | None
+    ours: float | None
+
+    @property
+    def key(self) -> str:
+        return f"{self.metric}@{self.mask}"
+
+
+@dataclass
+class Verdict:
+    """How one image fared.
+
+    ``problem`` names what went wrong beyond numbers (None when the checks ran and decided alone);
+    ``location`` where a failing image differs most from ours (:func:`locate`); ``checks`` the thresholds on
+    the ``against`` reference and ``skipped`` those on masks this scene lacks; ``other`` the same metrics
+    against the other reference, as ``key -> (test, ours)``; ``reports`` the full
+    :func:`harness.metrics.compare` tables of the test image and of ours against each reference, keyed by
+    its geometry (``mesh``, ``ours_mesh``, ``analytic``, ``ours_analytic``).
+    """
+
+    passed: bool
+    problem: str | None = None
+    location: str | None = None
+    checks: list[Check] = field(default_factory=list)
+    failures: list[str] = field(default_factory=list)
+    skipped: list[str] = field(default_factory=list)
+    other: dict[str, tuple[float | None, float | None]] = field(default_factory=dict)
+    reports: dict[str, dict] = field(default_factory=dict)
+
+    @property
+    def diagnosis(self) -> str:
+        parts = [p for p in (self.problem, self.location) if p]
+        if not parts and self.failures:
+            parts = self.failures[:1]
+        return "; ".join(parts)
+
+
+def display_rounding(image: np.ndarray) -> np.ndarray:
+    """The largest error (H, W, 3) that rounding ``image`` (clipped to [0, 1]) to 8-bit sRGB can cause: half a
+    level of the encoding, in linear units at each value."""
+    from harness.imageio import srgb_decode, srgb_encode
+
+    linear = np.clip(np.asarray(image, dtype=np.float64), 0.0, 1.0)
+    encoded = srgb_encode(linear)
+    half_level = 0.5 / 255.0
+    return np.maximum(np.abs(srgb_decode(encoded + half_level) - linear),
+                      np.abs(srgb_decode(encoded - half_level) - linear))
+
+
+def default_thresholds(reference: Reference, ours: np.ndarray) -> list[tuple[str, str, float]]:
+    """``rmse@mask <= BASELINE_FACTOR × rmse(ours) + floor`` on each non-empty :data:`DEFAULT_CHECK_MASKS`.
+
+    ``floor`` is the RMS over the mask of :func:`display_rounding` of the reference: an error no 8-bit
+    display shows, and what writing a correct image as PNG may add. ``ours`` is the harness rasterizer's
+    image with the same shading mode.
+    """
+    from harness.metrics import compare
+
+    masks = {k: reference.masks[k] for k in DEFAULT_CHECK_MASKS
+             if k in reference.masks and reference.masks[k].any()}
+    rounding = display_rounding(reference.rgb)
+    baseline = compare(reference.rgb, ours, metrics=["rmse"], masks=masks)
+    return [("rmse", k, BASELINE_FACTOR * baseline[k]["rmse"] + rms(rounding, mask))
+            for k, mask in masks.items()]
+
+
+def judge(image: np.ndarray, reference: Reference, ours: np.ndarray, *, other: Reference | None = None,
+          thresholds: Sequence[tuple[str, str, float]] | None = None, ldr: bool = False) -> Verdict:
+    """Judge a test image against ``reference`` (thresholds) and ``other`` (reported only).
+
+    Parameters
+    ----------
+    image
+        The test image, linear RGB (H, W, 3).
+    reference
+        The reference the thresholds apply to.
+    ours
+        The harness rasterizer's image of the same scene and shading mode (calibrates the default thresholds
+        and tells a flipped image from a wrongly shaded one).
+    other
+        A second reference (the analytic truth, say), compared with the same metrics and reported.
+    thresholds
+        ``(metric, mask, limit)`` as from :func:`harness.metrics.thresholds.parse_thresholds`; default
+        :func:`default_thresholds`. A threshold on a mask this scene does not have (or has empty) is skipped.
+    ldr
+        The image came from an 8-bit file (PNG): compare it with the references and ours clipped to [0, 1].
+    """
+    from harness.metrics import compare
+    from harness.metrics.thresholds import check_thresholds
+
+    image = np.asarray(image, dtype=np.float64)
+    height, width = reference.rgb.shape[:2]
+    if image.ndim != 3 or image.shape[2] != 3:
+        return Verdict(False, f"the image has shape {image.shape}, expected ({height}, {width}, 3)")
+    if image.shape[:2] != (height, width):
+        got_h, got_w = image.shape[:2]
+        hint = " (width and height swapped)" if (got_h, got_w) == (width, height) else ""
+        return Verdict(False, f"the image is {got_w}×{got_h}, expected {width}×{height}{hint}")
+    bad = int(np.count_nonzero(~np.isfinite(image).all(axis=-1)))
+    if bad:
+        return Verdict(False, f"{bad} pixels are NaN or infinite")
+    refs = [r for r in (reference, other) if r is not None]
+    if ldr:
+        ours = np.clip(ours, 0.0, 1.0)
+        refs = [Reference(np.clip(r.rgb, 0.0, 1.0), r.aovs, r.path, r.geometry, r._masks) for r in refs]
+        reference = refs[0]
+    thresholds = list(thresholds) if thresholds is not None else default_thresholds(reference, ours)
+    present = {"all", *(k for k, mask in reference.masks.items() if mask.any())}
+    usable = [t for t in thresholds if t[1] in present]
+    metrics = list(dict.fromkeys(["rmse", *(t[0] for t in usable)]))
+    verdict = Verdict(True, skipped=[f"{m}@{k}" for m, k, _ in thresholds if k not in present])
+    for ref in refs:
+        masks = {k: v for k, v in ref.masks.items() if v.any()}
+        for name, candidate in ((ref.geometry, image), (f"ours_{ref.geometry}", ours)):
+            verdict.reports[name] = compare(ref.rgb, candidate, metrics=metrics, masks=masks)
+    test_report = verdict.reports[reference.geometry]
+    ours_report = verdict.reports[f"ours_{reference.geometry}"]
+    verdict.checks = [Check(m, k, limit, test_report[k][m], ours_report[k][m]) for m, k, limit in usable]
+    verdict.failures = check_thresholds(test_report, usable)
+    for ref in refs[1:]:
+        test_other, ours_other = (verdict.reports[g] for g in (ref.geometry, f"ours_{ref.geometry}"))
+        for m, k, _ in usable:
+            verdict.other[f"{m}@{k}"] = (test_other.get(k, {}).get(m), ours_other.get(k, {}).get(m))
+    floor = rms(display_rounding(reference.rgb))
+    if not image.any() and reference.rgb.any():
+        verdict.problem = "the image is black"
+    else:
+        verdict.problem = orientation(image, ours, floor)
+    verdict.passed = not verdict.failures and verdict.problem is None
+    if not verdict.passed and verdict.problem is None:
+        verdict.location = locate(image, ours, reference, floor)
+    return verdict

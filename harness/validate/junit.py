@@ -1,0 +1,33 @@
+"""JUnit XML of a validation: a ``testcase`` per scene and shading mode, a ``failure`` with its diagnosis."""
+
+from __future__ import annotations
+
+import xml.etree.ElementTree as ET
+from collections.abc import Sequence
+from pathlib import Path
+
+from harness.validate.runner import Case
+
+
+def write_junit(path: str | Path, cases: Sequence[Case], command: str) -> None:
+    """JUnit XML: a ``testcase`` per scene and shading mode, with a ``failure`` (the diagnosis) if failed."""
+    from harness.imageio import atomic_path
+    from harness.jsonio import dumps
+
+    failures = sum(not c.passed for c in cases)
+    suite = ET.Element("testsuite", name="harness validate", tests=str(len(cases)), failures=str(failures),
+                       errors="0", time=f"{sum(c.seconds for c in cases):.3f}")
+    ET.SubElement(ET.SubElement(suite, "properties"), "property", name="command", value=command)
+    for case in cases:
+        element = ET.SubElement(suite, "testcase", classname=f"validate.{case.scene}", name=case.shading,
+                                time=f"{case.seconds:.3f}")
+        details = dumps(case.to_json(), indent=1)
+        if not case.passed:
+            failure = ET.SubElement(element, "failure", message=case.diagnosis, type="ValidationFailure")
+            failure.text = "\n".join(filter(None, [*(case.verdict.failures if case.verdict else []),
+                                                   case.stderr_tail, *case.files.values()]))
+        ET.SubElement(element, "system-out").text = details
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with atomic_path(path) as temporary:
+        ET.ElementTree(suite).write(temporary, encoding="utf-8", xml_declaration=True)
