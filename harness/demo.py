@@ -95,7 +95,7 @@ def _sha256(path: Path) -> str:
 def build_references(out: Path, scenes: list[str], stages: Stages) -> tuple[Path, dict]:
     from harness import refs
 
-    items = refs.plan(scenes, geometries=("analytic", "mesh"))
+    items = refs.reference_items(scenes, geometries=("analytic", "mesh"))
     advance = stages.stage("reference set (Mitsuba)", len(items))
     ref_dir = out / "reference"
     manifest = refs.build(items, ref_dir, progress=lambda *a: advance())
@@ -289,7 +289,7 @@ def _sweep_section(out: Path, sweep: dict) -> dict:
 
 
 def run_plans(scenes: list[str], stages: Stages) -> dict:
-    from harness.plan import bench_plans
+    from harness.bench.plans import bench_plans
 
     advance = stages.stage("render plans (minimal vs full)", 1)
     # 320×240 so that the render, not the call overhead, is what the two plans differ in.
@@ -322,11 +322,11 @@ def _plans_section(bench: dict) -> dict:
 
 
 def run_stability_section(stages: Stages) -> dict:
+    from harness.stability.cases import run_cases
     from harness.stability.cosn import cos_power_table, issue_example
-    from harness.stability.sweep import run_sweep as run_stability
 
     advance = stages.stage("numerical stability", 1)
-    cos_rows, example, rows = cos_power_table(), issue_example(), run_stability()
+    cos_rows, example, rows = cos_power_table(), issue_example(), run_cases()
     advance()
 
     def num(x):

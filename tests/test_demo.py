@@ -46,7 +46,7 @@ def test_rerun_reuses_the_reference_set(demo):
 
     out, _ = demo
     events = []
-    items = refs.plan([str(p) for p in canonical_scene_paths()], geometries=("analytic", "mesh"))
+    items = refs.reference_items([str(p) for p in canonical_scene_paths()], geometries=("analytic", "mesh"))
     refs.build(items, out / "reference", progress=lambda event, *a: events.append(event))
     assert events == ["skip"] * len(items)
 

@@ -8,7 +8,7 @@ from harness.text import fmt
 
 
 def cmd_bench_mitsuba(args) -> int:
-    from harness.bench import bench_mitsuba
+    from harness.bench.mitsuba import bench_mitsuba
 
     result = bench_mitsuba(size=args.size, repeats=args.repeats, variant=args.variant)
     if args.json:
@@ -25,7 +25,7 @@ def cmd_bench_mitsuba(args) -> int:
 
 
 def cmd_bench_raster(args) -> int:
-    from harness.bench import bench_raster
+    from harness.bench.raster import bench_raster
 
     records = bench_raster(args.triangles or (1_000, 10_000, 100_000, 1_000_000), args.size or (512, 1024),
                            args.shading or ("flat", "gouraud", "phong"), repeats=args.repeats,
@@ -42,7 +42,7 @@ def cmd_bench_raster(args) -> int:
 
 
 def cmd_bench_plans(args) -> int:
-    from harness.plan import bench_plans
+    from harness.bench.plans import bench_plans
 
     result = bench_plans(scene_args(args.scenes), repeats=args.repeats, resolution=parse_size(args.size))
     if args.json:
@@ -57,7 +57,7 @@ def cmd_bench_plans(args) -> int:
 
 
 def cmd_bench_refs(args) -> int:
-    from harness.refs import bench_refs
+    from harness.bench.refs import bench_refs
 
     try:
         workers = [int(w) for w in args.workers.split(",")]

@@ -35,7 +35,7 @@ def cmd_refs_build(args) -> int:
     check_output_dir(args.out)
     scenes = scene_args(args.scenes)
     geometries = ("analytic", "mesh") if args.geometry == "both" else (args.geometry,)
-    items = refs.plan(scenes, geometries=geometries, mode=args.mode, spp=args.spp)
+    items = refs.reference_items(scenes, geometries=geometries, mode=args.mode, spp=args.spp)
     refs.check_keys(items)
     for s in scenes:  # every scene valid before the first render
         scene = load_scene(s)

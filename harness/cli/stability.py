@@ -15,13 +15,13 @@ from harness.text import fmt
 
 def cmd_stability(args) -> int:
     from harness.shading.error_model import ACCURATE_FRACTION, accurate_up_to
+    from harness.stability.cases import run_cases, summary
     from harness.stability.cosn import cos_power_table, issue_example
-    from harness.stability.sweep import run_sweep, summary
 
     start = time.perf_counter()
     cos_rows = cos_power_table()
     example = issue_example()
-    rows = run_sweep(progress=None if args.json or not sys.stderr.isatty() else
+    rows = run_cases(progress=None if args.json or not sys.stderr.isatty() else
                      (lambda name: print(f"  {name}", file=sys.stderr)))
     seconds = time.perf_counter() - start
     failed = [r for r in rows if r.status == "FAIL"] + [r for r in cos_rows if not r.passed]

@@ -8,7 +8,8 @@
 Modules: :mod:`~harness.raster.camera` (Mitsuba's perspective sensor as matrices),
 :mod:`~harness.raster.pipeline` (clip, bin, scan-convert, fragments, resolve),
 :mod:`~harness.raster.shaders` (the model at vertices, faces or fragments),
-:mod:`~harness.raster.shadows` (shadow rays), :mod:`~harness.raster.bench` (timings).
+:mod:`~harness.raster.shadows` (shadow rays); timings live in
+:mod:`harness.bench.raster`.
 """
 
 from harness.raster.camera import Projection, projection, ray_directions, sample_offsets

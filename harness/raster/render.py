@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
+import functools
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from functools import lru_cache
 
 import numpy as np
 
+from harness.plan import Plan, full_plan, planned_scene, resolve_plan
 from harness.raster import pipeline, shaders
 from harness.raster.camera import projection
 from harness.raster.shadows import BVH, build_bvh
@@ -93,11 +95,21 @@ class RasterResult:
         Seconds per stage: ``triangulate``, ``transform``, ``clip``, ``raster`` (binning and scan
         conversion), ``shadow_bvh``, ``vertex_shading``, ``fragment_shading`` (deferred shading and the
         box filter), and ``total``.
+    plan : harness.plan.Plan
+        The render plan the frame was rendered with (derived when first asked for, under the full plan, so
+        that a timed render does not pay for it).
     """
 
     rgb: np.ndarray
     aovs: dict[str, np.ndarray]
     timings: dict[str, float] = field(default_factory=dict)
+    _plan: Plan | Callable[[], Plan] | None = field(default=None, repr=False)
+
+    @property
+    def plan(self) -> Plan | None:
+        if callable(self._plan):
+            self._plan = self._plan()
+        return self._plan
 
 
 def _check(shading: str, interp: str, ssaa: int, dtype) -> np.dtype:
@@ -133,7 +145,7 @@ class _Clock:
 
 def render(scene: m.Scene, *, shading: str = "phong", interp: str = "screen", ssaa: int = 1,
            dtype: str = "float32", tessellation: int | None = None,
-           meshes: Sequence[TriangleMesh] | None = None) -> RasterResult:
+           meshes: Sequence[TriangleMesh] | None = None, plan: str | Plan = "full") -> RasterResult:
     """Rasterize ``scene`` with flat, Gouraud or Phong shading.
 
     Parameters
@@ -155,8 +167,16 @@ def render(scene: m.Scene, *, shading: str = "phong", interp: str = "screen", ss
     meshes : sequence of TriangleMesh, optional
         The triangles of each object (``meshes[i]`` for ``scene.objects[i]``) instead of
         ``obj.triangulate(tessellation)``.
+    plan : {"full", "minimal"} or harness.plan.Plan
+        What to model (:mod:`harness.plan`): ``"full"`` (the default) everything the scene describes;
+        ``"minimal"`` or a derived plan only its lights and shadow rays (the switches the rasterizer has).
     """
     dtype = _check(shading, interp, ssaa, dtype)
+    if isinstance(plan, str) and plan == "full":
+        resolved = functools.partial(full_plan, scene, "raster", samples_per_pixel=ssaa * ssaa)
+    else:
+        resolved = resolve_plan(plan, scene, "raster", samples_per_pixel=ssaa * ssaa)
+        scene = planned_scene(scene, resolved)
     clock = _Clock()
     camera = scene.camera
     if meshes is not None and len(meshes) != len(scene.objects):
@@ -187,7 +207,7 @@ def render(scene: m.Scene, *, shading: str = "phong", interp: str = "screen", ss
                                 interp=interp)
     rgb = out.pop("rgb")
     clock.lap("fragment_shading")
-    return RasterResult(rgb, out, clock.total())
+    return RasterResult(rgb, out, clock.total(), resolved)
 
 
 _WARM_UP_SCENE = """

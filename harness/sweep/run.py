@@ -83,7 +83,7 @@ def with_scale(scene: m.Scene, scale: float) -> m.Scene:
     return dataclasses.replace(scene, camera=dataclasses.replace(camera, width=width, height=height))
 
 
-def plan(scene: m.Scene, configs: Sequence[Config]) -> tuple[list[Config], list[str]]:
+def applicable(scene: m.Scene, configs: Sequence[Config]) -> tuple[list[Config], list[str]]:
     """The configs that make sense for ``scene``, and notes on what was left out and why."""
     _, notes = reference_scene(scene)
     if not notes:
@@ -328,7 +328,7 @@ def _measure(scenes: Sequence[m.Scene], results_path: Path, chosen: Preset, thre
     plans = []
     for scene in scenes:
         scene_hash = scene.content_hash()
-        kept, plan_notes = plan(scene, chosen.configs)
+        kept, plan_notes = applicable(scene, chosen.configs)
         todo = {c for c in kept if (scene_hash, *identity(c)) not in done}
         if todo:
             todo.add(BASELINE)  # kept[0]: each run times its own baseline first

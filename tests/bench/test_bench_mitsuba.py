@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-from harness.bench import bench_mitsuba
+from harness.bench.mitsuba import bench_mitsuba
 
 
 def test_bench_mitsuba_reports_ratios_of_the_same_run():

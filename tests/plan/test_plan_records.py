@@ -9,8 +9,9 @@ import pytest
 from plan_scenes import floor, point, scene_text, sphere
 
 from harness import refs
+from harness.bench.plans import bench_plans
 from harness.cli import main
-from harness.plan import bench_plans, derive_plan, full_plan
+from harness.plan import derive_plan, full_plan
 from harness.scene import load_scene
 
 

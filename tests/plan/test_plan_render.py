@@ -18,7 +18,8 @@ from environment_support import require_llvm
 from plan_scenes import floor, point, sphere
 
 from harness.mitsuba.render import render_scene
-from harness.plan import derive_plan, full_plan, render_raster
+from harness.plan import derive_plan, full_plan
+from harness.raster import render as rasterize
 from harness.scene import loads
 from harness.scene.catalog import CANONICAL_SCENES
 
@@ -59,6 +60,12 @@ def test_minimal_plan_renders_the_full_image_in_mitsuba(scenes_dir, name, geomet
         assert_same_image(minimal.aovs[key], value, mono and key in TERM_AOVS)
 
 
+def render_raster(scene, plan):
+    """The rasterizer's frame under ``plan`` and the plan it says it rendered with."""
+    result = rasterize(scene, plan=plan)
+    return result, result.plan
+
+
 @pytest.mark.parametrize("name", CANONICAL_SCENES)
 def test_minimal_plan_renders_the_full_image_in_the_rasterizer(scenes_dir, name):
     scene = small_canonical(scenes_dir, name)
@@ -71,10 +78,8 @@ def test_minimal_plan_renders_the_full_image_in_the_rasterizer(scenes_dir, name)
 
 
 def test_full_raster_plan_is_the_plain_rasterizer(scenes_dir):
-    from harness.raster import render
-
     scene = small_canonical(scenes_dir, "directional_scene")
-    np.testing.assert_array_equal(render_raster(scene, "full")[0].rgb, render(scene).rgb)
+    np.testing.assert_array_equal(render_raster(scene, "full")[0].rgb, rasterize(scene).rgb)
 
 
 @pytest.mark.parametrize("parts", [
@@ -163,4 +168,4 @@ def test_render_rejects_conflicting_plan_arguments(make_scene, kwargs, message):
 
 def test_raster_render_names_a_bad_ssaa(make_scene):
     with pytest.raises(ValueError, match="ssaa: must be an integer >= 1"):
-        render_raster(make_scene(sphere(), width=8, height=6), ssaa=0)
+        rasterize(make_scene(sphere(), width=8, height=6), ssaa=0, plan="minimal")

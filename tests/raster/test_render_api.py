@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from harness.bench.raster import bench_case
 from harness.raster import compile, render
-from harness.raster.bench import bench_case
 
 BALL = '[[objects]]\nshape = "sphere"\nmaterial = "m"\nradius = 1.0\ntessellation = 12\n' \
     '[[lights]]\ntype = "point"\nposition = [2.0, 2.0, 4.0]\nintensity = 10.0\n'

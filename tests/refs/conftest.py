@@ -35,7 +35,7 @@ def tiny_scenes(tmp_path) -> list[Path]:
 @pytest.fixture
 def tiny_items(tiny_scenes) -> list[refs.Item]:
     """Four items: each tiny scene with analytic and mesh geometry."""
-    return refs.plan(tiny_scenes, geometries=("analytic", "mesh"))
+    return refs.reference_items(tiny_scenes, geometries=("analytic", "mesh"))
 
 
 @pytest.fixture

@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import pytest
 
-from harness import refs
+from harness.bench.refs import bench_refs
 
 
 def test_bench_reports_images_per_minute_of_each_worker_count(tiny_scenes):
-    report = refs.bench_refs(tiny_scenes, workers=(1, 2))
+    report = bench_refs(tiny_scenes, workers=(1, 2))
     assert report["items"] == 2 * len(tiny_scenes)
     assert [run["workers"] for run in report["runs"]] == [1, 2]
     for run in report["runs"]:
@@ -26,9 +26,9 @@ def test_bench_reports_images_per_minute_of_each_worker_count(tiny_scenes):
 ])
 def test_bench_refuses_bad_options(tiny_scenes, options, parameter):
     with pytest.raises(ValueError, match=parameter):
-        refs.bench_refs(tiny_scenes, **options)
+        bench_refs(tiny_scenes, **options)
 
 
 def test_bench_refuses_no_scenes():
     with pytest.raises(ValueError, match="scenes"):
-        refs.bench_refs([])
+        bench_refs([])

@@ -123,7 +123,7 @@ def test_second_ctrl_c_ends_build_and_workers_at_once_and_the_set_takes_a_build(
 
     # Resumable: no build holds the set, and the next one goes on with it (with a tiny item: rendering the
     # big ones again would take long) to a set that verifies.
-    manifest = refs.build(refs.plan(tiny_scenes[:1]), out)
+    manifest = refs.build(refs.reference_items(tiny_scenes[:1]), out)
     assert sorted(manifest["items"]) == ["diffuse_sphere"]
     assert refs.verify(out)[1] == []
 

@@ -189,7 +189,7 @@ def test_two_items_with_one_key_are_refused_before_anything_is_written(tmp_path,
     twin.write_text(tiny_scenes[0].read_text())
     out = tmp_path / "set"
     with pytest.raises(UserError) as error:
-        refs.build(refs.plan([tiny_scenes[0], twin]), out)
+        refs.build(refs.reference_items([tiny_scenes[0], twin]), out)
     assert str(tiny_scenes[0]) in str(error.value) and str(twin) in str(error.value)
     assert not out.exists()
 
@@ -199,7 +199,7 @@ def test_scene_that_fails_to_load_is_named_and_nothing_is_rendered(tmp_path, tin
     broken.write_text(tiny_scenes[0].read_text().replace("radius = 1.0", "radius = -1.0"))
     out = tmp_path / "set"
     with pytest.raises(SceneError) as error:
-        refs.build(refs.plan([tiny_scenes[1], broken]), out)
+        refs.build(refs.reference_items([tiny_scenes[1], broken]), out)
     assert str(error.value).startswith(f"{broken}: ")
     assert not list(out.glob("*.exr"))
 

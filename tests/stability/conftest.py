@@ -7,6 +7,6 @@ import pytest
 
 @pytest.fixture(scope="session")
 def sweep_rows():
-    from harness.stability.sweep import run_sweep
+    from harness.stability.cases import run_cases
 
-    return run_sweep()
+    return run_cases()

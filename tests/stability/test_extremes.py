@@ -17,8 +17,8 @@ from harness.scene import loads
 from harness.scene import model as m
 from harness.shading import error_model as E
 from harness.stability.backends import mitsuba_terms, oracle_terms, raster_terms
-from harness.stability.sweep import PLANE, directional, point, scene_text, spot
-from harness.stability.sweep import PRECISIONS as MODELS
+from harness.stability.cases import PLANE, directional, point, scene_text, spot
+from harness.stability.cases import PRECISIONS as MODELS
 
 F32_MAX = float(np.finfo(np.float32).max)
 PRECISIONS = ("float32", "float64")

@@ -10,7 +10,7 @@ from harness.errors import SceneError
 from harness.raster import shaders
 from harness.scene import load_scene, loads
 from harness.scene import model as m
-from harness.stability.sweep import PLANE, directional, point, scene_text, spot, table
+from harness.stability.cases import PLANE, directional, point, scene_text, spot, table
 
 
 @pytest.mark.parametrize(("body", "key", "fragment"), [

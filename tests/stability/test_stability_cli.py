@@ -7,17 +7,17 @@ import json
 from dataclasses import replace
 
 from harness.cli import main
-from harness.stability import sweep
+from harness.stability import cases
 
 
 def test_stability_json_lists_every_case_on_every_backend_and_passes(sweep_rows, monkeypatch, capsys):
-    monkeypatch.setattr(sweep, "run_sweep", lambda progress=None: sweep_rows)  # the session's sweep, run once
+    monkeypatch.setattr(cases, "run_cases", lambda progress=None: sweep_rows)  # the session's sweep, run once
     assert main(["stability", "--strict", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["passed"] is True and out["skipped"] == 0
-    assert {(c["backend"], c["precision"]) for c in out["cases"]} == set(sweep.BACKEND_PRECISIONS)
+    assert {(c["backend"], c["precision"]) for c in out["cases"]} == set(cases.BACKEND_PRECISIONS)
     assert len(out["cases"]) == len(sweep_rows)
-    assert set(out["summary"]) == {f"{b} {p}" for b, p in sweep.BACKEND_PRECISIONS}
+    assert set(out["summary"]) == {f"{b} {p}" for b, p in cases.BACKEND_PRECISIONS}
     for counts in out["summary"].values():
         assert counts["FAIL"] == counts["skipped"] == 0
         assert counts["accurate"] + counts["bounded only"] == len(sweep_rows) // 3
@@ -30,7 +30,7 @@ def test_stability_json_lists_every_case_on_every_backend_and_passes(sweep_rows,
 def test_stability_table_names_each_column_and_exits_1_on_a_failing_row(sweep_rows, monkeypatch, capsys):
     row = sweep_rows[0]
     failing = replace(row, verdict=replace(row.verdict, within=False))
-    monkeypatch.setattr(sweep, "run_sweep", lambda progress=None: [failing, *sweep_rows[1:]])
+    monkeypatch.setattr(cases, "run_cases", lambda progress=None: [failing, *sweep_rows[1:]])
     assert main(["stability"]) == 1
     out = capsys.readouterr().out
     for column in ("case", "backend", "precision", "max error", "allowed", "accurate", "at threshold",
@@ -43,7 +43,7 @@ def test_stability_table_names_each_column_and_exits_1_on_a_failing_row(sweep_ro
 def test_a_skipped_row_is_not_passed_and_fails_under_strict(sweep_rows, monkeypatch, capsys):
     skipped = replace(sweep_rows[0], verdict=None, note="skipped: no JIT variant")
     assert not skipped.passed and skipped.status == "skipped"
-    monkeypatch.setattr(sweep, "run_sweep", lambda progress=None: [skipped, *sweep_rows[1:]])
+    monkeypatch.setattr(cases, "run_cases", lambda progress=None: [skipped, *sweep_rows[1:]])
     assert main(["stability"]) == 0  # not a failure of the model, but reported
     assert "1 skipped" in capsys.readouterr().out
     assert main(["stability", "--strict"]) == 1
@@ -58,8 +58,8 @@ def test_the_readmes_stability_figures_are_what_the_sweep_measures(sweep_rows):
     from readme_support import assert_near, stated, stated_number
 
     from harness.shading.error_model import accurate_up_to
+    from harness.stability.cases import summary
     from harness.stability.cosn import cos_power_row, issue_example
-    from harness.stability.sweep import summary
 
     counts = summary(sweep_rows)
     accurate = stated(r"Today (\d+), (\d+) and (\d+) rows are accurate")

@@ -149,7 +149,7 @@ def test_teapot_reference_is_its_mesh_at_the_reference_tessellation(scenes_dir):
     reference, notes = sweep_run.reference_scene(teapot)
     assert reference.objects[0].tessellation == sweep_run.REFERENCE_TESSELLATION
     assert "no analytic form" in notes[0]
-    kept, plan_notes = sweep_run.plan(teapot, [BASELINE, Config(tessellation=32), Config(tessellation=64)])
+    kept, plan_notes = sweep_run.applicable(teapot, [BASELINE, Config(tessellation=32), Config(tessellation=64)])
     assert kept == [BASELINE, Config(tessellation=32)]
     assert "1 configs with tessellation > 32 left out" in plan_notes[0]
 

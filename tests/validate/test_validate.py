@@ -230,7 +230,7 @@ def small_scene_file(tmp_path) -> Path:
 
 def test_reference_set_folder_supplies_the_references(small_scene_file, tmp_path, capsys):
     ref_set = tmp_path / "refs"
-    refs.build(refs.plan([str(small_scene_file)], geometries=("analytic", "mesh")), ref_set)
+    refs.build(refs.reference_items([str(small_scene_file)], geometries=("analytic", "mesh")), ref_set)
     out = tmp_path / "out"
     argv = ["validate", "--cmd", NUMPY_RENDERER, "--output-format", "npy", "--scenes", str(small_scene_file),
             "--shading", "phong", "--refs", str(ref_set), "--out", str(out), "--json"]

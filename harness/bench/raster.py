@@ -1,8 +1,5 @@
-"""Frame times of the rasterizer on a tessellated sphere.
-
-``harness bench raster`` prints the table of 10³…10⁶ triangles at 512² and 1024² in every shading mode
-beside Mitsuba's render of the same mesh (numba uses ``NUMBA_NUM_THREADS`` threads, one per core).
-"""
+"""``harness bench raster``: rasterizer frame times on a tessellated sphere, beside Mitsuba's render of the
+same mesh (numba uses ``NUMBA_NUM_THREADS`` threads, one per core)."""
 
 from __future__ import annotations
 
@@ -69,3 +66,32 @@ def bench_case(triangles: int, size: int, shading: str, repeats: int = 5) -> dic
     return dict(triangles=n_faces, width=size, height=size, shading=shading, ms_per_frame=ms,
                 ms_min=1000 * min(times), triangles_per_s=n_faces / (ms / 1000), compile_s=compile_s,
                 repeats=repeats)
+
+
+def bench_raster(triangles=(1_000, 10_000, 100_000, 1_000_000), sizes=(512, 1024),
+                 shadings=("flat", "gouraud", "phong"), *, repeats: int = 5, mitsuba: bool = True,
+                 variant: str = "auto") -> list[dict]:
+    """Rasterizer frame times, each beside Mitsuba's render of the same mesh (``geometry="mesh"``).
+
+    One record per (triangles, size, shading): :func:`bench_case`'s fields plus
+    ``mitsuba_ms`` (median phong-mode render of the same scene, AOVs included, as a reference build pays)
+    and ``ratio`` = raster / Mitsuba.
+    """
+    records = []
+    for n in triangles:
+        for size in sizes:
+            mitsuba_ms = _mitsuba_ms(bench_scene(n, size), repeats, variant) if mitsuba else None
+            for shading in shadings:
+                rec = bench_case(n, size, shading, repeats)
+                rec["mitsuba_ms"] = mitsuba_ms
+                rec["ratio"] = rec["ms_per_frame"] / mitsuba_ms if mitsuba_ms else None
+                records.append(rec)
+    return records
+
+
+def _mitsuba_ms(scene, repeats: int, variant: str) -> float:
+    from harness.mitsuba.render import render_scene
+
+    render_scene(scene, geometry="mesh", variant=variant)  # compiles
+    return 1000 * statistics.median(render_scene(scene, geometry="mesh", variant=variant).render_s
+                                    for _ in range(repeats))

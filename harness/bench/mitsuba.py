@@ -1,29 +1,8 @@
-"""Benchmarks (``harness bench …``). Every figure is a ratio against a baseline measured in the same run,
-because these machines are noisy; absolute times are printed beside them for context only.
-
-Times are the median of ``repeats`` renders after one warm-up render (which compiles the kernels and is
-reported separately as ``compile_s``). Benchmarks report; they do not judge: ``harness bench`` exits 0
-whatever the numbers (a design goal such as :func:`bench_mitsuba`'s 1.25× is printed beside them).
-"""
+"""``harness bench mitsuba``: our BSDF, emitter and integrator against Mitsuba's built-ins on one scene."""
 
 from __future__ import annotations
 
-import statistics
-import time
-from collections.abc import Callable
-
-
-def _time_renders(render: Callable[[], None], repeats: int) -> dict:
-    start = time.perf_counter()
-    render()
-    compile_s = time.perf_counter() - start
-    samples = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        render()
-        samples.append(time.perf_counter() - start)
-    return {"median_s": statistics.median(samples), "min_s": min(samples), "compile_s": compile_s,
-            "repeats": repeats}
+from harness.bench.timing import time_renders
 
 
 def _mitsuba_cases(size: int) -> dict[str, dict]:
@@ -97,7 +76,7 @@ def bench_mitsuba(*, size: int = 512, repeats: int = 5, variant: str = "auto") -
                 dr.eval(img)
                 dr.sync_thread()
 
-        cases[name] = _time_renders(render, repeats)
+        cases[name] = time_renders(render, repeats)
     t = {k: v["median_s"] for k, v in cases.items()}
     ratios = {
         "bsdf": t["direct+phong"] / t["direct+diffuse"],
@@ -106,34 +85,3 @@ def bench_mitsuba(*, size: int = 512, repeats: int = 5, variant: str = "auto") -
         "integrator_with_aovs": t["phong_integrator+aovs"] / t["direct+phong+phong_point"],
     }
     return {"variant": chosen, "size": size, "cases": cases, "ratios": ratios, "goal_ratio": 1.25}
-
-
-def bench_raster(triangles=(1_000, 10_000, 100_000, 1_000_000), sizes=(512, 1024),
-                 shadings=("flat", "gouraud", "phong"), *, repeats: int = 5, mitsuba: bool = True,
-                 variant: str = "auto") -> list[dict]:
-    """Rasterizer frame times, each beside Mitsuba's render of the same mesh (``geometry="mesh"``).
-
-    One record per (triangles, size, shading): :func:`harness.raster.bench.bench_case`'s fields plus
-    ``mitsuba_ms`` (median phong-mode render of the same scene, AOVs included, as a reference build pays)
-    and ``ratio`` = raster / Mitsuba.
-    """
-    from harness.raster.bench import bench_case, bench_scene
-
-    records = []
-    for n in triangles:
-        for size in sizes:
-            mitsuba_ms = _mitsuba_ms(bench_scene(n, size), repeats, variant) if mitsuba else None
-            for shading in shadings:
-                rec = bench_case(n, size, shading, repeats)
-                rec["mitsuba_ms"] = mitsuba_ms
-                rec["ratio"] = rec["ms_per_frame"] / mitsuba_ms if mitsuba_ms else None
-                records.append(rec)
-    return records
-
-
-def _mitsuba_ms(scene, repeats: int, variant: str) -> float:
-    from harness.mitsuba.render import render_scene
-
-    render_scene(scene, geometry="mesh", variant=variant)  # compiles
-    return 1000 * statistics.median(render_scene(scene, geometry="mesh", variant=variant).render_s
-                                    for _ in range(repeats))

@@ -470,7 +470,7 @@ def summary(rows) -> dict:
     return {key: {s: counts[s] for s in ("accurate", "bounded only", "FAIL", "skipped")} for key, counts in out.items()}
 
 
-def run_sweep(progress: Callable[[str], None] | None = None) -> list[Row]:
+def run_cases(progress: Callable[[str], None] | None = None) -> list[Row]:
     """Every case on every backend: the rows of ``harness stability``."""
     rows: list[Row] = []
     for case in probe_cases():

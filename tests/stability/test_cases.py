@@ -12,7 +12,7 @@ import pytest
 from environment_support import llvm_missing, require
 
 from harness.shading.error_model import accurate_up_to
-from harness.stability.sweep import BACKEND_PRECISIONS, TRANSLATIONS, TranslationCase, probe_cases, render_cases
+from harness.stability.cases import BACKEND_PRECISIONS, TRANSLATIONS, TranslationCase, probe_cases, render_cases
 
 CASES = [c.name for c in probe_cases()] + [c.name for c in render_cases()] + \
     [TranslationCase(offset).name for offset in TRANSLATIONS]
