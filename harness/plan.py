@@ -330,7 +330,7 @@ def occlusion(scene: m.Scene, light_index: int, *, geometry: str = "analytic", d
         Whether those terms are modelled (an object reflecting only unmodelled terms receives nothing).
     """
     light = scene.lights[light_index]
-    hulls = [_hull_points(obj) for obj in scene.objects]
+    hulls = [obj.hull_points() for obj in scene.objects]
     points = np.concatenate(hulls + [np.zeros((1, 3))])  # the origin too: extent >= 0 with no objects
     if not isinstance(light, m.DirectionalLight):
         points = np.concatenate([points, np.asarray(light.position, dtype=np.float64)[None]])
@@ -338,9 +338,9 @@ def occlusion(scene: m.Scene, light_index: int, *, geometry: str = "analytic", d
     for receiver in scene.objects:
         material = scene.material_of(receiver)
         reflects = (diffuse and _positive(material.kd)) or (specular and _positive(material.ks))
-        if not (reflects and _can_be_lit(receiver, light, margin)):
+        if not (reflects and receiver.may_face(light, distance=margin, cosine=SEPARATION_MARGIN)):
             continue
-        why = _self_shadowing(receiver, geometry)
+        why = receiver.self_shadowing(geometry)
         if why:
             return f"{receiver.name} {why}"
         for blocker in scene.objects:
@@ -353,62 +353,11 @@ def occlusion(scene: m.Scene, light_index: int, *, geometry: str = "analytic", d
 def _unblocked_reason(scene: m.Scene) -> str:
     if len(scene.objects) == 1:
         obj = scene.objects[0]
-        kind = "planar" if isinstance(obj, m.Rectangle) else "convex"
-        return (f"the only object, {obj.name}, is {kind}: it can only shadow itself where N·L <= 0, "
+        # Planar or convex: a lone object of unknown convexity that reflects a modelled term keeps the rays.
+        return (f"the only object, {obj.name}, is {obj.convexity}: it can only shadow itself where N·L <= 0, "
                 "which the model already zeroes")
     return ("no object can shadow itself where N·L > 0, and a plane separates every other object from the "
             "segments between each lit object and the light")
-
-
-def _self_shadowing(obj: m.Object, geometry: str) -> str | None:
-    """Why ``obj`` may shadow itself where its shading normal faces the light, or ``None``."""
-    if isinstance(obj, m.Rectangle):
-        return None
-    if isinstance(obj, m.Sphere | m.Cylinder):
-        if geometry == "analytic" or not obj.smooth:
-            return None
-        return ("is a mesh with interpolated normals: it can shadow itself where the shading normal faces "
-                "the light but the facet does not (the shadow terminator)")
-    return "is not known to be convex: it can shadow itself"
-
-
-def _can_be_lit(obj: m.Object, light: m.Light, margin: float) -> bool:
-    """False only for a rectangle the light is clearly behind (N·L < 0 at all its points, by more than the
-    margin: a light in the plane or grazing it counts as lit)."""
-    if not isinstance(obj, m.Rectangle):
-        return True
-    _, _, normal = obj.frame()
-    if isinstance(light, m.DirectionalLight):
-        to_light = -np.asarray(light.direction, dtype=np.float64)
-        return float(normal @ to_light) > -SEPARATION_MARGIN * float(np.linalg.norm(to_light))
-    return float(normal @ (np.asarray(light.position) - np.asarray(obj.center))) > -margin
-
-
-def _hull_points(obj: m.Object) -> np.ndarray:
-    """Points whose convex hull contains the object as rendered at any tessellation, exactly or as a mesh."""
-    corners = np.array([[-1.0, -1.0], [-1.0, 1.0], [1.0, -1.0], [1.0, 1.0]])  # of a square, in 2D
-    if isinstance(obj, m.Sphere):
-        cube = np.concatenate([np.column_stack([corners, np.full(4, z)]) for z in (-1.0, 1.0)])
-        return np.asarray(obj.center) + obj.radius * cube
-    if isinstance(obj, m.Cylinder):
-        p0, p1 = np.asarray(obj.p0, dtype=np.float64), np.asarray(obj.p1, dtype=np.float64)
-        w = (p1 - p0) / np.linalg.norm(p1 - p0)
-        u = np.cross(w, m._default_tangent(w))
-        u /= np.linalg.norm(u)
-        v = np.cross(w, u)
-        ends = np.stack([p0, p1])
-        return (ends[:, None] + obj.radius * (corners[:, :1] * u + corners[:, 1:] * v)[None]).reshape(-1, 3)
-    if isinstance(obj, m.Rectangle):
-        u, v, _ = obj.frame()
-        half_u, half_v = obj.size[0] / 2 * u, obj.size[1] / 2 * v
-        return np.asarray(obj.center) + corners[:, :1] * half_u + corners[:, 1:] * half_v
-    if isinstance(obj, m.Teapot):
-        from harness.scene.teapot import teapot_patch_control_points
-
-        mat = obj.transform.matrix()
-        # A Bezier patch lies in the convex hull of its control points; the transform is affine.
-        return teapot_patch_control_points().reshape(-1, 3) @ mat[:3, :3].T + mat[:3, 3]
-    return obj.triangulate().p_world
 
 
 def _separated(blocker: np.ndarray, receiver: np.ndarray, light: m.Light, margin: float) -> bool:

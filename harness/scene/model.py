@@ -11,6 +11,7 @@ import json
 import math
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
+from typing import ClassVar
 
 import numpy as np
 
@@ -144,12 +145,43 @@ class Object:
     index: int
 
     analytic = False  # whether Mitsuba has an exact (non-triangulated) form of this shape
+    #: "planar" or "convex" (part of the boundary of a convex solid, whose outward normal supports it),
+    #: None where the shape is not known to be either. Render plans drop shadow rays on this.
+    convexity: ClassVar[str | None] = None
 
     def triangulate(self, tessellation: int | None = None):
         """The rasterizer's triangle mesh (:class:`harness.scene.geometry.TriangleMesh`) in world space."""
         from harness.scene import geometry
 
         return geometry.triangulate(self, tessellation)
+
+    def hull_points(self) -> np.ndarray:
+        """Points whose convex hull contains the object as rendered at any tessellation, exactly or as a
+        mesh: here the triangles' own vertices."""
+        return self.triangulate().p_world
+
+    def self_shadowing(self, geometry: str) -> str | None:
+        """Why the object may shadow itself where its shading normal faces the light, or ``None``.
+
+        ``geometry`` is ``"analytic"`` or ``"mesh"``: how spheres and cylinders are rendered.
+        """
+        if self.convexity == "planar":
+            return None
+        if self.convexity is None:
+            return "is not known to be convex: it can shadow itself"
+        if geometry == "analytic" or not self.smooth:
+            return None
+        return ("is a mesh with interpolated normals: it can shadow itself where the shading normal faces "
+                "the light but the facet does not (the shadow terminator)")
+
+    def may_face(self, light: Light, *, distance: float, cosine: float) -> bool:
+        """False only where ``light`` is certainly behind every point of the surface (N·L < 0 there).
+
+        ``distance`` is the margin for a point light (along the normal), ``cosine`` the one for a
+        directional light: a light in the plane or grazing it counts as facing. Only planar shapes are
+        ever certainly behind.
+        """
+        return True
 
 
 @dataclass(frozen=True)
@@ -162,6 +194,12 @@ class Sphere(Object):
 
     shape = "sphere"
     analytic = True
+    convexity = "convex"
+
+    def hull_points(self) -> np.ndarray:
+        """The corners of the cube around the sphere."""
+        cube = np.concatenate([np.column_stack([_SQUARE, np.full(4, z)]) for z in (-1.0, 1.0)])
+        return np.asarray(self.center) + self.radius * cube
 
 
 @dataclass(frozen=True)
@@ -180,6 +218,7 @@ class Rectangle(Object):
 
     shape = "rectangle"
     analytic = True
+    convexity = "planar"
 
     def frame(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Unit (u, v, normal) with u × v = normal; u along the first side."""
@@ -187,6 +226,23 @@ class Rectangle(Object):
         t = np.asarray(self.tangent if self.tangent is not None else _default_tangent(n), dtype=np.float64)
         u = _unit(t - np.dot(t, n) * n)
         return u, np.cross(n, u), n
+
+    def hull_points(self) -> np.ndarray:
+        """The four corners."""
+        u, v, _ = self.frame()
+        half_u, half_v = self.size[0] / 2 * u, self.size[1] / 2 * v
+        return np.asarray(self.center) + _SQUARE[:, :1] * half_u + _SQUARE[:, 1:] * half_v
+
+    def may_face(self, light: Light, *, distance: float, cosine: float) -> bool:
+        _, _, normal = self.frame()
+        if isinstance(light, DirectionalLight):
+            to_light = -np.asarray(light.direction, dtype=np.float64)
+            return float(normal @ to_light) > -cosine * float(np.linalg.norm(to_light))
+        return float(normal @ (np.asarray(light.position) - np.asarray(self.center))) > -distance
+
+
+# The corners of the square [-1, 1]², the cross-section of the boxes around spheres and cylinders.
+_SQUARE = np.array([[-1.0, -1.0], [-1.0, 1.0], [1.0, -1.0], [1.0, 1.0]])
 
 
 def _default_tangent(n: np.ndarray) -> np.ndarray:
@@ -209,6 +265,16 @@ class Cylinder(Object):
 
     shape = "cylinder"
     analytic = True
+    convexity = "convex"
+
+    def hull_points(self) -> np.ndarray:
+        """The corners of the box around the tube."""
+        p0, p1 = np.asarray(self.p0, dtype=np.float64), np.asarray(self.p1, dtype=np.float64)
+        w = (p1 - p0) / np.linalg.norm(p1 - p0)
+        u = _unit(np.cross(w, _default_tangent(w)))
+        v = np.cross(w, u)
+        ends = np.stack([p0, p1])
+        return (ends[:, None] + self.radius * (_SQUARE[:, :1] * u + _SQUARE[:, 1:] * v)[None]).reshape(-1, 3)
 
 
 @dataclass(frozen=True)
@@ -222,6 +288,13 @@ class Teapot(Object):
     tessellation: int = 8
 
     shape = "teapot"
+
+    def hull_points(self) -> np.ndarray:
+        """The Bezier control points: a patch lies in their convex hull, and the transform is affine."""
+        from harness.scene.teapot import teapot_patch_control_points
+
+        mat = self.transform.matrix()
+        return teapot_patch_control_points().reshape(-1, 3) @ mat[:3, :3].T + mat[:3, 3]
 
 
 @dataclass(frozen=True)

@@ -13,7 +13,7 @@ import pytest
 from plan_scenes import directional, floor, point, sphere
 from scipy.spatial import Delaunay
 
-from harness.plan import _hull_points, derive_plan, occlusion
+from harness.plan import derive_plan, occlusion
 from harness.scene import model as m
 from harness.shading import light_at
 from harness.shading.visibility import scene_visibility
@@ -169,7 +169,7 @@ def test_dropped_shadow_rays_never_had_an_occluder_on_random_scenes():
 def test_hull_points_contain_every_tessellation(obj, tessellation):
     if isinstance(obj, m.Teapot):
         tessellation = max(tessellation, 2)
-    hull = Delaunay(_hull_points(obj))
+    hull = Delaunay(obj.hull_points())
     vertices = obj.triangulate(tessellation).p_world
     assert (hull.find_simplex(vertices, tol=1e-9) >= 0).all()
 
@@ -178,7 +178,7 @@ def test_hull_points_of_a_rectangle_are_its_four_corners():
     rect = m.Rectangle("r", "grey", True, 0, center=(1.0, 2.0, 3.0), normal=(0.0, 0.6, 0.8), size=(2.0, 4.0),
                        tessellation=5)
     u, v, n = rect.frame()
-    local = (_hull_points(rect) - rect.center) @ np.stack([u, v, n]).T
+    local = (rect.hull_points() - rect.center) @ np.stack([u, v, n]).T
     expected = [[su * 1.0, sv * 2.0, 0.0] for su in (-1, 1) for sv in (-1, 1)]
     np.testing.assert_allclose(local[np.lexsort(local[:, ::-1].T)], expected, atol=1e-12)
 
