@@ -18,8 +18,6 @@ from __future__ import annotations
 
 import copy
 import hashlib
-import os
-import platform
 import time
 from collections.abc import Callable
 from datetime import UTC, datetime
@@ -27,6 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
+from harness.environment import environment
 from harness.imageio import write_exr_image, write_png_preview
 from harness.jsonio import write_json
 from harness.refs import Item
@@ -382,21 +381,6 @@ def run_inverse_section(out: Path, stages: Stages) -> dict:
              "rows": [[cell(r.get(c)) for c in fit_columns] for r in study["fits"]]},
         ],
     }
-
-
-def environment(variant: str) -> dict:
-    import drjit
-    import mitsuba
-    import numba
-
-    from harness import __version__
-    from harness.mitsuba.variant import configure_llvm
-
-    llvm = configure_llvm()
-    return {"harness": __version__, "mitsuba": mitsuba.__version__, "drjit": drjit.__version__,
-            "numba": numba.__version__, "numpy": np.__version__, "python": platform.python_version(),
-            "variant": variant, "llvm": f"{llvm.path} ({llvm.source})", "cpu": platform.processor() or
-            platform.machine(), "cores": os.cpu_count()}
 
 
 def run_demo(out_dir: str | Path = "out/demo", *, quiet: bool = False) -> dict:

@@ -41,7 +41,6 @@ import fcntl
 import hashlib
 import json
 import os
-import platform
 import signal
 import time
 from collections.abc import Callable, Iterable, Iterator
@@ -50,6 +49,7 @@ from pathlib import Path
 
 import numpy as np
 
+from harness.environment import environment
 from harness.errors import ParameterError, UserError
 from harness.executors import ATTEMPTS
 from harness.jsonio import write_json
@@ -90,19 +90,6 @@ def sha256_file(path: Path) -> str:
         for block in iter(lambda: f.read(1 << 20), b""):
             h.update(block)
     return h.hexdigest()
-
-
-def environment() -> dict:
-    import drjit
-    import mitsuba
-
-    from harness import __version__
-    from harness.mitsuba.variant import configure_llvm
-
-    llvm = configure_llvm()
-    return {"harness": __version__, "mitsuba": mitsuba.__version__, "drjit": drjit.__version__,
-            "python": platform.python_version(), "machine": platform.machine(),
-            "llvm": llvm.path, "llvm_source": llvm.source}
 
 
 def render_item(item: Item, out_dir: str, variant: str = "auto", *, base_dir: str | None = None,

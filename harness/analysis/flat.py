@@ -29,8 +29,8 @@ from pathlib import Path
 
 import numpy as np
 
-from harness.analysis.output import figure, save_figure
 from harness.analysis.polygons import PolygonMap, polygon_map
+from harness.figures import figure, save_figure
 from harness.jsonio import write_json
 from harness.metrics._core import luminance
 from harness.scene import loads

@@ -39,8 +39,8 @@ from pathlib import Path
 import numpy as np
 from scipy import ndimage
 
-from harness.analysis.output import figure, save_figure
 from harness.analysis.polygons import PolygonMap
+from harness.figures import figure, save_figure
 from harness.jsonio import write_json
 from harness.metrics._core import luminance
 

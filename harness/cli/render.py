@@ -14,33 +14,23 @@ from harness.vocabulary import ENERGY_POLICIES
 def cmd_doctor(args) -> int:
     import platform
 
+    import mitsuba
+
+    from harness.environment import versions
     from harness.mitsuba.variant import candidate_llvm_paths, configure_llvm, select_variant
 
     llvm = configure_llvm()
     variant = select_variant(args.variant)
-    import drjit
-    import mitsuba
-    import numpy
-
-    from harness import __version__
-
     info = {
         "variant": variant,
         "llvm_path": llvm.path,
         "llvm_source": llvm.source,
         "llvm_usable": llvm.usable,
         "llvm_candidates": [p for p, _ in candidate_llvm_paths()],
-        "versions": {"harness": __version__, "mitsuba": mitsuba.__version__, "drjit": drjit.__version__,
-                     "numpy": numpy.__version__, "python": platform.python_version()},
+        "versions": versions(),
         "variants": mitsuba.variants(),
         "cpu": platform.processor() or platform.machine(),
     }
-    try:
-        import numba
-
-        info["versions"]["numba"] = numba.__version__
-    except ImportError:
-        pass
     if args.json:
         print_json(info)
     else:

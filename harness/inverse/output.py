@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from harness.imageio import atomic_path, split_aovs, srgb_decode, write_exr, write_png_preview
+from harness.imageio import split_aovs, srgb_decode, write_exr, write_png_preview
 from harness.inverse.photometric import STATUS, PhotometricResult, angular_error_deg, error_stats
 from harness.jsonio import write_json
 
@@ -26,33 +26,31 @@ def write_map_png(path: str | Path, values: np.ndarray, *, label: str, log: bool
     ``categories`` names the integer values ``0 .. len - 1`` (one colour and one colour-bar tick each).
     """
     import matplotlib
-
-    matplotlib.use("Agg")
     import matplotlib.colors as colors
-    import matplotlib.pyplot as plt
+
+    from harness.figures import figure as new_figure
+    from harness.figures import save_figure
 
     values = np.asarray(values, dtype=np.float64)
     finite = values[np.isfinite(values)]
     norm = None
-    colour_map = plt.get_cmap(cmap).copy()
+    colour_map = matplotlib.colormaps[cmap]
     if categories is not None:
-        colour_map = colors.ListedColormap(plt.get_cmap("tab10").colors[:len(categories)])
+        colour_map = colors.ListedColormap(matplotlib.colormaps["tab10"].colors[:len(categories)])
         norm = colors.BoundaryNorm(np.arange(len(categories) + 1) - 0.5, len(categories))
     elif log and finite.size and finite.max() > 0:
         positive = finite[finite > 0]
         norm = colors.LogNorm(vmin=max(positive.min(), positive.max() * 1e-6), vmax=positive.max())
         values = np.where(values > 0, values, np.nan)
     colour_map = colour_map.with_extremes(bad="0.5")
-    figure, axes = plt.subplots(figsize=(5, 4), dpi=100)
+    figure = new_figure((5, 4), dpi=100, layout="tight")
+    axes = figure.subplots()
     shown = axes.imshow(np.ma.masked_invalid(values), cmap=colour_map, norm=norm, interpolation="nearest")
     axes.set_axis_off()
     bar = figure.colorbar(shown, ax=axes, label=label)
     if categories is not None:
         bar.set_ticks(range(len(categories)), labels=list(categories))
-    figure.tight_layout()
-    with atomic_path(path) as temporary:
-        figure.savefig(temporary, format="png")
-    plt.close(figure)
+    save_figure(figure, path)
 
 
 def photometric_summary(result: PhotometricResult, truth_normals: np.ndarray | None = None) -> dict:
@@ -121,14 +119,12 @@ def write_photometric(out_dir: str | Path, result: PhotometricResult, *,
 
 def plot_convergence(path: str | Path, fits: dict) -> None:
     """Loss and (with a truth) parameter error per iteration, one line per fit (``label -> FitResult``)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from harness.figures import figure as new_figure
+    from harness.figures import save_figure
 
     with_errors = any(fit.errors for fit in fits.values())
-    figure, axes = plt.subplots(1, 2 if with_errors else 1, figsize=(11 if with_errors else 6, 4), dpi=100,
-                                squeeze=False)
+    figure = new_figure((11 if with_errors else 6, 4), dpi=100, layout="tight")
+    axes = figure.subplots(1, 2 if with_errors else 1, squeeze=False)
     loss_axes = axes[0, 0]
     colours = {label: f"C{i}" for i, label in enumerate(fits)}
     styles = {"kd": "-", "ks": "--", "n": ":", "ka": "-.", "normals": "-"}
@@ -147,7 +143,4 @@ def plot_convergence(path: str | Path, fits: dict) -> None:
         error_axes.set(xlabel="iteration", ylabel="error against the truth", title="parameter error")
         error_axes.grid(True, which="both", alpha=0.3)
         error_axes.legend(fontsize=7)
-    figure.tight_layout()
-    with atomic_path(path) as temporary:
-        figure.savefig(temporary, format="png")
-    plt.close(figure)
+    save_figure(figure, path)

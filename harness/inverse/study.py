@@ -300,16 +300,13 @@ def _markdown(rows: list[dict], fit_rows: list[dict], width: int, height: int, s
 
 
 def _plot(path: Path, rows: list[dict]) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from harness.imageio import atomic_path
+    from harness.figures import figure as new_figure
+    from harness.figures import save_figure
 
     panels = (("noise", "image noise σ", False), ("lights", "number of lights K (σ = 0.01)", False),
               ("ks (n=20)", "specular coefficient ks (n = 20)", False), ("n (ks=0.3)", "exponent n (ks = 0.3)", True))
-    figure, axes = plt.subplots(2, 2, figsize=(10, 7.5), dpi=100)
+    figure = new_figure((10, 7.5), dpi=100, layout="tight")
+    axes = figure.subplots(2, 2)
     for axis, (factor, label, log_x) in zip(axes.ravel(), panels, strict=True):
         for solver, colour in (("robust", "C0"), ("plain", "C2")):
             picked = [r for r in rows if r["factor"] == factor and r["solver"] == solver]
@@ -326,7 +323,4 @@ def _plot(path: Path, rows: list[dict]) -> None:
         axis.set(xlabel=label, ylabel="normal error, all recoverable pixels (°)")
         axis.grid(True, which="both", alpha=0.3)
         axis.legend(fontsize=8)
-    figure.tight_layout()
-    with atomic_path(path) as temporary:
-        figure.savefig(temporary, format="png")
-    plt.close(figure)
+    save_figure(figure, path)

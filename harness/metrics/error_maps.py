@@ -7,10 +7,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.figure import Figure
 
-from harness.imageio import atomic_path, write_exr
+from harness.figures import figure as new_figure
+from harness.figures import save_figure
+from harness.imageio import write_exr
 from harness.metrics import perceptual, pixelwise
 from harness.metrics._core import evaluate
 from harness.metrics.compare import metric_options
@@ -85,16 +85,13 @@ def _write_heat_map(path: Path, pixel_map: np.ndarray, *, label: str, title: str
     pixel_map = shown_map(pixel_map)
     height, width = pixel_map.shape
     map_width = min(FIGURE_MAP_HEIGHT_IN * width / height, FIGURE_MAX_WIDTH_IN - _BAR_WIDTH_IN)
-    figure = Figure(figsize=(map_width + _BAR_WIDTH_IN, FIGURE_MAP_HEIGHT_IN + _TITLE_HEIGHT_IN), dpi=FIGURE_DPI,
-                    layout="constrained")
-    FigureCanvasAgg(figure)
+    figure = new_figure((map_width + _BAR_WIDTH_IN, FIGURE_MAP_HEIGHT_IN + _TITLE_HEIGHT_IN), dpi=FIGURE_DPI)
     axes = figure.add_subplot()
     shown = axes.imshow(pixel_map, cmap="magma", vmin=0.0, vmax=vmax, interpolation="nearest")
     axes.set_title(title)
     axes.set_axis_off()
     figure.colorbar(shown, ax=axes, label=label)
-    with atomic_path(path) as temporary:
-        figure.savefig(temporary, format="png")
+    save_figure(figure, path)
 
 
 def write_error_maps(

@@ -34,8 +34,9 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 
-from harness.raster.shadows import BVH, RAY_EPSILON, SHADOW_EPSILON, STACK_DEPTH, occluded
+from harness.raster.shadows import BVH, STACK_DEPTH, occluded
 from harness.scene import model as m
+from harness.shading.visibility import RAY_EPSILON, SHADOW_EPSILON
 from plugins.common import cone_edge
 
 _POINT, _SPOT, _DIRECTIONAL = 0, 1, 2

@@ -4,7 +4,8 @@ Shadows are ray casts, not shadow maps, so that they are tested exactly as Mitsu
 leaves the surface point offset along the geometric normal by ``(1 + max|p|)·RAY_EPSILON`` towards the
 light's side and stops ``SHADOW_EPSILON`` (relative) short of a point light (Mitsuba's
 ``Interaction::spawn_ray_to``, include/mitsuba/render/interaction.h, with the single-precision epsilons
-of include/mitsuba/core/math.h); a ray to a directional light is unbounded. Everything here is float64.
+of include/mitsuba/core/math.h, defined in :mod:`harness.shading.visibility`); a ray to a directional light
+is unbounded. Everything here is float64.
 """
 
 from __future__ import annotations
@@ -14,9 +15,6 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 
-#: Mitsuba's ``math::RayEpsilon<float>`` = 1500 · 2⁻²⁴ and ``ShadowEpsilon`` = 10 · RayEpsilon.
-RAY_EPSILON = 1500.0 * 2.0**-24
-SHADOW_EPSILON = 10.0 * RAY_EPSILON
 _LEAF = 4
 STACK_DEPTH = 128  # BVH depth is about log2(F / _LEAF) <= 40 for any mesh that fits in memory
 

@@ -6,7 +6,7 @@ same surfaces Mitsuba renders with ``geometry="analytic"``); teapots and meshes 
 
 :func:`scene_visibility` is the oracle's answer. :func:`uncertain_visibility` also says where that answer is
 certain for a backend: a float32 renderer starts its shadow ray elsewhere (Mitsuba and our rasterizer offset it
-along the surface normal by ``(1 + max|p|)·1500·2⁻²⁴``; the oracle along the ray by ``RAY_EPSILON`` of the
+along the surface normal by ``(1 + max|p|)·RAY_EPSILON``; the oracle along the ray by ``ORACLE_RAY_OFFSET`` of the
 scene's size) and intersects in float32, so a ray that passes an occluder's edge within that much, or leaves the
 surface nearly tangentially, may be answered either way. The answer is certain where it is the same from every
 such start and against every occluder grown and shrunk by the intersection's rounding.
@@ -18,18 +18,23 @@ import numpy as np
 
 from harness.scene import model as m
 
-#: Shadow rays start this far (relative to the scene size) off the surface, as Mitsuba's spawn offset
-#: does, so a surface does not shadow itself through rounding.
-RAY_EPSILON = 1e-5
+_U32 = 2.0**-24
+#: Mitsuba's ``math::RayEpsilon<float>`` = 1500 · 2⁻²⁴ and ``ShadowEpsilon`` = 10 · RayEpsilon
+#: (include/mitsuba/core/math.h): a float32 shadow ray leaves the surface (1 + max|p|)·RAY_EPSILON along its
+#: normal and stops SHADOW_EPSILON (relative) short of a point light. The rasterizer spawns its rays alike.
+RAY_EPSILON = 1500.0 * _U32
+SHADOW_EPSILON = 10.0 * RAY_EPSILON
+#: The oracle's float64 shadow rays start this far (relative to the scene size) along the ray, so that a
+#: surface does not shadow itself through rounding.
+ORACLE_RAY_OFFSET = 1e-5
 #: A float32 backend's shadow ray starts up to this many float32 ulps of (1 + max|p|) off the surface, along
-#: its normal: Mitsuba's ``math::RayEpsilon<float>`` (1500 · 2⁻²⁴; the rasterizer copies it), doubled for
-#: the float32 rounding of the point it starts from and of its direction over the ray.
-SPAWN_ULPS = 3000.0
+#: its normal: RAY_EPSILON, doubled for the float32 rounding of the point it starts from and of its
+#: direction over the ray.
+SPAWN_ULPS = 2.0 * RAY_EPSILON / _U32
 #: How much an occluder may appear grown or shrunk to a float32 intersection routine, in float32 ulps of the
 #: scene's extent (1 + its largest coordinate): the ray's origin and direction and the shape's parameters are
 #: each rounded, and the hit test compares products of them; 64 covers a few dozen such roundings.
 INTERSECT_ULPS = 64.0
-_U32 = 2.0**-24
 
 
 def _sphere_hits(o, d, tmax, sphere: m.Sphere, eps, grow=0.0):
@@ -143,7 +148,7 @@ def scene_visibility(scene: m.Scene, *, geometry: str = "analytic"):
     """
     _check_geometry(geometry)
     _, radius = scene.bounding_sphere()
-    eps = RAY_EPSILON * radius
+    eps = ORACLE_RAY_OFFSET * radius
 
     def visibility(light: m.Light, p_world, to_light, dist):
         o, d, tmax = _segments(p_world, to_light, dist, eps)
@@ -163,7 +168,7 @@ class UncertainVisibility:
         _check_geometry(geometry)
         center, radius = scene.bounding_sphere()
         self.scene, self.geometry = scene, geometry
-        self.eps = RAY_EPSILON * radius
+        self.eps = ORACLE_RAY_OFFSET * radius
         self.grow = INTERSECT_ULPS * _U32 * (1.0 + float(np.abs(center).max() + radius))
         self._oracle = scene_visibility(scene, geometry=geometry)
 

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from harness.analysis.output import figure, save_figure
+from harness.figures import figure, save_figure
 from harness.imageio import atomic_path
 from harness.jsonio import write_json
 from harness.paths import safe_name
