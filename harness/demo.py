@@ -53,34 +53,40 @@ METRIC_INFO = {
 }
 
 
+#: ``progress(stage, done, total)``: told when a stage starts (done = 0), at each step, and when a stage
+#: learns its true size.
+Progress = Callable[[str, int, int], None]
+
+
 class Stages:
-    """Progress of the demo: one rich progress bar per stage, on stderr."""
+    """The demo's stages: how long each took (``times``), and what to tell ``progress`` as they go."""
 
-    def __init__(self, quiet: bool = False):
-        from rich.console import Console
-        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
-
-        self.console = Console(stderr=True, quiet=quiet)
-        self.progress = Progress(TextColumn("{task.description:<34}"), BarColumn(), MofNCompleteColumn(),
-                                 TimeElapsedColumn(), console=self.console, disable=quiet)
+    def __init__(self, progress: Progress | None = None):
+        self.report = progress or (lambda stage, done, total: None)
         self.times: dict[str, float] = {}
 
-    def __enter__(self):
-        self.progress.__enter__()
-        return self
+    def stage(self, name: str, total: int) -> Stage:
+        """Start stage ``name`` of ``total`` steps; call the result as each step is done."""
+        return Stage(self, name, total)
 
-    def __exit__(self, *exc):
-        self.progress.__exit__(*exc)
 
-    def stage(self, name: str, total: int) -> Callable[[], None]:
-        task = self.progress.add_task(name, total=total)
-        start = time.perf_counter()
+class Stage:
+    """One stage of :class:`Stages`: ``stage()`` marks a step done, ``resize()`` corrects the step count."""
 
-        def advance():
-            self.progress.advance(task)
-            self.times[name] = time.perf_counter() - start
+    def __init__(self, stages: Stages, name: str, total: int):
+        self.stages, self.name, self.total, self.done = stages, name, total, 0
+        self.start = time.perf_counter()
+        stages.report(name, 0, total)
 
-        return advance
+    def __call__(self) -> None:
+        self.done += 1
+        self.total = max(self.total, self.done)
+        self.stages.report(self.name, self.done, self.total)
+        self.stages.times[self.name] = time.perf_counter() - self.start
+
+    def resize(self, total: int) -> None:
+        self.total = total
+        self.stages.report(self.name, self.done, total)
 
 
 def _relative(path: Path, root: Path) -> str:
@@ -247,7 +253,7 @@ def run_short_sweep(out: Path, scenes_dir: Path, stages: Stages) -> dict:
 
     def progress(event, info):
         if event == "plan":
-            stages.progress.update(stages.progress.task_ids[-1], total=info["total"])
+            advance.resize(info["total"])
         else:
             advance()
 
@@ -383,8 +389,11 @@ def run_inverse_section(out: Path, stages: Stages) -> dict:
     }
 
 
-def run_demo(out_dir: str | Path = "out/demo", *, quiet: bool = False) -> dict:
-    """Run the whole demo into ``out_dir``; returns a summary (also written to ``summary.json``)."""
+def run_demo(out_dir: str | Path = "out/demo", *, progress: Progress | None = None) -> dict:
+    """Run the whole demo into ``out_dir``; returns a summary (also written to ``summary.json``).
+
+    ``progress(stage, done, total)`` is told how far each stage is (see :data:`Progress`).
+    """
     from harness.raster import compile as compile_raster
     from harness.report import write_report
     from harness.scene.catalog import canonical_scene_paths
@@ -393,17 +402,17 @@ def run_demo(out_dir: str | Path = "out/demo", *, quiet: bool = False) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     scene_paths = canonical_scene_paths()
     scenes = [str(p) for p in scene_paths]
-    with Stages(quiet) as stages:
-        ref_dir, manifest = build_references(out, scenes, stages)
-        done = stages.stage("compiling the rasterizer", 1)
-        compile_raster()
-        done()
-        report_scenes, summary_rows = render_and_compare(out, ref_dir, scenes, stages)
-        sections = run_artefact_analyses(out, scene_paths[0].parent, stages)
-        sections.append(_sweep_section(out, run_short_sweep(out, scene_paths[0].parent, stages)))
-        sections.append(_plans_section(run_plans(scenes, stages)))
-        sections.append(run_stability_section(stages))
-        sections.append(run_inverse_section(out, stages))
+    stages = Stages(progress)
+    ref_dir, manifest = build_references(out, scenes, stages)
+    done = stages.stage("compiling the rasterizer", 1)
+    compile_raster()
+    done()
+    report_scenes, summary_rows = render_and_compare(out, ref_dir, scenes, stages)
+    sections = run_artefact_analyses(out, scene_paths[0].parent, stages)
+    sections.append(_sweep_section(out, run_short_sweep(out, scene_paths[0].parent, stages)))
+    sections.append(_plans_section(run_plans(scenes, stages)))
+    sections.append(run_stability_section(stages))
+    sections.append(run_inverse_section(out, stages))
     variant = next(iter(manifest["items"].values()))["variant"]
     manifest_copy = out / "reference" / "manifest.json"
     model = {

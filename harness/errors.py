@@ -1,4 +1,7 @@
-"""Errors a user can fix. The CLI prints them on one line, without a traceback, and exits with status 2."""
+"""Errors a user can fix, and warnings. The CLI prints either on one line, without a traceback; errors exit
+with status 2."""
+
+import sys
 
 
 class UserError(Exception):
@@ -29,3 +32,29 @@ class ParameterError(UserError, ValueError):
     def under(self, name: str) -> str:
         """The error as reported under ``name`` (the parameter's, or a flag's)."""
         return f"{name} {self.value}: {self.message}" if self.value is not None else f"{name}: {self.message}"
+
+
+class HarnessWarning(UserWarning):
+    """Something the user should know that does not stop the work (e.g. a slow fallback). Libraries issue it
+    with :func:`warnings.warn`; the command line shows it as one ``harness: warning: …`` line on stderr."""
+
+
+def warning_line(message: str) -> str:
+    """How a warning reads on stderr."""
+    return f"harness: warning: {message}"
+
+
+def one_line_warnings(shown):
+    """A :func:`warnings.showwarning` that writes a :class:`HarnessWarning` as one :func:`warning_line` on
+    stderr (no source location: the user did nothing wrong in our code) and passes others to ``shown``.
+
+    The command line installs it for its run, and worker processes for their life, so that a warning reads
+    the same wherever it was raised.
+    """
+    def show(message, category, filename, lineno, file=None, line=None):
+        if issubclass(category, HarnessWarning):
+            print(warning_line(str(message)), file=sys.stderr, flush=True)
+        else:
+            shown(message, category, filename, lineno, file, line)
+
+    return show

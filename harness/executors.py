@@ -29,6 +29,7 @@ import logging
 import multiprocessing as mp
 import threading
 import time
+import warnings
 from collections import deque
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
@@ -105,10 +106,12 @@ _started_queue = None
 
 def _init_worker(queue) -> None:
     from harness import interrupts
+    from harness.errors import one_line_warnings
 
     global _started_queue
     _started_queue = queue
     interrupts.install_worker()
+    warnings.showwarning = one_line_warnings(warnings.showwarning)
     threading.Thread(target=_exit_with_parent, name="exit-with-parent", daemon=True).start()
 
 

@@ -22,14 +22,15 @@ def demo(tmp_path_factory):
     from harness.demo import run_demo
 
     out = tmp_path_factory.mktemp("demo")
-    summary = run_demo(out, quiet=True)
-    return out, summary
+    reports = []
+    summary = run_demo(out, progress=lambda stage, done, total: reports.append((stage, done, total)))
+    return out, summary, reports
 
 
 def test_demo_writes_report_summary_and_every_shading_of_every_canonical_scene(demo):
     from harness.scene.catalog import CANONICAL_SCENES
 
-    out, summary = demo
+    out, summary, _ = demo
     assert Path(summary["report"]) == out / "index.html"
     assert json.loads((out / "summary.json").read_text())["rows"] == summary["rows"]
     for scene in CANONICAL_SCENES:
@@ -40,11 +41,21 @@ def test_demo_writes_report_summary_and_every_shading_of_every_canonical_scene(d
     assert rows[("spot_floor", "phong")][3] < 1e-5 < rows[("spot_floor", "gouraud")][3]
 
 
+def test_every_stage_reports_its_progress_from_start_to_end(demo):
+    _, summary, reports = demo
+    last = {}
+    for stage, done, total in reports:
+        assert 0 <= done <= total and done >= last.get(stage, (0, 0))[0]
+        last[stage] = (done, total)
+    assert list(last) == list(summary["stage_seconds"])  # each timed stage reported, in order
+    assert all(done == total for done, total in last.values())
+
+
 def test_rerun_reuses_the_reference_set(demo):
     from harness import refs
     from harness.scene.catalog import canonical_scene_paths
 
-    out, _ = demo
+    out, _, _ = demo
     events = []
     items = refs.reference_items([str(p) for p in canonical_scene_paths()], geometries=("analytic", "mesh"))
     refs.build(items, out / "reference", progress=lambda event, *a: events.append(event))
@@ -53,7 +64,7 @@ def test_rerun_reuses_the_reference_set(demo):
 
 def test_demo_report_loads_in_chromium_with_every_image_and_link(demo, tmp_path):
     require_browser()
-    out, _ = demo
+    out, _, _ = demo
     with headless_chromium(tmp_path / "profile") as driver:
         driver.get((out / "index.html").as_uri())
         severe = [e["message"] for e in driver.get_log("browser") if e["level"] == "SEVERE"]

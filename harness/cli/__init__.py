@@ -3,7 +3,8 @@
 Exit status: 0 = ok, 1 = a threshold or a check failed, 2 = bad input or usage, 130 = interrupted (Ctrl-C),
 143 = terminated (SIGTERM, handled like Ctrl-C: worker processes stopped, temporaries removed; see
 :mod:`harness.interrupts`). User mistakes are printed as one line on stderr, without a traceback, and so is
-an interrupt ("harness: interrupted", "harness: terminated"). A library's
+an interrupt ("harness: interrupted", "harness: terminated"), and a library's
+:class:`~harness.errors.HarnessWarning` ("harness: warning: …"). A library's
 :class:`~harness.errors.ParameterError` is reported under the flag that set the parameter. ``--json`` prints
 machine-readable output on stdout.
 
@@ -17,7 +18,7 @@ import argparse
 import importlib
 import sys
 
-from harness.cli.console import EXIT_OK, EXIT_USAGE, Parser, reported
+from harness.cli.console import EXIT_OK, EXIT_USAGE, Parser, harness_warnings_as_lines, reported
 from harness.errors import UserError
 
 #: The verb families, in the order ``harness --help`` lists them.
@@ -39,7 +40,7 @@ def main(argv: list[str] | None = None) -> int:
 
     args = None
     try:
-        with interrupts.handled(), interrupts.unwrapped():
+        with interrupts.handled(), interrupts.unwrapped(), harness_warnings_as_lines():
             args = build_parser().parse_args(argv)
             return args.func(args)
     except UserError as exc:

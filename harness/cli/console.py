@@ -15,10 +15,11 @@ import os
 import re
 import sys
 import tempfile
+import warnings
 from collections.abc import Iterator
 from pathlib import Path
 
-from harness.errors import ParameterError, UserError
+from harness.errors import ParameterError, UserError, one_line_warnings, warning_line
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
 
@@ -226,4 +227,13 @@ def table(title: str, columns: list[str], rows: list[list]) -> None:
 
 def warn(message: str) -> None:
     """One line on stderr that does not change the exit status."""
-    print(f"harness: warning: {message}", file=sys.stderr)
+    print(warning_line(message), file=sys.stderr)
+
+
+@contextlib.contextmanager
+def harness_warnings_as_lines() -> Iterator[None]:
+    """Inside the block, a :class:`~harness.errors.HarnessWarning` is one line on stderr (as :func:`warn`
+    writes); other warnings show as Python shows them."""
+    with warnings.catch_warnings():
+        warnings.showwarning = one_line_warnings(warnings.showwarning)
+        yield

@@ -6,11 +6,36 @@ from harness.cli.console import EXIT_OK, check_output_dir, print_json, table
 from harness.text import fmt
 
 
+class StageBars:
+    """The demo's progress as one rich bar per stage, on stderr (a :data:`harness.demo.Progress`)."""
+
+    def __init__(self, quiet: bool):
+        from rich.console import Console
+        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+        self.bars = Progress(TextColumn("{task.description:<34}"), BarColumn(), MofNCompleteColumn(),
+                             TimeElapsedColumn(), console=Console(stderr=True, quiet=quiet), disable=quiet)
+        self.tasks: dict[str, int] = {}
+
+    def __enter__(self):
+        self.bars.__enter__()
+        return self
+
+    def __exit__(self, *exc):
+        self.bars.__exit__(*exc)
+
+    def __call__(self, stage: str, done: int, total: int) -> None:
+        if stage not in self.tasks:
+            self.tasks[stage] = self.bars.add_task(stage, total=total)
+        self.bars.update(self.tasks[stage], completed=done, total=total)
+
+
 def cmd_demo(args) -> int:
     from harness.demo import run_demo
 
     check_output_dir(args.out)
-    summary = run_demo(args.out, quiet=args.json)
+    with StageBars(quiet=args.json) as bars:
+        summary = run_demo(args.out, progress=bars)
     if args.json:
         print_json(summary)
         return EXIT_OK

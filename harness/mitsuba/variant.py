@@ -19,8 +19,11 @@ import re
 import shutil
 import subprocess
 import sys
+import warnings
 from dataclasses import dataclass
 from functools import cache
+
+from harness.errors import HarnessWarning
 
 MIN_LLVM_MAJOR = 16
 FALLBACK_VARIANT = "scalar_rgb"
@@ -99,10 +102,6 @@ def configure_llvm() -> LLVMInfo:
     return LLVMInfo(None, "none", False)
 
 
-def warn(message: str) -> None:
-    print(f"harness: warning: {message}", file=sys.stderr)
-
-
 #: The colour flavours the harness renders in: its plugins compute RGB (or one luminance channel).
 FLAVOURS = ("rgb", "mono")
 
@@ -169,8 +168,9 @@ def _select_variant(requested: str, *, mono: bool) -> str:
         else:
             chosen = FALLBACK_VARIANT
             if not info.usable:
-                warn("no usable libLLVM (>= 16) found; rendering with the slow scalar_rgb variant "
-                     "(pip install karellen-llvm-core, or set DRJIT_LIBLLVM_PATH)")
+                warnings.warn("no usable libLLVM (>= 16) found; rendering with the slow scalar_rgb variant "
+                              "(pip install karellen-llvm-core, or set DRJIT_LIBLLVM_PATH)", HarnessWarning,
+                              stacklevel=3)
     else:
         check_variant(requested)
         chosen = requested

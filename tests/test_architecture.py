@@ -1,0 +1,143 @@
+"""The layers, checked on the source: the CLI is the only top layer, plugins stand alone, imports go one way.
+
+Every ``import`` and ``from … import`` statement counts, at module level or inside a function (a function-level
+import is still a dependency, only a later one); ``from package import submodule`` depends on the submodule.
+"""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+PACKAGES = ("harness", "plugins")
+
+
+def module_name(path: Path) -> str:
+    parts = list(path.relative_to(ROOT).with_suffix("").parts)
+    if parts[-1] == "__init__":
+        parts.pop()
+    return ".".join(parts)
+
+
+def modules() -> dict[str, Path]:
+    return {module_name(p): p for package in PACKAGES for p in sorted((ROOT / package).rglob("*.py"))}
+
+
+def imports_of(name: str, path: Path, known: set[str]) -> set[str]:
+    """The project modules ``name`` imports (an imported name that is a module counts as that module)."""
+    package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+    found = set()
+    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+        if isinstance(node, ast.Import):
+            targets = [alias.name for alias in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                anchor = package.split(".")[: len(package.split(".")) - node.level + 1]
+                base = ".".join(anchor + ([base] if base else []))
+            # ``from pkg import sub`` depends on the submodule, ``from pkg.mod import f`` on pkg.mod (a package's
+            # own __init__ running first is Python's mechanics, not a dependency of the importer).
+            targets = [f"{base}.{alias.name}" if f"{base}.{alias.name}" in known else base for alias in node.names]
+        else:
+            continue
+        for target in targets:
+            while target and target not in known:
+                target = target.rpartition(".")[0]
+            if target and target != name:
+                found.add(target)
+    return found
+
+
+def graph() -> dict[str, set[str]]:
+    mods = modules()
+    known = set(mods)
+    return {name: imports_of(name, path, known) for name, path in mods.items()}
+
+
+def long_cycles(edges: dict[str, set[str]]) -> list[list[str]]:
+    """The strongly connected components (Tarjan) of more than two modules: each holds a cycle through three
+    or more."""
+    index, low, on_stack, stack, components = {}, {}, set(), [], []
+
+    def visit(v):
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on_stack.add(v)
+        for w in sorted(edges.get(v, ())):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on_stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            component = set()
+            while True:
+                w = stack.pop()
+                on_stack.discard(w)
+                component.add(w)
+                if w == v:
+                    break
+            components.append(component)
+
+    for v in sorted(edges):
+        if v not in index:
+            visit(v)
+    return sorted(sorted(c) for c in components if len(c) > 2)
+
+
+def is_cli(name: str) -> bool:
+    return name == "harness.cli" or name.startswith("harness.cli.")
+
+
+#: Modules outside the CLI that may write to stdout/stderr, and why: the signal handler's last word before the
+#: process ends; the warning display the CLI and worker processes install; a script's ``__main__`` block.
+MAY_PRINT = {"harness.interrupts", "harness.errors", "harness.report.screenshot"}
+
+
+
+def test_no_module_outside_the_cli_package_imports_the_cli():
+    offenders = {name: sorted(d for d in deps if is_cli(d)) for name, deps in graph().items() if not is_cli(name)}
+    assert {k: v for k, v in offenders.items() if v} == {}
+
+
+def test_plugins_import_nothing_from_the_harness():
+    offenders = {name: sorted(d for d in deps if d.startswith("harness"))
+                 for name, deps in graph().items() if name.startswith("plugins")}
+    assert {k: v for k, v in offenders.items() if v} == {}
+
+
+def test_the_import_graph_has_no_cycle_longer_than_two_modules():
+    assert long_cycles(graph()) == []
+
+
+def test_the_render_plan_depends_on_the_scene_model_only():
+    assert graph()["harness.plan"] <= {"harness.scene.model", "harness.vocabulary", "harness.errors"}
+
+
+def test_libraries_do_not_print():
+    printing = set()
+    for name, path in modules().items():
+        if is_cli(name) or name in MAY_PRINT:
+            continue
+        for node in ast.walk(ast.parse(path.read_text(), str(path))):
+            if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id == "print":
+                printing.add(f"{name}:{node.lineno}")
+    assert sorted(printing) == []
+
+
+# -- the checks can fail ---------------------------------------------------------------------------------------
+
+def test_a_three_module_cycle_is_found_and_a_two_module_one_is_allowed():
+    edges = {"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"e"}, "e": {"d"}, "f": {"a"}}
+    assert long_cycles(edges) == [["a", "b", "c"]]
+
+
+def test_function_level_and_relative_imports_count(tmp_path):
+    source = tmp_path / "mod.py"
+    source.write_text("import harness.x\n"
+                      "def f():\n"
+                      "    from harness.cli import console\n"
+                      "    from .y import thing\n")
+    known = {"harness", "harness.x", "harness.y", "harness.cli", "harness.cli.console", "harness.mod"}
+    assert imports_of("harness.mod", source, known) == {"harness.x", "harness.cli.console", "harness.y"}
