@@ -14,6 +14,7 @@ from pathlib import Path
 import pytest
 
 from harness import cli, interrupts
+from harness.cli import render as render_verbs
 
 ROOT = Path(__file__).resolve().parent.parent
 #: How long a Python process without Mitsuba may take to start, signal itself and exit.
@@ -117,6 +118,6 @@ def test_cli_reports_an_interrupt_an_extension_wrapped_as_interrupted(monkeypatc
         except KeyboardInterrupt as interrupt:
             raise RuntimeError("drjit.custom(): error while performing a custom operation") from interrupt
 
-    monkeypatch.setattr(cli, "cmd_doctor", wrapped)
+    monkeypatch.setattr(render_verbs, "cmd_doctor", wrapped)
     assert cli.main(["doctor"]) == 130
     assert capsys.readouterr().err == "harness: interrupted\n"
