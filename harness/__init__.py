@@ -1,12 +1,40 @@
-"""shading-harness: how far is a rasterizer's shading from the truth?
+"""shading-harness: how far is a rasterizer's shading from the truth, where does it go wrong, and what does
+accuracy cost?
 
-Subpackages, in the order data flows through them:
+Two layers, dependencies pointing down (``tests/test_architecture.py`` checks it). The command line is the
+only top layer; nothing below it imports it, prints, or names a flag.
 
-- :mod:`harness.scene`    TOML scene files -> validated, typed scene model (the single source of truth)
-- :mod:`harness.shading`  the seed's illumination model in float64 NumPy (the oracle)
-- :mod:`harness.mitsuba`  scene model -> Mitsuba 3 scene with our plugins -> reference images
-- :mod:`harness.raster`   scene model -> software rasterizer (flat / Gouraud / Phong)
-- :mod:`harness.metrics`  image comparison
+Top: :mod:`harness.cli` (``harness VERB [NOUN] …``: one module per verb family, tables, exit codes).
+
+Applications, on the core:
+
+- :mod:`harness.demo`         the main job: references, every shading, comparisons, analyses, the report
+- :mod:`harness.report`       a report model -> static HTML (screenshot-tested in headless Chromium)
+- :mod:`harness.analysis`     shading artefacts: Mach bands, highlights, flat shading's assumptions
+- :mod:`harness.sweep`        speed against accuracy: each knob's error and time, Pareto fronts, budgets
+- :mod:`harness.stability`    the extremes, both backends and precisions, judged by the error model
+- :mod:`harness.inverse`      normals and materials from images (photometric stereo, fitting by rendering)
+- :mod:`harness.export`       a scene for someone else's renderer (meshes, materials, lights, camera)
+- :mod:`harness.validate`     another renderer's images against the references, with a diagnosis
+- :mod:`harness.testing`      the same checks from a user's test suite; :mod:`harness.pytest_plugin` wraps it
+- :mod:`harness.refs`         reference sets: build, resume, verify; run by :mod:`harness.executors`
+- :mod:`harness.bench`        benchmarks, as ratios against a baseline of the same run
+
+Core, in the order data flows through it:
+
+- :mod:`harness.scene`        TOML scene files -> a validated, typed model (the single source of truth)
+- :mod:`harness.plan`         what a scene needs rendered (colour flavour, lights, terms, shadow rays, samples)
+- :mod:`harness.shading`      the seed's illumination model in float64 NumPy (the oracle) and its error model
+- :mod:`harness.mitsuba`      scene model -> Mitsuba 3 scene with our ``plugins/`` -> reference images
+- :mod:`harness.raster`       scene model -> software rasterizer (flat / Gouraud / Phong)
+- :mod:`harness.imageio`      EXR images with AOVs, sRGB PNG previews
+- :mod:`harness.metrics`      image comparison: metrics, masks, error maps, thresholds
+
+Shared leaves, importable from anywhere: :mod:`harness.vocabulary` (the harness's words, defined once),
+:mod:`harness.errors` (errors and warnings a user can act on), :mod:`harness.jsonio` (the one JSON writer),
+:mod:`harness.figures` (the one way to draw a PNG plot), :mod:`harness.text` (numbers in tables),
+:mod:`harness.paths` (scene names as file names), :mod:`harness.environment` (versions and machine),
+:mod:`harness.interrupts` (Ctrl-C and SIGTERM).
 """
 
 __version__ = "0.1.0"

@@ -141,3 +141,11 @@ def test_function_level_and_relative_imports_count(tmp_path):
                       "    from .y import thing\n")
     known = {"harness", "harness.x", "harness.y", "harness.cli", "harness.cli.console", "harness.mod"}
     assert imports_of("harness.mod", source, known) == {"harness.x", "harness.cli.console", "harness.y"}
+
+
+def test_the_package_docstring_maps_every_module_and_subpackage():
+    import harness
+
+    top = {name.split(".")[1] for name in modules() if name.startswith("harness.")}
+    missing = sorted(name for name in top if f":mod:`harness.{name}`" not in harness.__doc__)
+    assert missing == []
