@@ -35,6 +35,7 @@ from harness.inverse.output import plot_convergence
 from harness.inverse.photometric import angular_error_deg, error_stats, photometric_stereo
 from harness.jsonio import write_json
 from harness.scene import model as m
+from harness.text import fmt
 
 #: The baseline of the study.
 BASELINE = {"lights": 6, "slant_deg": 35.0, "kd": 0.7, "ks": 0.0, "n": 20.0, "noise": 0.0}
@@ -271,16 +272,6 @@ def _csv(rows: list[dict]) -> str:
     return buffer.getvalue()
 
 
-def _fmt(value) -> str:
-    if isinstance(value, str):
-        return value
-    if value is None or (isinstance(value, float) and not np.isfinite(value)):
-        return "–"
-    if isinstance(value, int):
-        return str(value)
-    return f"{value:.3g}"
-
-
 def _markdown(rows: list[dict], fit_rows: list[dict], width: int, height: int, seeds: int) -> str:
     head = ("| factor | value | solver | mean ° | median ° | p95 ° | valid | flagged p95 ° | all: mean ° | "
             "all: p95 ° | albedo err | cond | pixels |")
@@ -290,12 +281,12 @@ def _markdown(rows: list[dict], fit_rows: list[dict], width: int, height: int, s
              "flags; albedo err: median relative error of kd; cond: median condition number.", "",
              head, "|" + "---|" * len(COLUMNS)]
     for r in rows:
-        lines.append("| " + " | ".join(_fmt(r[c]) for c in COLUMNS) + " |")
+        lines.append("| " + " | ".join(fmt(r[c], 3) for c in COLUMNS) + " |")
     lines += ["", "Material fit by differentiable rendering (relative errors; kd: worst channel).", "",
               "| fit | iterations | seconds | kd err | ks err | n err | fitted n | final loss |", "|" + "---|" * 8]
     for f in fit_rows:
-        lines.append(f"| {f['fit']} | {f['iterations']} | {f['seconds']:.1f} | {_fmt(f['kd_error'])} | "
-                     f"{_fmt(f['ks_error'])} | {_fmt(f['n_error'])} | {_fmt(f['n'])} | {_fmt(f['final_loss'])} |")
+        errors = " | ".join(fmt(f[k], 3) for k in ("kd_error", "ks_error", "n_error", "n", "final_loss"))
+        lines.append(f"| {f['fit']} | {f['iterations']} | {f['seconds']:.1f} | {errors} |")
     return "\n".join(lines) + "\n"
 
 
