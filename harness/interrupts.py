@@ -12,7 +12,9 @@ on, the process aborts ("terminate called after throwing an instance of 'nanobin
   outermost block ends; outside one, at once. Blocks wrap calls into Mitsuba and Dr.Jit of bounded length
   (importing them, loading a scene, one ``mi.render`` call);
 - a second signal while the first is still deferred ends the process at once (:func:`exit_now`): whoever
-  presses Ctrl-C twice wants out now;
+  presses Ctrl-C twice wants out now. Once the CLI has unwound after a signal, the process is ending: further
+  signals are ignored (:func:`ignore_further_signals`), so that Python's exit handlers (multiprocessing joining
+  workers that are already stopping, releasing their semaphores) finish instead of dying by SIGINT;
 - SIGTERM is handled like SIGINT; :func:`exit_status` tells them apart: 130 (128 + SIGINT) after Ctrl-C,
   143 (128 + SIGTERM) after SIGTERM.
 
@@ -83,6 +85,17 @@ def _on_signal(signum: int, frame) -> None:
         print(f"harness: {describe()}", file=sys.stderr, flush=True)
         exit_now(exit_status())
     _pending = signum
+
+
+def signal_received() -> bool:
+    """Whether a signal reached :func:`handled`'s handlers (not merely a ``KeyboardInterrupt`` raised in code)."""
+    return _received is not None
+
+
+def ignore_further_signals() -> None:
+    """Ignore SIGINT and SIGTERM from now on: the CLI, after a signal has unwound it, while the process exits."""
+    for s in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(s, signal.SIG_IGN)
 
 
 def _on_sigint_in_worker(signum: int, frame) -> None:

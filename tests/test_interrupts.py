@@ -121,3 +121,28 @@ def test_cli_reports_an_interrupt_an_extension_wrapped_as_interrupted(monkeypatc
     monkeypatch.setattr(render_verbs, "cmd_doctor", wrapped)
     assert cli.main(["doctor"]) == 130
     assert capsys.readouterr().err == "harness: interrupted\n"
+
+
+def test_a_second_ctrl_c_during_the_clis_shutdown_lets_it_exit_with_130(tmp_path):
+    """After the first Ctrl-C has unwound ``main``, the process may still be joining worker processes at exit
+    (multiprocessing's exit handler): a second Ctrl-C then must not kill it by SIGINT (with a traceback from
+    the exit handler): the handlers finish and the status is 130."""
+    result = _run_python("""
+    import atexit, os, signal, sys, time
+    from harness import cli
+    from harness.cli import render as verbs
+
+    def joining_workers():  # an exit handler that takes its time, and the user presses Ctrl-C again
+        os.kill(os.getpid(), signal.SIGINT)
+        time.sleep(0.5)
+
+    def doctor(args):
+        os.kill(os.getpid(), signal.SIGINT)
+        for _ in range(10_000):
+            pass
+
+    atexit.register(joining_workers)
+    verbs.cmd_doctor = doctor
+    sys.exit(cli.main(["doctor"]))
+    """, tmp_path)
+    assert (result.returncode, result.stderr) == (130, "harness: interrupted\n")

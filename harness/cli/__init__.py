@@ -48,6 +48,8 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_USAGE
     except KeyboardInterrupt:
         print(f"harness: {interrupts.describe()}", file=sys.stderr)
+        if interrupts.signal_received():  # a real Ctrl-C: the process is ending, let its exit handlers finish
+            interrupts.ignore_further_signals()
         return interrupts.exit_status()
     except BrokenPipeError:  # e.g. `harness … --json | head`
         sys.stderr.close()
