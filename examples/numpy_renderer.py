@@ -1,8 +1,9 @@
 #!/usr/bin/env python3
 """A small, independent flat / Gouraud / Phong rasterizer in NumPy, reading only a ``harness export``.
 
-It knows nothing of the harness: it reads ``scene.json`` (matrices, materials, lights) and the OBJ meshes it
-names, and writes an (H, W, 3) float32 ``.npy`` image of linear radiance. It is the worked example of the
+It knows nothing of the harness: it reads ``scene.json`` (matrices, materials with their specular ``model``,
+Phong or Blinn-Phong, lights) and the OBJ meshes it names, and writes an (H, W, 3) float32 ``.npy`` image of
+linear radiance. It is the worked example of the
 export conventions (``examples/README.md``) and what ``harness validate`` checks in the tests::
 
     harness validate --cmd "python examples/numpy_renderer.py {scene} {out} --shading {shading}" \\
@@ -68,10 +69,11 @@ class Scene:
             mat = data["materials"][obj["material"]]
             p.append(corner_p)
             n.append(corner_n)
-            material_rows.append(np.tile([*mat["ka"], *mat["kd"], *mat["ks"], mat["n"] * exponent_scale],
+            blinn = float(mat.get("model", "phong") == "blinn-phong")
+            material_rows.append(np.tile([*mat["ka"], *mat["kd"], *mat["ks"], mat["n"] * exponent_scale, blinn],
                                          (len(corner_p), 1)))
         self.p, self.n = np.concatenate(p), np.concatenate(n)  # (F, 3, 3) corners
-        self.material = np.concatenate(material_rows)  # (F, 10): ka, kd, ks, n of each triangle
+        self.material = np.concatenate(material_rows)  # (F, 11): ka, kd, ks, n, Blinn-Phong? of each triangle
         a, b, c = self.p[:, 0], self.p[:, 1], self.p[:, 2]
         ng = unit(np.cross(b - a, c - a))
         ng[np.einsum("ij,ij->i", ng, self.n.sum(axis=1)) < 0] *= -1.0  # agree with the vertex normals
@@ -99,9 +101,10 @@ class Scene:
         return hit
 
     def shade(self, p: np.ndarray, n: np.ndarray, face: np.ndarray) -> np.ndarray:
-        """The seed's model I = ka·Ia + Σ Ip·att·(kd·cosθ + ks·cosⁿα) at points p (N, 3) with normals n."""
+        """The seed's model I = ka·Ia + Σ Ip·att·(kd·cosθ + ks·cosⁿα) at points p (N, 3) with normals n
+        (cosⁿβ, β between N and H = unit(L + V), for materials whose ``model`` is ``"blinn-phong"``)."""
         mat = self.material[face]
-        ka, kd, ks, shininess = mat[:, 0:3], mat[:, 3:6], mat[:, 6:9], mat[:, 9]
+        ka, kd, ks, shininess, blinn = mat[:, 0:3], mat[:, 3:6], mat[:, 6:9], mat[:, 9], mat[:, 10] > 0
         n = unit(n)
         view = unit(self.eye - p)
         out = ka * self.ambient
@@ -129,6 +132,10 @@ class Scene:
                 lit[lit] &= ~self.occluded(origin[lit], to_light[lit], dist[lit] * SHADOW_END)
             mirror = 2.0 * cos_theta[:, None] * n - to_light
             cos_alpha = np.einsum("ij,ij->i", mirror, view)
+            half = to_light + view
+            length = np.linalg.norm(half, axis=1)
+            cos_beta = np.einsum("ij,ij->i", n, half) / np.where(length > 0, length, 1.0)
+            cos_alpha = np.where(blinn, np.where(length > 0, cos_beta, 0.0), cos_alpha)
             spec = np.where(cos_alpha > 0, np.maximum(cos_alpha, 0.0) ** shininess, 0.0)
             weight = (lit * att)[:, None] * ip
             out = out + weight * (kd * np.maximum(cos_theta, 0.0)[:, None] + ks * spec[:, None])

@@ -3,7 +3,7 @@
 ``harness export SCENE --format obj|ply|json|all --out DIR`` writes::
 
     DIR/scene.json          camera (4×4 view and projection matrices, pixel-centre rule), ambient Ia,
-                            materials (ka, kd, ks, n), lights (Ip, attenuation, spot cone, direction),
+                            materials (ka, kd, ks, n, specular model), lights (Ip, attenuation, spot cone, direction),
                             objects (material, object id, mesh files), the shading rules: the seed's terms
     DIR/meshes/<object>.obj v / vn / f a//a b//b c//c: one normal per vertex, 1-based indices
     DIR/meshes/<object>.ply ASCII PLY: double x y z nx ny nz per vertex, int triangles
@@ -41,11 +41,16 @@ _DIGITS = 17
 
 #: The shading rules as the harness's rasterizer applies them (also written to ``scene.json``).
 SHADING_RULES = {
-    "model": "I = ka*Ia + sum over lights of Ip*att*(kd*cos_theta + ks*cos_alpha^n), per RGB channel; "
-             "cos_theta = N.L, cos_alpha = R.V, R = 2(N.L)N - L, V = unit(eye - p), L = unit(light - p) "
-             "(directional: L = -direction); a light with N.L <= 0 adds nothing (no diffuse, no specular); "
-             "cos_alpha^n is 0 where R.V <= 0; lights with shadows = true add nothing where the segment "
+    "model": "I = ka*Ia + sum over lights of Ip*att*(kd*cos_theta + ks*spec), per RGB channel; "
+             "cos_theta = N.L, V = unit(eye - p), L = unit(light - p) (directional: L = -direction); "
+             "spec depends on the material's 'model' (see 'specular'); a light with N.L <= 0 adds nothing "
+             "(no diffuse, no specular); lights with shadows = true add nothing where the segment "
              "from p to the light (a directional light: the ray along L) hits any triangle",
+    "specular": {
+        "phong": "spec = cos_alpha^n, cos_alpha = R.V, R = 2(N.L)N - L; 0 where R.V <= 0 (n = 0: 1 where R.V > 0)",
+        "blinn-phong": "spec = cos_beta^n, cos_beta = N.H, H = unit(L + V); 0 where N.H <= 0 and where "
+                       "L + V = 0 (no half vector); n = 0: 1 where N.H > 0",
+    },
     "attenuation": "att = 1/(c0 + c1*d + c2*d^2) for point and spot lights (d: distance to the light), "
                    "1 for directional lights",
     "spot": "att is multiplied by cos_psi^exponent where psi <= cutoff_deg and by 0 outside; "
@@ -149,7 +154,9 @@ def light_record(light: m.Light) -> dict:
 
 
 def material_record(material: m.Material) -> dict:
-    return {"ka": list(material.ka), "kd": list(material.kd), "ks": list(material.ks), "n": material.n}
+    """A material in the seed's terms; ``model`` names its specular term (``shading.specular`` spells it out)."""
+    return {"ka": list(material.ka), "kd": list(material.kd), "ks": list(material.ks), "n": material.n,
+            "model": material.model}
 
 
 # -- meshes --------------------------------------------------------------------------------------------------

@@ -6,7 +6,7 @@ define (:mod:`plugins.common`, importable without Mitsuba).
 
 from __future__ import annotations
 
-from plugins.common import INTEGRATOR_MODES, TERMS
+from plugins.common import INTEGRATOR_MODES, SPECULAR_MODELS, TERMS
 
 #: How a rasterizer shades a polygon, in the seed's order: one value per polygon; the model at the vertices,
 #: interpolated; the normals interpolated and the model at every pixel.
@@ -32,4 +32,4 @@ MESH_FORMATS = ("obj", "ply", "json")
 PLAN_NAMES = ("minimal", "full")
 
 __all__ = ["BACKENDS", "ENERGY_POLICIES", "GEOMETRIES", "IMAGE_FORMATS", "INTERPOLATIONS", "MESH_FORMATS", "MODES",
-           "PLAN_NAMES", "PRECISIONS", "SHADINGS", "TERMS"]
+           "PLAN_NAMES", "PRECISIONS", "SHADINGS", "SPECULAR_MODELS", "TERMS"]

@@ -16,6 +16,9 @@ TERMS = ("ambient", "diffuse", "specular")
 INTEGRATOR_MODES = ("phong", "path")
 #: ``phong``'s modes: the seed's model, or the energy-conserving modified Phong BRDF.
 BSDF_MODES = ("classic", "normalized")
+#: The specular term: the seed's Phong (R·V)ⁿ, R = 2(N·L)N − L, or Blinn-Phong's (N·H)ⁿ, H = unit(L + V)
+#: (OpenGL's fixed-function pipeline and most real-time renderers).
+SPECULAR_MODELS = ("phong", "blinn-phong")
 
 _PLUGIN_ERROR = re.compile(r"^ValueError: (phong\w*: .*)$", re.MULTILINE)
 # The last line of the traceback text of a constructor that Ctrl-C (or the CLI's SIGTERM handler) stopped.

@@ -1,6 +1,7 @@
 r"""Phong BSDF (``phong``).
 
-The seed's illumination model as a Mitsuba BSDF, in two flavours.
+The seed's illumination model as a Mitsuba BSDF, in two flavours, with the Phong or the Blinn-Phong
+specular term.
 
 Parameters
 ----------
@@ -15,6 +16,8 @@ kd          RGB | float  0.5        Diffuse reflection coefficient (unitless, >=
 ks          RGB | float  0          Specular reflection coefficient (unitless, >= 0).
 n           float        10         Specular (shininess) exponent, >= 0.
 mode        string       "classic"  ``"classic"`` or ``"normalized"`` (see below).
+model       string       "phong"    Specular term: ``"phong"`` (``cos^n(alpha)``, ``R.V``) or ``"blinn-phong"``
+                                    (``cos^n(beta)``, ``N.H``); see below.
 object_id   integer      0          Label >= 0 reported by ``eval_attribute_1("object_id")``;
                                     ``phong_integrator`` writes ``object_id + 1`` to its AOV.
 ==========  ===========  =========  =================================================================
@@ -24,7 +27,7 @@ In ``"normalized"`` mode ``kd + ks <= 1`` must hold in every RGB channel. RGB va
 variants colours become their luminance (see :mod:`plugins`).
 
 Exposed parameters (``mi.traverse``): ``ka``, ``kd``, ``ks``, ``n`` (differentiable) and
-``object_id`` (read-only). ``mode`` is structural and not exposed. Updates are validated like
+``object_id`` (read-only). ``mode`` and ``model`` are structural and not exposed. Updates are validated like
 construction-time values.
 
 The model
@@ -43,8 +46,40 @@ the light, ``cos(theta) = N.L``, ``R = 2 (N.L) N - L`` the mirror direction of `
 - ``normalized``: the energy-conserving modified Phong BRDF
   ``f = kd/pi + ks (n + 2)/(2 pi) s``, and ``eval`` returns ``f cos(theta)``.
 
-Both return 0 where ``cos(theta) <= 0`` (the light is behind the surface). There is no condition on
-``N.V``: a surface seen from behind is shaded by the same formula. ``eval`` ignores
+Blinn-Phong (``model = "blinn-phong"``)
+------------------------------------------
+
+With the half vector ``H = unit(V + L)`` and ``cos(beta) = N.H`` the specular factor is
+``s = cos^n(beta)`` where ``cos(beta) > 0``, else 0, and 0 where ``V + L = 0`` (no half vector:
+``|V + L|^2`` below the smallest normal float32, 2^-126, counts as 0 because Dr.Jit's kernels flush
+subnormals to zero). It is evaluated as ``exp(n log1p(-h))`` with ``h = 1 - cos(beta) = |N - H|^2 / 2 =
+(Hx^2 + Hy^2 + (1 - Hz)^2) / 2``, free of cancellation, so it stays accurate and finite for huge ``n``.
+``s`` is symmetric in ``V`` and ``L`` (``V + L`` and ``L + V`` are bitwise equal).
+
+- ``classic``: ``eval`` returns ``kd cos(theta) + ks s``, as for Phong.
+- ``normalized``: ``f = kd/pi + ks C(n) s`` and ``eval`` returns ``f cos(theta)``, with
+
+  ``C(n) = (n + 2)(n + 4) / (8 pi (2^(-n/2) + n))``,
+
+  the exact normalization at normal incidence: for ``V = N``,
+  ``int C s cos(theta) dL = 8 pi C int_{1/sqrt 2}^1 x^(n+1) (2 x^2 - 1) dx = 1`` (``x = cos(beta)``, and
+  ``L`` is above the surface for ``beta < 45`` degrees). Float64 quadrature (in the ``H`` domain, where
+  ``dL = 4 (V.H) dH`` and the ``phi`` integral is closed form) finds this directional albedo largest at
+  normal incidence and decreasing towards grazing for every ``n`` tried (0, 0.5, 1, 2, 4, 10, 100, 1e4,
+  1e6; ``theta_i`` from 0 to 89.999 degrees in 0.5 degree steps; e.g. 0.805, 0.400, 0.135 at 30, 60,
+  85 degrees for ``n = 10``, tending to ``cos^2(theta_i)`` for large ``n``), and below 1 for views from
+  below the surface too, so with ``kd + ks <= 1`` the BSDF never reflects more than it receives, and
+  reflects exactly ``kd + ks`` at normal incidence: no maximum over incidence is needed. For ``n = 0``
+  ``C = 1/pi`` and the albedo is 1 at every incidence (``s = 1`` on the whole upper hemisphere). It is
+  computed as ``(n + 2)/(8 pi) * (n + 4)/(2^(-n/2) + n)``, which neither overflows for huge ``n``
+  (the second factor tends to 1) nor minds ``2^(-n/2)`` underflowing to 0. Unlike the Phong lobe,
+  ``C(n) ~ n / (8 pi)`` for large ``n``: a quarter of Phong's ``(n + 2)/(2 pi)``.
+
+The Phong and Blinn-Phong specular lobes have different shapes: ``N.H`` with exponent ``n`` is roughly
+``R.V`` with exponent ``n/4``.
+
+Both modes and models return 0 where ``cos(theta) <= 0`` (the light is behind the surface). There is no
+condition on ``N.V``: a surface seen from behind is shaded by the same formula. ``eval`` ignores
 ``ctx.mode``: the classic model is not reciprocal, so integrators that trace importance from the
 lights (``ptracer``) do not reproduce it; radiance-mode integrators (``phong_integrator``,
 ``direct``, ``path``) do.
@@ -55,9 +90,14 @@ for each term alone.
 
 Sampling (both modes): pick the diffuse lobe with probability
 ``mean(kd) / (mean(kd) + mean(ks))`` (1 when both are zero), else the specular lobe. The diffuse lobe
-is cosine-weighted (pdf ``cos(theta)/pi``); the specular lobe is ``cos^n`` around the mirror direction
-of ``wi`` (pdf ``(n + 1)/(2 pi) cos^n``). Specular samples below the surface get weight 0. ``pdf`` is
-the density of the mixture over the upper hemisphere and the sample weight is ``eval / pdf``.
+is cosine-weighted (pdf ``cos(theta)/pi``). Phong's specular lobe is ``cos^n`` around the mirror
+direction of ``wi`` (pdf ``(n + 1)/(2 pi) cos^n(alpha)``). Blinn-Phong's samples ``H`` with density
+``(n + 1)/(2 pi) cos^n(beta)`` around ``N`` and reflects ``wi`` about it, ``wo = 2 (wi.H) H - wi``; the
+pdf of ``wo`` is ``(n + 1)/(2 pi) cos^n(beta) / (4 wi.H)`` with ``wi.H = |wi + wo| / 2`` (unit
+vectors), 0 where ``H`` is undefined. A sampled ``H`` with ``wi.H <= 0`` is rejected (pdf and weight 0): its
+``wo`` has the half vector ``-H``, so the formula above is the density of the accepted samples.
+Specular samples below the surface get weight 0. ``pdf`` is the density of the mixture over the upper
+hemisphere and the sample weight is ``eval / pdf``.
 """
 
 from __future__ import annotations
@@ -67,6 +107,7 @@ import mitsuba as mi
 
 from .common import (
     BSDF_MODES,
+    SPECULAR_MODELS,
     PropertyReader,
     as_color3,
     check_color,
@@ -83,12 +124,15 @@ from .common import (
 
 NAME = "phong"
 MODES = BSDF_MODES
-PARAMETERS = ("ka", "kd", "ks", "n", "mode", "object_id")
+MODELS = SPECULAR_MODELS
+PARAMETERS = ("ka", "kd", "ks", "n", "mode", "model", "object_id")
 _SPECTRAL_ATTRIBUTES = ("ka", "kd", "ks")
 _FLOAT_ATTRIBUTES = ("n", "object_id")
 
 # The stored float32 kd and ks may each round up by half an ulp (6e-8): allow that when re-checking.
 _FLOAT32_SUM_SLACK = 2.5e-7
+# |wi + wo|^2 below the smallest normal float32 means "no half vector": the LLVM kernels flush subnormals to 0.
+_NO_HALF_VECTOR = 2.0**-126
 
 def register() -> None:
     """Register ``phong`` with Mitsuba for the active variant."""
@@ -107,6 +151,37 @@ def specular_factor(wi, wo, exponent):
     only flips signs), so ``eval`` and the specular lobe's ``pdf`` use identical numbers.
     """
     return cos_power(dr.squared_norm(mirror(wo) - wi) * 0.5, exponent)
+
+
+def half_vector(wi, wo):
+    """``(H, inv_len, defined)``: ``H = unit(wi + wo)``, ``1/|wi + wo|`` and whether ``H`` exists.
+
+    Where ``|wi + wo|^2`` is below the smallest normal float32 (``wi = -wo``) ``defined`` is false and
+    ``H`` and ``inv_len`` are finite placeholders.
+    """
+    total = wi + wo
+    length2 = dr.squared_norm(total)
+    defined = length2 > _NO_HALF_VECTOR
+    inv_len = dr.rsqrt(dr.select(defined, length2, 1))
+    return total * inv_len, inv_len, defined
+
+
+def blinn_specular_factor(half, defined, exponent):
+    """``cos^n(beta)`` with ``cos(beta) = N.H``, 0 where ``N.H <= 0`` or ``H`` is undefined.
+
+    ``1 - cos(beta) = |N - H|^2 / 2 = (Hx^2 + Hy^2 + (1 - Hz)^2) / 2`` for unit ``H``: no cancellation.
+    """
+    one_minus_cos = (dr.square(half.x) + dr.square(half.y) + dr.square(1 - half.z)) * 0.5
+    return dr.select(defined, cos_power(one_minus_cos, exponent), 0)
+
+
+def blinn_normalization(exponent):
+    """``C(n) = (n + 2)(n + 4) / (8 pi (2^(-n/2) + n))`` as ``(n + 2)/(8 pi) * (n + 4)/(2^(-n/2) + n)``.
+
+    No overflow for huge ``n`` (the second factor tends to 1; ``2^(-n/2)`` underflows to 0 harmlessly);
+    ``C(0) = 1/pi``.
+    """
+    return (exponent + 2) * (0.125 * dr.inv_pi) * ((exponent + 4) / (dr.exp2(-0.5 * exponent) + exponent))
 
 
 def sample_specular_lobe(axis, exponent, sample):
@@ -133,6 +208,7 @@ def _define_class() -> type:
             mi.BSDF.__init__(self, props)
             reader = PropertyReader(NAME, props, PARAMETERS)
             self.mode = reader.choice("mode", "classic", MODES)
+            self.model = reader.choice("model", "phong", MODELS)
             rgb = {"ka": reader.color("ka", (0, 0, 0)), "kd": reader.color("kd", (0.5,) * 3),
                    "ks": reader.color("ks", (0, 0, 0))}
             exponent = reader.number("n", 10.0, low=0.0)
@@ -159,9 +235,12 @@ def _define_class() -> type:
             n = float_value(self.n)
             if self.mode == "classic":
                 self._kd_eval, self._ks_eval = mi.UnpolarizedSpectrum(self.kd), mi.UnpolarizedSpectrum(self.ks)
-            else:
+            elif self.model == "phong":
                 self._kd_eval = self.kd * dr.inv_pi
                 self._ks_eval = self.ks * ((n + 2) * dr.inv_two_pi)
+            else:
+                self._kd_eval = self.kd * dr.inv_pi
+                self._ks_eval = self.ks * blinn_normalization(n)
             self._lobe_norm = (n + 1) * dr.inv_two_pi
             mean_kd, mean_ks = dr.mean(self.kd, axis=0), dr.mean(self.ks, axis=0)
             total = mean_kd + mean_ks
@@ -192,16 +271,30 @@ def _define_class() -> type:
                 value += self._kd_eval * cos_o
                 pdf += p_diffuse * cos_o * dr.inv_pi
             if ctx.is_enabled(mi.BSDFFlags.GlossyReflection, 1):
-                s = specular_factor(si.wi, wo, self._n_eval)
-                value += self._ks_eval * (s if self.mode == "classic" else s * cos_o)
-                pdf += p_specular * self._lobe_norm * s
+                if self.model == "phong":
+                    s = specular_factor(si.wi, wo, self._n_eval)
+                    value += self._ks_eval * (s if self.mode == "classic" else s * cos_o)
+                    pdf += p_specular * self._lobe_norm * s
+                else:
+                    half, inv_len, defined = half_vector(si.wi, wo)
+                    s = blinn_specular_factor(half, defined, self._n_eval)
+                    value += self._ks_eval * (s if self.mode == "classic" else s * cos_o)
+                    # density of H over 4 wi.H, wi.H = |wi + wo| / 2; s = 0 (and inv_len finite) without H
+                    pdf += p_specular * self._lobe_norm * s * (0.5 * inv_len)
             return dr.select(lit, value, 0.0), dr.select(lit, pdf, 0.0)
 
         def sample(self, ctx, si, sample1, sample2, active=True):
             p_diffuse, _ = self._lobe_probabilities(ctx)
             choose_diffuse = sample1 < p_diffuse
-            wo = dr.select(choose_diffuse, mi.warp.square_to_cosine_hemisphere(sample2),
-                           sample_specular_lobe(mirror(si.wi), self._n_eval, sample2))
+            if self.model == "phong":
+                specular_wo = sample_specular_lobe(mirror(si.wi), self._n_eval, sample2)
+            else:
+                half = sample_specular_lobe(mi.Vector3f(0, 0, 1), self._n_eval, sample2)
+                wi_dot_h = dr.dot(si.wi, half)
+                specular_wo = 2 * wi_dot_h * half - si.wi
+                # wi.H <= 0: wo's half vector is -H (or none), a direction the pdf does not count
+                active = active & (choose_diffuse | (wi_dot_h > 0))
+            wo = dr.select(choose_diffuse, mi.warp.square_to_cosine_hemisphere(sample2), specular_wo)
             value, pdf = self.eval_pdf(ctx, si, wo, active)
             bs = mi.BSDFSample3f(wo)
             bs.pdf = pdf
@@ -236,8 +329,9 @@ def _define_class() -> type:
             self._update()
 
         def to_string(self):
-            return (f"PhongBSDF[mode={self.mode!r}, ka={scalars(self.ka)}, kd={scalars(self.kd)}, "
-                    f"ks={scalars(self.ks)}, n={scalars(self.n)[0]:g}, object_id={self.object_id}]")
+            return (f"PhongBSDF[mode={self.mode!r}, model={self.model!r}, ka={scalars(self.ka)}, "
+                    f"kd={scalars(self.kd)}, ks={scalars(self.ks)}, n={scalars(self.n)[0]:g}, "
+                    f"object_id={self.object_id}]")
 
     return PhongBSDF
 

@@ -54,7 +54,7 @@ def sensor_dict(camera: m.Camera, *, spp: int = 1) -> dict:
 
 def bsdf_dict(material: m.Material, object_id: int, *, bsdf_mode: str = "classic") -> dict:
     return {"type": "phong", "ka": _rgb(material.ka), "kd": _rgb(material.kd), "ks": _rgb(material.ks),
-            "n": float(material.n), "mode": bsdf_mode, "object_id": object_id}
+            "n": float(material.n), "model": material.model, "mode": bsdf_mode, "object_id": object_id}
 
 
 def mesh_object(name: str, tri, bsdf: dict):

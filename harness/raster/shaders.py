@@ -14,7 +14,8 @@ model's three terms (ambient RGB, diffuse RGB, specular RGB):
   renormalised normal and the fragment's true (perspective-correct) position.
 
 :func:`_illuminate` restates :func:`harness.shading.phong.shade` line for line (cosθ <= 0: no light;
-cosⁿα = exp(n·log1p(−|R−V|²/2)), 0 where cosα <= 0; spot cone 1 − cosψ = |axis + L|²/2 <= 1 − cos(cutoff),
+cosⁿα = exp(n·log1p(−|R−V|²/2)), 0 where cosα <= 0; for Blinn-Phong materials cosⁿβ = exp(n·log1p(−|N−H|²/2)),
+H = unit(L + V), 0 where cosβ <= 0 or L + V = 0; spot cone 1 − cosψ = |axis + L|²/2 <= 1 − cos(cutoff),
 falloff exp(e·log1p(−(1 − cosψ))); attenuation 1/(c0 + c1·d + c2·d²)), in the array dtype (float32 or
 float64): every constant is read from a ``consts`` array of that dtype so that numba never promotes float32
 arithmetic to float64. Shadow rays (:mod:`harness.raster.shadows`) are cast in float64. A zero normal (only
@@ -37,6 +38,7 @@ import numpy as np
 from harness.raster.shadows import BVH, STACK_DEPTH, occluded
 from harness.scene import model as m
 from harness.shading.visibility import RAY_EPSILON, SHADOW_EPSILON
+from harness.vocabulary import SPECULAR_MODELS
 from plugins.common import cone_edge
 
 _POINT, _SPOT, _DIRECTIONAL = 0, 1, 2
@@ -47,13 +49,18 @@ _LIGHT_FIELDS = 16
 _CHUNK = 1024  # points per parallel chunk (one BVH traversal stack per chunk)
 #: Shader ids of :func:`fragment`.
 FLAT, GOURAUD, PHONG = 0, 1, 2
+#: The specular model's code in the material row: its index in SPECULAR_MODELS.
+PHONG_MODEL, BLINN_PHONG = SPECULAR_MODELS.index("phong"), SPECULAR_MODELS.index("blinn-phong")
+_MATERIAL_FIELDS = 11
 
 
 @dataclass(frozen=True)
 class ShadingInputs:
     """The scene's lighting in kernel form, in one dtype.
 
-    ``materials`` (O, 10): ka, kd, ks (RGB each) and n of each object's material; ``lights`` (L, 16);
+    ``materials`` (O, 11): ka, kd, ks (RGB each), n and the specular model (:data:`BLINN_PHONG` or
+    :data:`PHONG_MODEL`, the index in :data:`harness.vocabulary.SPECULAR_MODELS`) of each object's material;
+    ``lights`` (L, 16);
     ``ambient`` (3,); ``eye`` (3,); ``consts`` = (0, ½, 1, 2); ``bvh`` for lights with shadows (None when
     no light casts shadows).
     """
@@ -100,8 +107,8 @@ def pack_lights(lights: tuple[m.Light, ...], dtype) -> np.ndarray:
 
 def shading_inputs(scene: m.Scene, dtype, bvh: BVH | None) -> ShadingInputs:
     """Materials (per object, in ``scene.objects`` order), lights, ambient and eye of ``scene`` in ``dtype``."""
-    materials = np.array([[*mat.ka, *mat.kd, *mat.ks, mat.n] for mat in map(scene.material_of, scene.objects)],
-                         dtype=dtype).reshape(-1, 10)
+    materials = np.array([[*mat.ka, *mat.kd, *mat.ks, mat.n, SPECULAR_MODELS.index(mat.model)]
+                          for mat in map(scene.material_of, scene.objects)], dtype=dtype).reshape(-1, _MATERIAL_FIELDS)
     return ShadingInputs(materials, pack_lights(scene.lights, dtype), np.asarray(scene.ambient, dtype=dtype),
                          np.asarray(scene.camera.origin, dtype=dtype), np.array([0.0, 0.5, 1.0, 2.0], dtype=dtype),
                          bvh)
@@ -155,6 +162,7 @@ def _illuminate(p, n, ngx, ngy, ngz, materials, obj, lights, ambient, eye, const
     v_len = _length(vx, vy, vz, zero, one)
     vx, vy, vz = vx / v_len, vy / v_len, vz / v_len
     shininess = materials[obj, 9]
+    blinn = materials[obj, 10] == BLINN_PHONG
     for k in range(lights.shape[0]):
         kind = lights[k, 0]
         if kind == _DIRECTIONAL:
@@ -181,8 +189,18 @@ def _illuminate(p, n, ngx, ngy, ngz, materials, obj, lights, ambient, eye, const
             continue
         if use_bvh and lights[k, 1] > zero and not _visible(lights, k, p, ngx, ngy, ngz, lx, ly, lz, bvh, stack):
             continue
-        # R − V with R = 2(N·L)N − L; |R − V|²/2 = 1 − cosα without cancellation.
-        rx, ry, rz = two * cos_theta * nx - lx - vx, two * cos_theta * ny - ly - vy, two * cos_theta * nz - lz - vz
+        if blinn:
+            # H = unit(L + V); |N − H|²/2 = 1 − cosβ without cancellation; no half vector where L = −V.
+            hx, hy, hz = lx + vx, ly + vy, lz + vz
+            h_len = _length(hx, hy, hz, zero, one)
+            if h_len > zero:
+                rx, ry, rz = nx - hx / h_len, ny - hy / h_len, nz - hz / h_len
+            else:
+                rx, ry, rz = two, zero, zero  # |N − H|²/2 >= 1: no specular
+        else:
+            # R − V with R = 2(N·L)N − L; |R − V|²/2 = 1 − cosα without cancellation.
+            rx, ry, rz = (two * cos_theta * nx - lx - vx, two * cos_theta * ny - ly - vy,
+                          two * cos_theta * nz - lz - vz)
         half_sq = half * (rx * rx + ry * ry + rz * rz)
         if half_sq < one:
             spec = math.exp(shininess * math.log1p(-half_sq)) if shininess > zero else one

@@ -60,13 +60,26 @@ class Camera:
 
 @dataclass(frozen=True)
 class Material:
-    """The seed's reflection coefficients: ambient ``ka``, diffuse ``kd``, specular ``ks``, exponent ``n``."""
+    """The seed's reflection coefficients: ambient ``ka``, diffuse ``kd``, specular ``ks``, exponent ``n``.
+
+    ``model`` (:data:`harness.vocabulary.SPECULAR_MODELS`) names the specular term: the seed's ``"phong"``,
+    cosⁿα with cosα = R·V, or ``"blinn-phong"``, cosⁿβ with cosβ = N·H, H = unit(L + V).
+    """
 
     name: str
     ka: RGB = (0.0, 0.0, 0.0)
     kd: RGB = (0.5, 0.5, 0.5)
     ks: RGB = (0.0, 0.0, 0.0)
     n: float = 10.0
+    model: str = "phong"
+
+    def describe(self) -> dict:
+        """The material's fields as the canonical description hashes them: ``model`` only where it is not the
+        seed's default, so that scenes written before the key existed keep their hash (and references)."""
+        d = asdict(self)
+        if d["model"] == "phong":
+            del d["model"]
+        return d
 
 
 @dataclass(frozen=True)
@@ -356,7 +369,7 @@ class Scene:
             "name": self.name,
             "camera": encode(asdict(self.camera)),
             "ambient": list(self.ambient),
-            "materials": {k: encode(asdict(m)) for k, m in self.materials.items()},
+            "materials": {k: encode(m.describe()) for k, m in self.materials.items()},
             "objects": [typed(o, "shape") for o in self.objects],
             "lights": [typed(light, "type") for light in self.lights],
         }

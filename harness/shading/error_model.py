@@ -20,6 +20,11 @@ quantities, each widened by the rounding that the backend's arithmetic adds at t
 3. R − V with R = 2(N·L)N − L: Δr = 2Δc + 2|cosθ|·ΔN + ΔL + ΔV + COMBINE_ULPS·u·(2|cosθ| + 2); and
    h = 1 − cosα = |R − V|²/2, whose error is Δh = √(2h)·Δr + Δr²/2 + DOT_ULPS·u·h (the square of a small
    vector, not 1 − R·V: this is what keeps cosⁿα conditioned at the highlight's centre).
+   For Blinn-Phong (``model = "blinn-phong"``) h = 1 − cosβ = |N − H|²/2 with H = unit(L + V) instead: L + V is
+   off by ΔL + ΔV, which normalising turns into an angle ΔH = (ΔL + ΔV)/|L + V| + (COMBINE_ULPS + NORMALIZE_ULPS)·u
+   (the sum's own rounding is relative to it), and N − H by ΔN + ΔH + COMBINE_ULPS·u (:func:`_half_vector_h`).
+   As L → −V, |L + V| → 0 and H is undetermined: where ΔH >= 1 the point is at a threshold of the model and its
+   interval spans every value.
 4. cosⁿα = (1 − h)ⁿ is monotone in h and n, so its interval is its value at the ends of h ± Δh and n(1 ± u),
    times exp(±ε) for the evaluation exp(n·log1p(−h)) itself, ε = EXP_ULPS·u + (LOG1P_ULPS + 2)·u·|n·log1p(−h)|.
    To first order the width is n·cosⁿ⁻¹α·Δ(cosα): small where the model is well conditioned, and as wide as
@@ -239,7 +244,8 @@ def _tiny(precision: Precision) -> float:
 def _square_half_interval(h, delta, u):
     """h = |x|²/2 of a vector x known to within ``delta``: (h_low, h_high)."""
     h = np.asarray(h, dtype=np.float64)
-    err = np.sqrt(2.0 * h) * delta + 0.5 * delta * delta + DOT_ULPS * u * h
+    with np.errstate(over="ignore", invalid="ignore"):  # delta = inf: H undetermined, the interval is everything
+        err = np.sqrt(2.0 * h) * delta + 0.5 * delta * delta + DOT_ULPS * u * h
     return np.maximum(h - err, 0.0), h + err
 
 
@@ -336,11 +342,15 @@ def _light_bounds(light: m.Light, p: np.ndarray, normal: np.ndarray, view: np.nd
     cos_theta = np.einsum("ij,ij->i", normal, to_light)
     cos_error = normal_error + light_error + DOT_ULPS * u
     c_low, c_high = cos_theta - cos_error, cos_theta + cos_error
-    mirror = 2.0 * cos_theta[:, None] * normal - to_light
-    r_error = (2 * cos_error + 2 * np.abs(cos_theta) * normal_error + light_error + view_error
-               + COMBINE_ULPS * u * (2 * np.abs(cos_theta) + 2))
-    with np.errstate(invalid="ignore"):
-        h = 0.5 * np.einsum("ij,ij->i", mirror - view, mirror - view)
+    if material.model == "blinn-phong":
+        h, r_error, undefined = _half_vector_h(normal, to_light, view, normal_error, light_error, view_error, u)
+        threshold |= undefined
+    else:
+        mirror = 2.0 * cos_theta[:, None] * normal - to_light
+        r_error = (2 * cos_error + 2 * np.abs(cos_theta) * normal_error + light_error + view_error
+                   + COMBINE_ULPS * u * (2 * np.abs(cos_theta) + 2))
+        with np.errstate(invalid="ignore"):
+            h = 0.5 * np.einsum("ij,ij->i", mirror - view, mirror - view)
     h_low, h_high = _square_half_interval(h, r_error, u)
     spec_low, spec_high = power_interval(h_low, h_high, material.n, u, tiny=tiny)
     threshold |= (c_low <= 0) & (c_high > 0)
@@ -363,6 +373,26 @@ def _light_bounds(light: m.Light, p: np.ndarray, normal: np.ndarray, view: np.nd
     specular_low, specular_high = _underflow(specular_low, specular_high, tiny, factors + [
         (ks[None], ks[None]), (spec_low[:, None], spec_high[:, None])])
     return diffuse_low, diffuse_high, specular_low, specular_high, threshold, to_light, dist
+
+
+def _half_vector_h(normal, to_light, view, normal_error, light_error, view_error, u):
+    """Blinn-Phong's h = 1 − cosβ = |N − H|²/2, H = unit(L + V) (module docstring, step 3b), the error of N − H
+    and the points where H's direction is undetermined (L + V within its error of 0: the model's threshold).
+
+    L + V is off by ΔL + ΔV (its inputs' errors), which normalising turns into an angle (ΔL + ΔV)/|L + V|; the
+    sum's own rounding is relative to the sum (COMBINE_ULPS·u, not amplified), normalising adds NORMALIZE_ULPS·u
+    and N − H adds ΔN and one more COMBINE_ULPS·u. Where L + V = 0 exactly there is no half vector and the
+    oracle gives 0 (h = 1).
+    """
+    total = to_light + view
+    length = _norm(total)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        half = np.where(length[:, None] > 0, total / length[:, None], 0.0)
+        half_error = (light_error + view_error) / length + (COMBINE_ULPS + NORMALIZE_ULPS) * u
+    difference = normal - half
+    h = np.where(length > 0, 0.5 * np.einsum("ij,ij->i", difference, difference), 1.0)
+    error = normal_error + half_error + COMBINE_ULPS * u
+    return h, np.nan_to_num(error, nan=np.inf), ~(half_error < 1.0)
 
 
 def _underflow(low, high, tiny: float, factors):
@@ -492,8 +522,10 @@ def term_bounds(scene: m.Scene, p_world: np.ndarray, n_world: np.ndarray, object
     return TermBounds(value, low, high, threshold)
 
 
-def local_specular_bounds(wi: np.ndarray, wo: np.ndarray, exponent: float, precision: Precision = MITSUBA):
-    """A BSDF's specular factor cosⁿα, cosα = mirror(wo)·wi, in its local frame (N = +z), for given directions.
+def local_specular_bounds(wi: np.ndarray, wo: np.ndarray, exponent: float, precision: Precision = MITSUBA, *,
+                          model: str = "phong"):
+    """A BSDF's specular factor in its local frame (N = +z), for given directions: cosⁿα, cosα = mirror(wo)·wi
+    (``model = "phong"``) or cosⁿβ, cosβ = N·unit(wi + wo) (``"blinn-phong"``).
 
     ``wi`` (to the viewer) and ``wo`` (to the light), (N, 3), are the directions the BSDF is called with, exactly
     (e.g. float32 numbers), not necessarily of unit length: the oracle (:func:`harness.shading.specular_power`
@@ -508,13 +540,21 @@ def local_specular_bounds(wi: np.ndarray, wo: np.ndarray, exponent: float, preci
     """
     wi, wo = np.asarray(wi, dtype=np.float64), np.asarray(wo, dtype=np.float64)
     u = precision.u
-    mirror = wo * [-1.0, -1.0, 1.0]
-    h = 0.5 * np.einsum("ij,ij->i", mirror - wi, mirror - wi)
-    h_low, h_high = _square_half_interval(h, COMBINE_ULPS * u * (_norm(wo) + _norm(wi)), u)
+    lit = wo[:, 2] > 0  # the horizon test compares an exact input with 0: no rounding
+    if model == "blinn-phong":
+        # The same H = unit(wi + wo) for the oracle and the BSDF from the same (exact) inputs: only the BSDF's
+        # sum, normalisation and N − H count.
+        exact = np.zeros(len(wi))
+        h, error, undefined = _half_vector_h(np.tile([0.0, 0.0, 1.0], (len(wi), 1)), wo, wi, exact, exact, exact,
+                                             u)
+    else:
+        mirror = wo * [-1.0, -1.0, 1.0]
+        h = 0.5 * np.einsum("ij,ij->i", mirror - wi, mirror - wi)
+        error, undefined = COMBINE_ULPS * u * (_norm(wo) + _norm(wi)), np.zeros(len(wi), dtype=bool)
+    h_low, h_high = _square_half_interval(h, error, u)
     tiny = _tiny(precision)
     low, high = power_interval(h_low, h_high, exponent, u, tiny=tiny)
-    lit = wo[:, 2] > 0  # the horizon test compares an exact input with 0: no rounding
-    threshold = (exponent < 1) & lit & (h_low < 1) & (h_high >= 1)
+    threshold = ((exponent < 1) & lit & (h_low < 1) & (h_high >= 1)) | (lit & undefined)
     return np.where(lit, low, 0.0), np.where(lit, high, 0.0), threshold
 
 

@@ -6,6 +6,8 @@ For a surface point with unit normal N, unit direction V to the viewer and unit 
 
 - a light with cosθ <= 0 (behind the surface) contributes nothing, neither diffuse nor specular;
 - the specular factor is cosⁿα where cosα > 0 and 0 elsewhere (so n = 0 gives 1 on the lobe's side);
+  a material with ``model = "blinn-phong"`` uses cosⁿβ instead, cosβ = N·H with the half vector
+  H = unit(L + V), likewise 0 where cosβ <= 0, and 0 where L = −V (no half vector);
 - ``att`` = 1/(c0 + c1·d + c2·d²) for point and spot lights, 1 for directional lights;
 - a spot light multiplies by cosψ^e inside its cone (ψ <= cutoff) and by 0 outside, ψ being the angle
   between its axis and the ray from the light to the point (the seed's Figure 9-7);
@@ -14,8 +16,8 @@ For a surface point with unit normal N, unit direction V to the viewer and unit 
 
 cosⁿα is evaluated as exp(n·log1p(−|R−V|²/2)): for unit R and V, 1 − cosα = |R−V|²/2 exactly, and this
 form keeps full relative precision when α is small and n is huge (the naive pow loses it to the rounding
-of cosα near 1). The Dr.Jit plugins and the rasterizer kernels restate these lines; their tests compare
-against this module.
+of cosα near 1); cosⁿβ likewise as exp(n·log1p(−|N−H|²/2)). The Dr.Jit plugins and the rasterizer kernels
+restate these lines; their tests compare against this module.
 """
 
 from __future__ import annotations
@@ -45,6 +47,26 @@ def specular_power(r: np.ndarray, v: np.ndarray, n: float) -> np.ndarray:
     with np.errstate(divide="ignore"):
         out[lobe] = np.exp(n * np.log1p(-half_sq[lobe])) if n > 0 else 1.0
     return out
+
+
+def half_vector_power(normal: np.ndarray, to_light: np.ndarray, view: np.ndarray, n: float) -> np.ndarray:
+    """Blinn-Phong's cosⁿβ, cosβ = N·H, H = unit(L + V), for unit N, L, V (…,3): 0 where cosβ <= 0 and where
+    L + V = 0 (no half vector), stable for any n >= 0 (1 − cosβ = |N − H|²/2, as :func:`specular_power`)."""
+    total = to_light + view
+    length = np.linalg.norm(total, axis=-1, keepdims=True)
+    defined = length[..., 0] > 0
+    with np.errstate(invalid="ignore", divide="ignore"):
+        half = total / length
+    return np.where(defined, specular_power(np.where(defined[..., None], half, 0.0), normal, n), 0.0)
+
+
+def specular_factor(material: m.Material, normal: np.ndarray, to_light: np.ndarray, view: np.ndarray,
+                    cos_theta: np.ndarray) -> np.ndarray:
+    """The specular factor of ``material``'s model (cosⁿα or cosⁿβ) for unit N, L, V and cosθ = N·L."""
+    if material.model == "blinn-phong":
+        return half_vector_power(normal, to_light, view, material.n)
+    mirror = 2.0 * cos_theta[..., None] * normal - to_light
+    return specular_power(mirror, view, material.n)
 
 
 def _cone_power(one_minus_cos: np.ndarray, exponent: float) -> np.ndarray:
@@ -154,8 +176,7 @@ def shade(
         lit = cos_theta > 0  # False where the point is at the light (cos_theta is NaN)
         if light.shadows and visibility is not None:
             lit &= visibility(light, p_world, to_light, dist)
-        mirror = 2.0 * cos_theta[..., None] * normal - to_light
-        spec = specular_power(mirror, view, material.n)
+        spec = specular_factor(material, normal, to_light, view, cos_theta)
         diffuse += _arriving(lit, intensity, kd * cos_theta[..., None])
         specular += _arriving(lit, intensity, ks * spec[..., None])
     return ShadingTerms(amb, diffuse, specular)

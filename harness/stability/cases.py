@@ -95,12 +95,13 @@ def _toml(value) -> str:
 
 
 def scene_text(body: str, *, origin=(0.0, 0.0, 3.0), target=(0.0, 0.0, 0.0), up=(0.0, 1.0, 0.0), width=16,
-               height=12, near=1e-2, ambient=0.1, ka=1.0, kd=0.5, ks=0.5, n=10.0) -> str:
+               height=12, near=1e-2, ambient=0.1, ka=1.0, kd=0.5, ks=0.5, n=10.0, model="phong") -> str:
     """TOML of a scene: camera, ambient, one material ``m``, then ``body`` (objects and lights)."""
     return (f"[camera]\norigin = {_toml(origin)}\ntarget = {_toml(target)}\nup = {_toml(up)}\nfov = 40.0\n"
             f"width = {width}\nheight = {height}\nnear = {_toml(near)}\n"
             f"[ambient]\nintensity = {_toml(ambient)}\n"
-            f"[materials.m]\nka = {_toml(ka)}\nkd = {_toml(kd)}\nks = {_toml(ks)}\nn = {_toml(n)}\n{body}")
+            f"[materials.m]\nka = {_toml(ka)}\nkd = {_toml(kd)}\nks = {_toml(ks)}\nn = {_toml(n)}\n"
+            f"model = {_toml(model)}\n{body}")
 
 
 def table(kind: str, **items) -> str:
@@ -184,6 +185,15 @@ def _exponent_case(n: float, label: str) -> ProbeCase:
                      _highlight_targets(n))
 
 
+def _blinn_exponent_case(n: float, label: str) -> ProbeCase:
+    # The half vector is the normal where the mirror direction meets the viewer, so the highlight sits at
+    # x = 0.375 too; β is about α/2 there, so the lobe is twice as wide as Phong's.
+    what = "Blinn-Phong exponent" if n < 1e12 else "Blinn-Phong beyond float32's aim: finite, <= 1"
+    return ProbeCase(f"blinn-phong n={label}", what, scene_text(PLANE + point((0.5, 0.0, 1.0)), n=n, kd=0.3,
+                                                                  ks=0.7, ambient=0.05, model="blinn-phong"),
+                     grid((0.375, 0.0), min(12.0, 30.0 / math.sqrt(max(n, 1.0)))))
+
+
 def _grazing(c: float) -> str:
     # A directional light with N·L = c on the plane z = 0: L = (√(1 − c²), 0, c).
     return directional((-math.sqrt(1 - c * c), 0.0, -c))
@@ -251,6 +261,16 @@ def probe_cases() -> list[ProbeCase]:
                              ks=0.0), wide),
         ProbeCase("zero kd, huge light", "kd = 0 with Ip·att = inf",
                   scene_text(PLANE + point((0.5, 0.0, 1.0), 0.99 * f32_max, (1e-10, 0, 0)), kd=0.0, n=1e3), wide),
+    ]
+    cases += [_blinn_exponent_case(n, label) for n, label in ((1e3, "1e3"), (1e6, "1e6"), (1e30, "1e30"))]
+    cases += [
+        ProbeCase("blinn-phong grazing light", "N·L → 0+ with the half vector",
+                  scene_text(PLANE + _grazing(1e-4), ambient=0.0, model="blinn-phong"), wide),
+        # Seen from below, lit from above on the line through the eye: L = −V at the origin, where L + V = 0 has
+        # no direction (no half vector, no highlight) and around it H turns with rounding.
+        ProbeCase("blinn-phong L = −V", "half vector undefined", scene_text(
+            PLANE + point((0.0, 0.0, 1.0)), origin=(0.0, 0.0, -3.0), model="blinn-phong", n=0.0),
+            grid((0.0, 0.0), 1e-6)),
     ]
     return cases
 

@@ -59,7 +59,7 @@ def usage(bounds: E.TermBounds, terms: np.ndarray) -> float:
 
 
 @pytest.mark.parametrize("geometry", ["analytic", "mesh"])
-@pytest.mark.parametrize("name", CANONICAL_SCENES)
+@pytest.mark.parametrize("name", [*CANONICAL_SCENES, "blinn_sphere"])
 def test_reference_lies_in_the_error_models_interval_at_its_own_hit_points(name, geometry, record_property):
     scene, ref, covered, bounds, terms = judged(name, geometry)
     assert covered.sum() > 0.05 * covered.size

@@ -41,7 +41,7 @@ def assert_same_image(minimal, full, mono: bool):
 
 
 @pytest.mark.parametrize("geometry", ["analytic", "mesh"])
-@pytest.mark.parametrize("name", CANONICAL_SCENES)
+@pytest.mark.parametrize("name", [*CANONICAL_SCENES, "blinn_sphere"])
 def test_minimal_plan_renders_the_full_image_in_mitsuba(scenes_dir, name, geometry):
     scene = small_canonical(scenes_dir, name)
     full = render_scene(scene, geometry=geometry, plan="full")
@@ -66,7 +66,7 @@ def render_raster(scene, plan):
     return result, result.plan
 
 
-@pytest.mark.parametrize("name", CANONICAL_SCENES)
+@pytest.mark.parametrize("name", [*CANONICAL_SCENES, "blinn_sphere"])
 def test_minimal_plan_renders_the_full_image_in_the_rasterizer(scenes_dir, name):
     scene = small_canonical(scenes_dir, name)
     full, full_used = render_raster(scene, "full")

@@ -184,6 +184,23 @@ def test_components_evaluate_the_diffuse_and_specular_terms_separately(variant):
     assert bsdf.flags(1) == mi.BSDFFlags.GlossyReflection | mi.BSDFFlags.FrontSide
 
 
+def sample_directions(bsdf, wi: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``bsdf.sample`` at incident directions ``wi`` (N, 3) with samples ``u`` (N, 3): (wo, pdf, weight)."""
+    ctx = mi.BSDFContext()
+    if dr.is_jit_v(mi.Float):
+        si = dr.zeros(mi.SurfaceInteraction3f, len(wi))
+        si.wi = mi.Vector3f(*wi.T)
+        bs, weight = bsdf.sample(ctx, si, mi.Float(u[:, 0]), mi.Point2f(u[:, 1], u[:, 2]))
+        return tuple(to_numpy(x) for x in (bs.wo, bs.pdf, weight))
+    samples = []
+    for a, s in zip(wi, u, strict=True):
+        si = mi.SurfaceInteraction3f()
+        si.wi = mi.Vector3f(*a)
+        bs, w = bsdf.sample(ctx, si, float(s[0]), mi.Point2f(*s[1:]))
+        samples.append((np.asarray(bs.wo), bs.pdf, np.asarray(w)))
+    return tuple(np.array(x, dtype=np.float64) for x in zip(*samples, strict=True))
+
+
 @pytest.mark.parametrize("mode", ["classic", "normalized"])
 def test_sample_returns_eval_over_pdf_and_the_pdf_of_its_direction(variant, mode):
     rng = np.random.default_rng(7)
@@ -191,20 +208,7 @@ def test_sample_returns_eval_over_pdf_and_the_pdf_of_its_direction(variant, mode
     bsdf = phong(kd=(0.3,) * 3, ks=(0.6,) * 3, n=10.0, mode=mode)
     wi = random_directions(rng, count, upper=True)
     u = rng.random((count, 3)).astype(np.float32)
-    ctx = mi.BSDFContext()
-    if dr.is_jit_v(mi.Float):
-        si = dr.zeros(mi.SurfaceInteraction3f, count)
-        si.wi = mi.Vector3f(*wi.T)
-        bs, weight = bsdf.sample(ctx, si, mi.Float(u[:, 0]), mi.Point2f(u[:, 1], u[:, 2]))
-        wo, pdf, weight = (to_numpy(x) for x in (bs.wo, bs.pdf, weight))
-    else:
-        samples = []
-        for a, s in zip(wi, u, strict=True):
-            si = mi.SurfaceInteraction3f()
-            si.wi = mi.Vector3f(*a)
-            bs, w = bsdf.sample(ctx, si, float(s[0]), mi.Point2f(*s[1:]))
-            samples.append((np.asarray(bs.wo), bs.pdf, np.asarray(w)))
-        wo, pdf, weight = (np.array(x, dtype=np.float64) for x in zip(*samples, strict=True))
+    wo, pdf, weight = sample_directions(bsdf, wi, u)
     valid = pdf > 0
     assert valid.mean() > 0.8  # only specular samples below the surface are rejected
     np.testing.assert_allclose(np.linalg.norm(wo, axis=-1), 1.0, rtol=RTOL)

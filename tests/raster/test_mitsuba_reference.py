@@ -42,8 +42,8 @@ def silhouette_band(object_id: np.ndarray) -> np.ndarray:
 
 
 SCENE_DIR = Path(__file__).resolve().parents[2] / "scenes"
-SCENES = ["ambient_sphere", "diffuse_sphere", "directional_scene", "example", "lowpoly_sphere", "mach_cylinder",
-          "specular_sphere", "spot_floor", "teapot"]
+SCENES = ["ambient_sphere", "blinn_sphere", "diffuse_sphere", "directional_scene", "example", "lowpoly_sphere",
+          "mach_cylinder", "specular_sphere", "spot_floor", "teapot"]
 
 
 @functools.cache

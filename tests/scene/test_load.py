@@ -39,9 +39,18 @@ def test_defaults_are_those_documented():
     cam = scene.camera
     assert (cam.up, cam.near, cam.far) == ((0.0, 1.0, 0.0), 1e-2, 1e4)
     mat = scene.materials["m"]
-    assert (mat.ka, mat.ks, mat.n) == ((0.0,) * 3, (0.0,) * 3, 10.0)
+    assert (mat.ka, mat.ks, mat.n, mat.model) == ((0.0,) * 3, (0.0,) * 3, 10.0, "phong")
     assert scene.ambient == (0.0, 0.0, 0.0)
     assert scene.objects[0].tessellation == 32 and scene.objects[0].smooth
+
+
+def test_specular_model_is_read_and_only_a_non_default_model_changes_the_content_hash():
+    """Scenes written before the ``model`` key existed are Phong scenes: their hash (and references) stay."""
+    default = loads(MINIMAL)
+    phong = loads(MINIMAL.replace("kd = 0.5", 'kd = 0.5\nmodel = "phong"'))
+    blinn = loads(MINIMAL.replace("kd = 0.5", 'kd = 0.5\nmodel = "blinn-phong"'))
+    assert blinn.materials["m"].model == "blinn-phong"
+    assert default.content_hash() == phong.content_hash() != blinn.content_hash()
 
 
 def test_scalar_colour_means_grey():
@@ -92,6 +101,7 @@ intensity = 0.5
         (("kd = 0.5", "kd = [0.5, -0.1, 0.2]"), "materials.m.kd", "components must be >= 0"),
         (("radius = 1", "radius = 1\ntessellation = 2"), "objects[0].tessellation", "must be >= 3"),
         (("radius = 1", "radius = 1\nsmooth = 1"), "objects[0].smooth", "true or false"),
+        (("n = 10", 'n = 10\nmodel = "blinn"'), "materials.m.model", "must be one of 'phong', 'blinn-phong'"),
     ],
 )
 def test_invalid_values_name_file_key_and_rule(write_scene, edit, key, fragment):

@@ -142,3 +142,68 @@ def test_terms_scale_linearly_with_light_intensity(scale):
     base = shade(ORIGIN, UP, np.array([1, 0, 3.0]), MAT, (_sun([0.3, 0, -1.0]),), np.zeros(3))
     scaled = shade(ORIGIN, UP, np.array([1, 0, 3.0]), MAT, (_sun([0.3, 0, -1.0], intensity=scale),), np.zeros(3))
     np.testing.assert_allclose(scaled.total, base.total * scale, rtol=1e-13)
+
+
+# ---------------------------------------------------------------------------------------------------------
+# Blinn-Phong: (N·H)ⁿ with the half vector H = unit(L + V)
+
+BLINN = Material("b", ka=(0.2, 0.3, 0.4), kd=(0.5, 0.5, 0.5), ks=(0.25, 0.25, 0.25), n=8.0, model="blinn-phong")
+
+
+@pytest.mark.parametrize(("light_deg", "view_deg"), [(30.0, -30.0), (50.0, 10.0), (70.0, -10.0), (20.0, 80.0)])
+def test_blinn_phong_specular_is_cos_to_the_n_of_the_half_vectors_angle_to_the_normal(light_deg, view_deg):
+    """L and V in the xz-plane at angles a and b from N: H bisects them, at (a + b)/2, so cosβ = cos((a + b)/2).
+    Neither L nor V lies along N, and the Phong term of the same geometry (cos(a + b)ⁿ) differs."""
+    light = _sun(-_in_plane(light_deg), intensity=2.0)
+    t = shade(ORIGIN, UP, _in_plane(view_deg, 4.0), BLINN, (light,), np.zeros(3))
+    beta = math.radians((light_deg + view_deg) / 2.0)
+    np.testing.assert_allclose(t.specular[0], [2 * 0.25 * math.cos(beta) ** 8] * 3, rtol=1e-13)
+    np.testing.assert_allclose(t.diffuse[0], [2 * 0.5 * math.cos(math.radians(light_deg))] * 3, rtol=1e-14)
+    phong = shade(ORIGIN, UP, _in_plane(view_deg, 4.0), MAT, (light,), np.zeros(3))
+    if light_deg + view_deg != 0:  # V at the mirror direction: α = β = 0 in both models
+        assert not np.allclose(phong.specular, t.specular, rtol=1e-3)
+
+
+def test_blinn_phong_with_the_light_at_the_viewer_is_cos_theta_to_the_n_where_phong_is_cos_two_theta():
+    """L = V at θ from N: H = L, so cosβ = cosθ, while R·V = cos 2θ."""
+    theta = math.radians(25.0)
+    light = _sun(-_in_plane(25.0))
+    blinn = shade(ORIGIN, UP, _in_plane(25.0, 3.0), BLINN, (light,), np.zeros(3))
+    phong = shade(ORIGIN, UP, _in_plane(25.0, 3.0), MAT, (light,), np.zeros(3))
+    np.testing.assert_allclose(blinn.specular[0, 0], 0.25 * math.cos(theta) ** 8, rtol=1e-13)
+    np.testing.assert_allclose(phong.specular[0, 0], 0.25 * math.cos(2 * theta) ** 8, rtol=1e-13)
+
+
+def test_blinn_phong_is_zero_where_the_light_is_opposite_the_viewer():
+    """L = −V: L + V = 0 has no direction, so there is no half vector and no highlight (not NaN). (Exactly
+    opposite: near it, H's direction is decided by rounding, which the error model marks as a threshold.)"""
+    light = _sun([0.0, 0.0, -1.0])
+    t = shade(ORIGIN, UP, np.array([0.0, 0.0, -3.0]), BLINN, (light,), np.zeros(3))
+    assert np.isfinite(t.total).all()
+    assert (t.specular == 0).all()
+
+
+def test_blinn_phong_is_zero_where_the_half_vector_is_below_the_surface():
+    """N·H <= 0 (here L just above the horizon and V far below it) gives 0 for every n, 0 included."""
+    light = _sun(-_in_plane(85.0))
+    for n in (0.0, 3.0):
+        mat = Material("b", ks=(1.0,) * 3, kd=(0.0,) * 3, n=n, model="blinn-phong")
+        t = shade(ORIGIN, UP, _in_plane(-170.0, 3.0), mat, (light,), np.zeros(3))
+        assert (t.specular == 0).all()
+
+
+def test_blinn_phong_exponent_zero_gives_ks_wherever_the_half_vector_is_above_the_surface():
+    mat = Material("b", ks=(0.5,) * 3, kd=(0.0,) * 3, n=0.0, model="blinn-phong")
+    t = shade(ORIGIN, UP, _in_plane(-60.0, 3.0), mat, (_sun(-_in_plane(10.0)),), np.zeros(3))
+    np.testing.assert_array_equal(t.specular, [[0.5] * 3])
+
+
+def test_blinn_phong_stays_accurate_at_huge_exponents():
+    """cosⁿβ from |N − H|²/2: the exact exp(n·log cos β) at n = 1e8, β = 1e-4 (cosβ rounds to 1 − 5e-9 in
+    float64, which the naive pow would raise to 0.6 instead of exp(−0.5))."""
+    beta, n = 1e-4, 1e8
+    light = _sun([-math.sin(beta), 0.0, -math.cos(beta)])  # L at β, V along N: H at β/2
+    mat = Material("b", ks=(1.0,) * 3, kd=(0.0,) * 3, n=n, model="blinn-phong")
+    t = shade(ORIGIN, UP, np.array([0, 0, 3.0]), mat, (light,), np.zeros(3))
+    exact = math.exp(n * math.log(math.cos(beta / 2)))
+    assert math.isclose(t.specular[0, 0], exact, rel_tol=1e-7)

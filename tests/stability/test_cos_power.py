@@ -85,11 +85,11 @@ unit_vectors = st.tuples(*[st.floats(-1.0, 1.0, allow_nan=False)] * 3).filter(
 exponents = st.one_of(st.sampled_from([0.0, 1.0]), st.floats(0.0, 1e12, allow_nan=False))
 
 
-def _specular_scene(to_light: np.ndarray, view: np.ndarray, n: float) -> m.Scene:
+def _specular_scene(to_light: np.ndarray, view: np.ndarray, n: float, model: str = "phong") -> m.Scene:
     """A point at the origin lit by a directional light from ``to_light``, seen from ``view`` (ks = 1)."""
     camera = m.Camera(origin=tuple(view), target=(0.0, 0.0, 0.0), up=(0.3, 0.2, 1.0) if abs(view[2]) < 0.9
                       else (1.0, 0.0, 0.0), fov=40.0, width=4, height=4)
-    material = m.Material("m", ka=(0.0,) * 3, kd=(0.0,) * 3, ks=(1.0,) * 3, n=n)
+    material = m.Material("m", ka=(0.0,) * 3, kd=(0.0,) * 3, ks=(1.0,) * 3, n=n, model=model)
     light = m.DirectionalLight(intensity=(1.0,) * 3, shadows=False, direction=tuple(-to_light))
     sphere = m.Sphere(name="s", material="m", smooth=True, index=0)
     return m.Scene("cosn", "cosn", camera, (0.0,) * 3, {"m": material}, (sphere,), (light,))
@@ -108,10 +108,25 @@ def _unit(*v: float) -> np.ndarray:
 def test_raster_kernel_terms_lie_in_the_error_models_interval_for_random_vectors_and_exponents(
         normal, to_light, view, n):
     """Finite, in [0, 1] and in the interval of the error model, in float32 and float64."""
+    _check_kernel_in_interval(normal, to_light, view, n, "phong")
+
+
+@pytest.mark.property
+@settings(max_examples=examples(300), suppress_health_check=[HealthCheck.too_slow])
+@given(normal=unit_vectors, to_light=unit_vectors, view=unit_vectors, n=exponents)
+@example(normal=_unit(0.0, 0.0, 1.0), to_light=_unit(0.3, 0.0, 1.0), view=-_unit(0.3, 0.0, 1.0), n=10.0)
+@example(normal=_unit(0.0, 0.0, 1.0), to_light=_unit(0.3, 0.0, 1.0), view=-_unit(0.3, 1e-7, 1.0), n=0.0)
+def test_raster_kernel_blinn_phong_terms_lie_in_the_error_models_interval_for_random_vectors_and_exponents(
+        normal, to_light, view, n):
+    """As for Phong, with the half vector; the examples put L (almost) opposite V, where H is undefined."""
+    _check_kernel_in_interval(normal, to_light, view, n, "blinn-phong")
+
+
+def _check_kernel_in_interval(normal, to_light, view, n, specular_model):
     for precision, model in (("float32", E.RASTER_FLOAT32), ("float64", E.RASTER_FLOAT64)):
         # The kernel sees these inputs in its precision: the oracle gets the same rounded vectors.
         nrm, light, eye = (x.astype(precision).astype(np.float64) for x in (normal, to_light, view))
-        scene = _specular_scene(light, eye, n)
+        scene = _specular_scene(light, eye, n, specular_model)
         p, nn, obj = np.zeros((1, 3)), nrm[None], np.zeros(1, np.int64)
         inputs = shaders.shading_inputs(scene, np.dtype(precision), None)
         value = shaders.shade_points(p, nn, nn, obj, inputs).astype(np.float64).reshape(1, 3, 3)

@@ -62,6 +62,9 @@ def test_the_readmes_stability_figures_are_what_the_sweep_measures(sweep_rows):
     from harness.stability.cosn import cos_power_row, issue_example
 
     counts = summary(sweep_rows)
+    cases = len({r.case for r in sweep_rows})
+    assert stated(r"runs (\d+) extreme cases") == (str(cases),)
+    assert stated(r"float32 and float64: (\d+) rows\)") == (str(len(sweep_rows)),)
     accurate = stated(r"Today (\d+), (\d+) and (\d+) rows are accurate")
     bounded = stated(r"rows are accurate and (\d+), (\d+) and (\d+) bounded only")
     rows = ("mitsuba float32", "raster float32", "raster float64")

@@ -18,6 +18,7 @@ from harness.export import export_scene, pixel_centre_ndc
 from harness.raster import projection
 from harness.scene import model as m
 from harness.scene.catalog import resolve_scene, with_size
+from harness.vocabulary import SPECULAR_MODELS
 
 #: Mitsuba computes in float32: a pixel position of order 10² px carries a rounding error of order 1e-5 px.
 MITSUBA_PIXEL_TOLERANCE = 1e-4
@@ -156,12 +157,20 @@ def test_meshes_read_back_exactly_from_obj_ply_and_json(tmp_path):
         assert entry["id"] == obj.index + 1 and entry["material"] == obj.material
 
 
+def test_specular_model_is_exported_in_words_and_formula(tmp_path):
+    scene, record = exported("blinn_sphere", tmp_path)
+    assert {m["model"] for m in record["materials"].values()} == {"blinn-phong"}
+    assert set(record["shading"]["specular"]) == set(SPECULAR_MODELS)
+    assert "H = unit(L + V)" in record["shading"]["specular"]["blinn-phong"]
+    assert "R = 2(N.L)N - L" in record["shading"]["specular"]["phong"]
+
+
 def test_materials_lights_and_ambient_are_in_the_seeds_terms(tmp_path):
     scene, record = exported("example", tmp_path)
     assert record["Ia"] == list(scene.ambient)
     for name, material in scene.materials.items():
         assert record["materials"][name] == {"ka": list(material.ka), "kd": list(material.kd),
-                                             "ks": list(material.ks), "n": material.n}
+                                             "ks": list(material.ks), "n": material.n, "model": "phong"}
     point, spot, directional = record["lights"]
     source_point, source_spot, source_directional = scene.lights
     assert point == {"type": "point", "Ip": list(source_point.intensity), "shadows": source_point.shadows,
