@@ -15,7 +15,8 @@ Applications, on the core:
 - :mod:`harness.stability`    the extremes, both backends and precisions, judged by the error model
 - :mod:`harness.inverse`      normals and materials from images (photometric stereo, fitting by rendering)
 - :mod:`harness.export`       a scene for someone else's renderer (meshes, materials, lights, camera)
-- :mod:`harness.validate`     another renderer's images against the references, with a diagnosis
+- :mod:`harness.validate`     another renderer's images against the references, with a diagnosis (display-
+                               referred output, shadows per light, the shading method it really used)
 - :mod:`harness.testing`      the same checks from a user's test suite; :mod:`harness.pytest_plugin` wraps it
 - :mod:`harness.refs`         reference sets: build, resume, verify; run by :mod:`harness.executors`
 - :mod:`harness.bench`        benchmarks, as ratios against a baseline of the same run

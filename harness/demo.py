@@ -148,13 +148,24 @@ def render_and_compare(out: Path, ref_dir: Path, scenes: list[str], stages: Stag
             advance()
         write_json(compare_dir / "metrics.json", all_metrics)
         report_scenes.append({
-            "name": stem, "description": _description(scene_file),
+            "name": stem, "description": f"{_description(scene_file)} {_materials_line(scene)}".strip(),
             "reference": {"png": _relative(ref_dir / f"{stem}.png", out),
                           "exr": _relative(ref_dir / f"{stem}.exr", out)},
             "renders": renders,
             "heatmap_caption": "|raster − reference| per pixel (max over RGB), linear radiance",
         })
     return report_scenes, summary_rows
+
+
+#: The specular term of each model, as the report names it.
+SPECULAR_TERMS = {"phong": "Phong (R·V)ⁿ", "blinn-phong": "Blinn-Phong (N·H)ⁿ"}
+
+
+def _materials_line(scene) -> str:
+    """The scene's materials with their specular model and exponent, e.g. ``Materials: plastic (Phong (R·V)ⁿ,
+    n = 60).``"""
+    parts = [f"{name} ({SPECULAR_TERMS[mat.model]}, n = {mat.n:g})" for name, mat in scene.materials.items()]
+    return f"Materials: {', '.join(parts)}." if parts else ""
 
 
 def _description(scene_file: str) -> str:

@@ -174,7 +174,8 @@ def assert_image_matches(image, *, scene, shading: str, against: str = "mesh",
     refs = {g: reference_image(resolved, geometry=g) for g in GEOMETRIES}
     ours = render(resolved, shading=shading).rgb.astype(np.float64)
     other = "analytic" if against == "mesh" else "mesh"
-    verdict = judge(np.asarray(image), refs[against], ours, other=refs[other], thresholds=limits, ldr=ldr)
+    verdict = judge(np.asarray(image), refs[against], ours, other=refs[other], thresholds=limits, ldr=ldr,
+                    scene=resolved, shading=shading)
     if verdict.passed:
         return verdict
     maps = None

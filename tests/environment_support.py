@@ -1,9 +1,9 @@
 """What a test needs from the machine, and how many examples a property-based test draws.
 
-A test that needs libLLVM (Dr.Jit's ``llvm_*`` variants) or a headless browser calls :func:`require_llvm` or
-:func:`require_browser`. Locally a missing one skips the test with its reason; in CI (``CI=true``, which
-``.ci/run`` runs under, or ``HARNESS_STRICT=1``) it *fails* the test, so that a machine without them can never
-turn the suite green by skipping.
+A test that needs libLLVM (Dr.Jit's ``llvm_*`` variants), a headless browser or an OpenGL context (EGL) calls
+:func:`require_llvm`, :func:`require_browser` or :func:`require_egl`. Locally a missing one skips the test with
+its reason; in CI (``CI=true``, which ``.ci/run`` runs under, or ``HARNESS_STRICT=1``) it *fails* the test, so
+that a machine without them can never turn the suite green by skipping.
 
 Property-based tests run under the Hypothesis profile ``ci`` (derandomized: the same examples on every clone
 and machine, no example database) unless ``HYPOTHESIS_PROFILE=fuzz`` (``make fuzz``: random seeds, the
@@ -13,7 +13,10 @@ with ``@example``, so that ``make test`` replays them forever.
 
 from __future__ import annotations
 
+import functools
 import os
+import subprocess
+import sys
 
 import pytest
 
@@ -41,6 +44,27 @@ def llvm_missing() -> str | None:
 
 def require_llvm() -> None:
     require(llvm_missing())
+
+
+@functools.lru_cache(maxsize=1)
+def egl_missing() -> str | None:
+    """Why no OpenGL 4.5 context can be created through EGL here (moderngl, libEGL, Mesa), or None.
+
+    Probed in a subprocess: a broken driver may abort the process that tries.
+    """
+    probe = "import moderngl; moderngl.create_standalone_context(backend='egl', require=450).release()"
+    try:
+        done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=60)
+    except subprocess.TimeoutExpired:
+        return "creating an EGL OpenGL context timed out"
+    if done.returncode == 0:
+        return None
+    lines = done.stderr.strip().splitlines()
+    return f"no OpenGL 4.5 context through EGL (moderngl, libegl1, libgl1-mesa-dri): {lines[-1] if lines else ''}"
+
+
+def require_egl() -> None:
+    require(egl_missing())
 
 
 def require_browser() -> None:

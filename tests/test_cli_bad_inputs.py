@@ -190,6 +190,12 @@ ROWS = [
      "--orientations: must be >= 1, got 0"),
     ("validate-timeout-nan", [*VALIDATE, "--timeout", "nan", "--out", "{tmp}/v"],
      "--timeout: must be a finite number, got nan"),
+    ("validate-output-range-reversed", [*VALIDATE, "--output-range", "1,0", "--out", "{tmp}/v"],
+     "--output-range: must be two finite numbers LO < HI, got 1,0"),
+    ("validate-output-range-not-numbers", [*VALIDATE, "--output-range", "low,high", "--out", "{tmp}/v"],
+     "--output-range: must be LO,HI (two numbers), got 'low,high'"),
+    ("validate-bits-0", [*VALIDATE, "--bits", "0", "--out", "{tmp}/v"],
+     "--bits: must be an integer from 1 to 32, got 0"),
     ("sweep-repeats-0", ["sweep", "{in}/scene.toml", "--repeats", "0", "--out", "{tmp}/s"],
      "--repeats: must be >= 1, got 0"),
     # -- partial output (C9): checked before anything is written

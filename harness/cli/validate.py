@@ -40,7 +40,7 @@ def table_rows(cases: Sequence[Case], against: str = "mesh") -> tuple[list[str],
     columns = ["scene", "shading", "result"]
     for key in keys:
         columns += [f"{key} vs {against} (ours, limit)", f"{key} vs {other} (ours)"]
-    columns.append("diagnosis")
+    columns += ["method (identified)", "diagnosis"]
     rows = []
     for case in cases:
         row = [case.scene, case.shading, "PASS" if case.passed else "FAIL"]
@@ -51,9 +51,16 @@ def table_rows(cases: Sequence[Case], against: str = "mesh") -> tuple[list[str],
             row.append(f"{fmt(c.value)} ({fmt(c.ours)}, {c.limit:.4g})" if c else "–")
             value, ours = against_other.get(key, (None, None))
             row.append(f"{fmt(value)} ({fmt(ours)})" if key in against_other else "–")
-        row.append(case.diagnosis)
+        row += [_method_cell(case), case.diagnosis]
         rows.append(row)
     return columns, rows
+
+
+def _method_cell(case: Case) -> str:
+    method = case.verdict.method if case.verdict else None
+    if method is None:
+        return "–"
+    return method.best if method.matches else f"none (nearest: {method.best})"
 
 
 def cmd_validate(args) -> int:
@@ -63,6 +70,7 @@ def cmd_validate(args) -> int:
     with translated(thresholds="--fail-above"):
         thresholds = parse_thresholds(args.fail_above) if args.fail_above else None
     size = parse_size(args.size) if args.size else None
+    output_range = _parse_range(args.output_range) if args.output_range else None
     scenes = args.scenes or [str(p) for p in canonical_scene_paths()]
     # Every output before the first case runs: a JUnit file that cannot be written is found now, not after
     # every renderer has run.
@@ -76,10 +84,13 @@ def cmd_validate(args) -> int:
             print(f"{case.scene} {case.shading}: {'PASS' if case.passed else 'FAIL'} ({case.seconds:.2f} s)"
                   + ("" if case.passed else f" {case.diagnosis}"), file=sys.stderr)
 
-    with translated(command="--cmd", shadings="--shading", refs_dir="--refs", cache_dir="--cache"):
+    with translated(command="--cmd", shadings="--shading", refs_dir="--refs", cache_dir="--cache",
+                    output_range="--output-range", bits="--bits"):
         cases = validate(args.cmd, scenes, shadings=args.shading or SHADINGS, out_dir=args.out,
                          thresholds=thresholds, against=args.against, timeout=args.timeout, refs_dir=args.refs,
-                         cache_dir=args.cache, size=size, output_format=args.output_format, progress=progress)
+                         cache_dir=args.cache, size=size, output_format=args.output_format,
+                         output_range=output_range, bits=args.bits, require_method=not args.allow_other_method,
+                         progress=progress)
     if args.junit:
         write_junit(args.junit, cases, args.cmd)
     failed = [c for c in cases if not c.passed]
@@ -96,6 +107,16 @@ def cmd_validate(args) -> int:
                 print("  " + case.stderr_tail.replace("\n", "\n  "), file=sys.stderr)
         print(f"results: {Path(args.out) / 'validate.json'}")
     return EXIT_FAILED if failed else EXIT_OK
+
+
+def _parse_range(text: str) -> tuple[float, float]:
+    from harness.errors import UserError
+
+    try:
+        low, high = (float(x) for x in text.split(","))
+    except ValueError:
+        raise UserError(f"--output-range: must be LO,HI (two numbers), got {text!r}") from None
+    return low, high
 
 
 def add_commands(subparsers, parser_class) -> None:
@@ -123,5 +144,12 @@ def add_commands(subparsers, parser_class) -> None:
                    help=f"reference cache (default ${CACHE_ENV} or {DEFAULT_CACHE})")
     v.add_argument("--size", metavar="WxH", help="override every scene's resolution")
     v.add_argument("--output-format", choices=OUTPUT_FORMATS, default="exr", help="the extension of {out}")
+    v.add_argument("--output-range", metavar="LO,HI",
+                   help="the renderer clips to [LO, HI]: judge it against references clipped alike "
+                        "(default: detected from each image)")
+    v.add_argument("--bits", type=int, metavar="B",
+                   help="the renderer quantises to B linear bits (values k/(2^B - 1) in [0, 1]); default: detected")
+    v.add_argument("--allow-other-method", action="store_true",
+                   help="report, but do not fail, an image that matches another shading method than asked")
     v.add_argument("--json", action="store_true")
     v.set_defaults(func=cmd_validate)

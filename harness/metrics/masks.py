@@ -140,14 +140,18 @@ def _has(aovs: Mapping[str, np.ndarray], *names: str) -> bool:
 
 #: The names :func:`standard_masks` may return (``object_<id>`` for each object id), and ``all``, the whole
 #: image, which :func:`harness.metrics.compare` always reports.
-MASK_NAMES = ("all", "covered", "background", "silhouette_band", "interior", "object_<id>", "highlight", "shadowed")
+#: ``shadow``, ``shadow_<k>`` and ``lit`` come from per-light shadow AOVs (:mod:`harness.validate.shadows`),
+#: ``clipped`` from a display-referred judge (:mod:`harness.validate.display`).
+MASK_NAMES = ("all", "covered", "background", "silhouette_band", "interior", "object_<id>", "highlight", "shadowed",
+              "shadow", "shadow_<k>", "lit", "clipped")
 
 
 def is_mask_name(name: str) -> bool:
-    """Whether ``name`` is one of :data:`MASK_NAMES` (``object_<id>`` for any id >= 1)."""
+    """Whether ``name`` is one of :data:`MASK_NAMES` (``object_<id>`` for any id >= 1, ``shadow_<k>`` for any
+    light k >= 0)."""
     if name in MASK_NAMES:
-        return name != "object_<id>"
-    return re.fullmatch(r"object_[1-9][0-9]*", name) is not None
+        return name not in ("object_<id>", "shadow_<k>")
+    return re.fullmatch(r"object_[1-9][0-9]*|shadow_(0|[1-9][0-9]*)", name) is not None
 
 
 def standard_masks(
@@ -158,6 +162,8 @@ def standard_masks(
     - with ``object_id``: ``covered``, ``background``, ``silhouette_band``, ``interior`` and ``object_<id>``
       for each id > 0 present;
     - with ``ambient``, ``diffuse``, ``specular``: ``highlight``;
+    - with per-light shadow AOVs ``shadow.<k>`` (and ``object_id``): ``shadow_<k>``, ``shadow`` (any light
+      blocked) and ``lit`` (covered, in no shadow, not ``shadow_uncertain``);
     - with ``unoccluded_aovs`` (the AOVs of the same view rendered without shadow rays; both need
       ``diffuse`` and ``specular``): ``shadowed``.
 
@@ -190,6 +196,16 @@ def standard_masks(
             masks[f"object_{identifier}"] = ids == identifier
     if _has(aovs, "ambient", "diffuse", "specular"):
         masks["highlight"] = highlight(aov(aovs, "specular"), aov(aovs, "diffuse"), aov(aovs, "ambient"))
+    lights = sorted(int(k[len("shadow."):]) for k in aovs if re.fullmatch(r"shadow\.[0-9]+", k))
+    if lights and "object_id" in aovs:
+        # Per-light shadow AOVs (1: light k blocked); pixels whose shadow a float32 renderer may decide either
+        # way (``shadow_uncertain``) are neither in a shadow nor lit.
+        per_light = {k: np.asarray(aovs[f"shadow.{k}"]) > 0 for k in lights}
+        for k, mask in per_light.items():
+            masks[f"shadow_{k}"] = mask
+        masks["shadow"] = np.logical_or.reduce(list(per_light.values()))
+        uncertain = np.asarray(aovs["shadow_uncertain"]) > 0 if "shadow_uncertain" in aovs else False
+        masks["lit"] = masks["covered"] & ~masks["shadow"] & ~uncertain
     if unoccluded_aovs is not None:
         for name, channels in (("aovs", aovs), ("unoccluded_aovs", unoccluded_aovs)):
             if not _has(channels, "diffuse", "specular"):

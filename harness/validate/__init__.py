@@ -14,7 +14,15 @@
   unreadable or wrongly sized image, NaNs, a black image, and an image that is upside down, mirrored
   left-right or both (:data:`ORIENTATIONS`): it is much closer to ours once flipped back. The failure is
   named, and located (:func:`locate`): in the highlight, at the silhouettes, on the background or across
-  the shading.
+  the shading;
+- for what real renderers do: display-referred output, clipped and quantised (:mod:`.display`: detected, or
+  given as ``output_range`` / ``bits``; the references are transformed alike, so that a correct 8-bit renderer
+  passes, and the clipped pixels are a mask of their own); shadows per light (:mod:`.shadows`: missing, where
+  the reference has none, or shifted), from the references' per-light shadow AOVs; and the shading method the
+  image was really made with (:mod:`.methods`: flat per triangle or per pixel, Gouraud and Phong in screen
+  space or perspective-correct, with the Phong or the Blinn-Phong specular term), nearest of our renders of
+  each; an image that matches another method than asked fails with that diagnosis (``require_method=False``
+  reports it only).
 
 Placeholders of ``--cmd`` (:data:`PLACEHOLDERS`): ``{scene}`` the exported ``scene.json``, ``{scene_dir}`` its
 folder, ``{out}`` the image to write, ``{shading}``, ``{width}``, ``{height}``, ``{name}`` (the scene's name),
@@ -27,8 +35,10 @@ rendered with Mitsuba once and cached by scene content (:func:`load_reference`, 
 """
 
 from harness.validate.diagnose import LOBE_FRACTION, ORIENTATIONS, locate, orientation
+from harness.validate.display import Display, display_for
 from harness.validate.judge import BASELINE_FACTOR, DEFAULT_CHECK_MASKS, Check, Verdict, default_thresholds, judge
 from harness.validate.junit import write_junit
+from harness.validate.methods import Candidate, Identification, candidates, identify
 from harness.validate.references import (
     CACHE_ENV,
     DEFAULT_CACHE,
@@ -47,8 +57,10 @@ from harness.validate.runner import (
     validate,
     write_failure_maps,
 )
+from harness.validate.shadows import ShadowFinding, shadow_aovs, shadow_findings
 
 __all__ = ["BASELINE_FACTOR", "CACHE_ENV", "DEFAULT_CACHE", "DEFAULT_CHECK_MASKS", "DEFAULT_TIMEOUT", "LOBE_FRACTION",
-           "ORIENTATIONS", "PLACEHOLDERS", "Case", "Check", "Reference", "Run", "Verdict", "cache_dir_default",
-           "cache_path", "check_command", "default_thresholds", "judge", "load_reference", "locate", "orientation",
-           "run_command", "validate", "write_failure_maps", "write_junit"]
+           "ORIENTATIONS", "PLACEHOLDERS", "Candidate", "Case", "Check", "Display", "Identification", "Reference",
+           "Run", "ShadowFinding", "Verdict", "cache_dir_default", "cache_path", "candidates", "check_command",
+           "default_thresholds", "display_for", "identify", "judge", "load_reference", "locate", "orientation",
+           "run_command", "shadow_aovs", "shadow_findings", "validate", "write_failure_maps", "write_junit"]

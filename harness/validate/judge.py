@@ -9,7 +9,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from harness.validate.diagnose import locate, orientation, rms
+from harness.validate.display import Display, display_for
+from harness.validate.methods import Identification
 from harness.validate.references import Reference
+from harness.validate.shadows import ShadowFinding
 
 #: The masks that default thresholds check: the silhouette band is left out because coverage of the
 #: pixels an edge passes within a rounding error of is decided differently by every rasterizer (GPUs
@@ -60,20 +63,33 @@ class Verdict:
     skipped: list[str] = field(default_factory=list)
     other: dict[str, tuple[float | None, float | None]] = field(default_factory=dict)
     reports: dict[str, dict] = field(default_factory=dict)
+    display: str | None = None
+    method: Identification | None = None
+    shadows: list[ShadowFinding] = field(default_factory=list)
 
     @property
     def diagnosis(self) -> str:
         parts = [p for p in (self.problem, self.location) if p]
         if not parts and self.failures:
             parts = self.failures[:1]
-        return "; ".join(parts)
+        return "; ".join(parts + [self.display] if self.display else parts)
+
+    @property
+    def identified(self) -> str | None:
+        """The candidate method the image matches (:mod:`harness.validate.methods`); None when it matches none
+        (or none was tried)."""
+        return self.method.best if self.method is not None and self.method.matches else None
 
 
-def display_rounding(image: np.ndarray) -> np.ndarray:
+def display_rounding(image: np.ndarray, display: Display | None = None) -> np.ndarray:
     """The largest error (H, W, 3) that rounding ``image`` (clipped to [0, 1]) to 8-bit sRGB can cause: half a
-    level of the encoding, in linear units at each value."""
+    level of the encoding, in linear units at each value; for a display quantised to linear levels, the larger
+    of that and half its level (its own rounding, which the reference transformed alike may round the other way
+    where the renderer's float32 value lies within rounding of a level's edge)."""
     from harness.imageio import srgb_decode, srgb_encode
 
+    if display is not None and display.bits is not None and not display.srgb:
+        return np.maximum(display_rounding(image), 0.5 * display.step)
     linear = np.clip(np.asarray(image, dtype=np.float64), 0.0, 1.0)
     encoded = srgb_encode(linear)
     half_level = 0.5 / 255.0
@@ -81,7 +97,8 @@ def display_rounding(image: np.ndarray) -> np.ndarray:
                       np.abs(srgb_decode(encoded - half_level) - linear))
 
 
-def default_thresholds(reference: Reference, ours: np.ndarray) -> list[tuple[str, str, float]]:
+def default_thresholds(reference: Reference, ours: np.ndarray,
+                       display: Display | None = None) -> list[tuple[str, str, float]]:
     """``rmse@mask <= BASELINE_FACTOR × rmse(ours) + floor`` on each non-empty :data:`DEFAULT_CHECK_MASKS`.
 
     ``floor`` is the RMS over the mask of :func:`display_rounding` of the reference: an error no 8-bit
@@ -92,14 +109,16 @@ def default_thresholds(reference: Reference, ours: np.ndarray) -> list[tuple[str
 
     masks = {k: reference.masks[k] for k in DEFAULT_CHECK_MASKS
              if k in reference.masks and reference.masks[k].any()}
-    rounding = display_rounding(reference.rgb)
+    rounding = display_rounding(reference.rgb, display)
     baseline = compare(reference.rgb, ours, metrics=["rmse"], masks=masks)
     return [("rmse", k, BASELINE_FACTOR * baseline[k]["rmse"] + rms(rounding, mask))
             for k, mask in masks.items()]
 
 
 def judge(image: np.ndarray, reference: Reference, ours: np.ndarray, *, other: Reference | None = None,
-          thresholds: Sequence[tuple[str, str, float]] | None = None, ldr: bool = False) -> Verdict:
+          thresholds: Sequence[tuple[str, str, float]] | None = None, ldr: bool = False,
+          display: Display | None = None, scene=None, shading: str | None = None,
+          require_method: bool = True) -> Verdict:
     """Judge a test image against ``reference`` (thresholds) and ``other`` (reported only).
 
     Parameters
@@ -117,7 +136,18 @@ def judge(image: np.ndarray, reference: Reference, ours: np.ndarray, *, other: R
         ``(metric, mask, limit)`` as from :func:`harness.metrics.thresholds.parse_thresholds`; default
         :func:`default_thresholds`. A threshold on a mask this scene does not have (or has empty) is skipped.
     ldr
-        The image came from an 8-bit file (PNG): compare it with the references and ours clipped to [0, 1].
+        The image came from an 8-bit sRGB file (PNG): compare it with the references and ours clipped to [0, 1]
+        and quantised alike.
+    display
+        How the image was written (:class:`harness.validate.display.Display`: a range, a bit depth); default
+        detected from the image (:func:`harness.validate.display.display_for`). The references and ours are
+        transformed alike, and the reference's pixels outside the range form the mask ``clipped``.
+    scene, shading
+        The scene and the shading mode asked for: with both, the image's shading method is identified
+        (:func:`harness.validate.methods.identify`) and, where the reference has shadow AOVs, its shadows
+        checked (:func:`harness.validate.shadows.shadow_findings`).
+    require_method
+        A case whose image matches another method than ``shading`` fails (False: it is reported only).
     """
     from harness.metrics import compare
     from harness.metrics.thresholds import check_thresholds
@@ -133,16 +163,21 @@ def judge(image: np.ndarray, reference: Reference, ours: np.ndarray, *, other: R
     bad = int(np.count_nonzero(~np.isfinite(image).all(axis=-1)))
     if bad:
         return Verdict(False, f"{bad} pixels are NaN or infinite")
+    covered = reference.masks.get("covered", np.ones((height, width), dtype=bool))
+    if display is None:
+        display = display_for(image, ours, covered, png=ldr)
     refs = [r for r in (reference, other) if r is not None]
-    if ldr:
-        ours = np.clip(ours, 0.0, 1.0)
-        refs = [Reference(np.clip(r.rgb, 0.0, 1.0), r.aovs, r.path, r.geometry, r._masks) for r in refs]
+    clipped = display.clipped(reference.rgb)
+    note = display.describe(reference.rgb)
+    if not display.linear:
+        ours = display.apply(ours)
+        refs = [_displayed(r, display) for r in refs]
         reference = refs[0]
-    thresholds = list(thresholds) if thresholds is not None else default_thresholds(reference, ours)
+    thresholds = list(thresholds) if thresholds is not None else default_thresholds(reference, ours, display)
     present = {"all", *(k for k, mask in reference.masks.items() if mask.any())}
     usable = [t for t in thresholds if t[1] in present]
     metrics = list(dict.fromkeys(["rmse", *(t[0] for t in usable)]))
-    verdict = Verdict(True, skipped=[f"{m}@{k}" for m, k, _ in thresholds if k not in present])
+    verdict = Verdict(True, skipped=[f"{m}@{k}" for m, k, _ in thresholds if k not in present], display=note)
     for ref in refs:
         masks = {k: v for k, v in ref.masks.items() if v.any()}
         for name, candidate in ((ref.geometry, image), (f"ours_{ref.geometry}", ours)):
@@ -155,12 +190,45 @@ def judge(image: np.ndarray, reference: Reference, ours: np.ndarray, *, other: R
         test_other, ours_other = (verdict.reports[g] for g in (ref.geometry, f"ours_{ref.geometry}"))
         for m, k, _ in usable:
             verdict.other[f"{m}@{k}"] = (test_other.get(k, {}).get(m), ours_other.get(k, {}).get(m))
-    floor = rms(display_rounding(reference.rgb))
+    floor = rms(display_rounding(reference.rgb, display))
     if not image.any() and reference.rgb.any():
         verdict.problem = "the image is black"
     else:
         verdict.problem = orientation(image, ours, floor)
+    if verdict.problem is None and scene is not None and shading is not None:
+        _shading_checks(verdict, image, reference, ours, scene, shading, display, floor, clipped, require_method)
     verdict.passed = not verdict.failures and verdict.problem is None
     if not verdict.passed and verdict.problem is None:
         verdict.location = locate(image, ours, reference, floor)
     return verdict
+
+
+def _displayed(reference: Reference, display: Display) -> Reference:
+    """``reference`` as ``display`` shows it, with the mask ``clipped`` of its pixels outside the range."""
+    masks = dict(reference.masks)
+    masks["clipped"] = display.clipped(reference.rgb)
+    return Reference(display.apply(reference.rgb), reference.aovs, reference.path, reference.geometry, masks)
+
+
+def _shading_checks(verdict: Verdict, image, reference: Reference, ours, scene, shading: str, display: Display,
+                    floor: float, clipped, require_method: bool) -> None:
+    """Shadows per light, then the shading method: the first problem found becomes the verdict's."""
+    from harness.validate.methods import Candidate, identify, scene_model
+    from harness.validate.shadows import shadow_findings, shadow_lights
+
+    transform = None if display.linear else display.apply
+    if shadow_lights(reference.aovs):
+        verdict.shadows = shadow_findings(image, reference.aovs, scene, shading, ours, transform)
+        verdict.problem = next((f.problem for f in verdict.shadows if f.problem), None)
+    # The method is judged where shading decides: inside the objects, off the clipped pixels.
+    mask = reference.masks.get("interior", reference.masks.get("covered"))
+    if mask is None:
+        return
+    mask = mask & ~clipped
+    if mask.any():
+        floor = rms(display_rounding(reference.rgb, display), mask)
+    own = Candidate(shading, "centroid" if shading == "flat" else "screen", scene_model(scene))
+    # ``ours`` is that candidate already (transformed: the display's clip and quantisation are idempotent).
+    verdict.method = identify(image, scene, shading, mask, transform=transform, floor=floor, renders={own: ours})
+    if verdict.method.contradicts and require_method and verdict.problem is None:
+        verdict.problem = verdict.method.sentence

@@ -21,6 +21,12 @@ def write_junit(path: str | Path, cases: Sequence[Case], command: str) -> None:
     for case in cases:
         element = ET.SubElement(suite, "testcase", classname=f"validate.{case.scene}", name=case.shading,
                                 time=f"{case.seconds:.3f}")
+        if case.verdict is not None and case.verdict.method is not None:
+            properties = ET.SubElement(element, "properties")
+            ET.SubElement(properties, "property", name="identified_method", value=case.verdict.identified or "none")
+            ET.SubElement(properties, "property", name="nearest_method", value=case.verdict.method.best)
+            if case.verdict.display:
+                ET.SubElement(properties, "property", name="display", value=case.verdict.display)
         details = dumps(case.to_json(), indent=1)
         if not case.passed:
             failure = ET.SubElement(element, "failure", message=case.diagnosis, type="ValidationFailure")

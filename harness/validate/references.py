@@ -27,7 +27,11 @@ CACHE_ENV = "HARNESS_CACHE"
 
 @dataclass
 class Reference:
-    """A reference image: linear RGB (H, W, 3) float64, its AOV channels, the file it lives in."""
+    """A reference image: linear RGB (H, W, 3) float64, its AOV channels, the file it lives in.
+
+    References loaded by :func:`load_reference` carry per-light shadow AOVs ``shadow.<k>`` and
+    ``shadow_uncertain`` (:func:`harness.validate.shadows.shadow_aovs`) where the scene has lights with shadows.
+    """
 
     rgb: np.ndarray
     aovs: dict[str, np.ndarray]
@@ -88,12 +92,12 @@ def load_reference(scene, geometry: str = "mesh", *, cache_dir: str | Path | Non
     if refs_dir is not None:
         path = _reference_set_item(scene, geometry, Path(refs_dir))
         rgb, aovs = read_image(path)
-        return Reference(rgb, aovs, path, geometry)
+        return _with_shadows(scene, Reference(rgb, aovs, path, geometry))
     path = cache_path(scene, geometry, cache_dir)
     if path.is_file() and not regenerate:
         try:
             rgb, aovs = read_image(path)
-            return Reference(rgb, aovs, path, geometry)
+            return _with_shadows(scene, Reference(rgb, aovs, path, geometry))
         except UserError:  # a damaged cache entry is rendered again
             pass
     from harness.imageio import write_exr_image
@@ -104,7 +108,14 @@ def load_reference(scene, geometry: str = "mesh", *, cache_dir: str | Path | Non
     write_exr_image(path, result.rgb, result.aovs, metadata={"scene_hash": scene.content_hash(),
                                                              "geometry": geometry, "variant": result.variant})
     rgb, aovs = read_image(path)  # exactly what a later cached read gives
-    return Reference(rgb, aovs, path, geometry)
+    return _with_shadows(scene, Reference(rgb, aovs, path, geometry))
+
+
+def _with_shadows(scene, reference: Reference) -> Reference:
+    from harness.validate.shadows import shadow_aovs
+
+    reference.aovs.update(shadow_aovs(scene, reference.aovs, reference.geometry))
+    return reference
 
 
 def _reference_set_item(scene, geometry: str, refs_dir: Path) -> Path:

@@ -17,6 +17,7 @@ import numpy as np
 
 from harness.errors import ParameterError, UserError
 from harness.paths import safe_name
+from harness.validate.display import Display
 from harness.validate.judge import Verdict, judge
 from harness.validate.references import Reference, load_reference
 from harness.vocabulary import GEOMETRIES, SHADINGS
@@ -155,6 +156,8 @@ class Case:
                "files": self.files, "references": self.references, "argv": self.argv}
         if self.verdict is not None:
             v = self.verdict
+            out.update(display=v.display, method=v.method.to_json() if v.method else None,
+                       identified=v.identified, shadows=[f.to_json() for f in v.shadows])
             out.update(problem=v.problem, location=v.location, failures=v.failures, skipped=v.skipped,
                        checks=[{"check": c.key, "value": c.value, "ours": c.ours, "limit": c.limit}
                                for c in v.checks],
@@ -182,7 +185,8 @@ def validate(command: str, scenes: Sequence, *, shadings: Sequence[str] = SHADIN
              thresholds: Sequence[tuple[str, str, float]] | None = None, against: str = "mesh",
              timeout: float = DEFAULT_TIMEOUT, refs_dir: str | Path | None = None,
              cache_dir: str | Path | None = None, size: tuple[int, int] | None = None,
-             output_format: str = "exr", progress=None) -> list[Case]:
+             output_format: str = "exr", output_range: tuple[float, float] | None = None,
+             bits: int | None = None, require_method: bool = True, progress=None) -> list[Case]:
     """Run ``command`` for every scene and shading mode and judge each image (module docstring).
 
     Parameters
@@ -208,6 +212,13 @@ def validate(command: str, scenes: Sequence, *, shadings: Sequence[str] = SHADIN
         (width, height) overriding every scene's resolution.
     output_format : {"exr", "png", "npy"}
         The extension of ``{out}``.
+    output_range, bits
+        The renderer writes display-referred values: clipped to ``output_range`` (low, high) and/or quantised to
+        ``bits`` linear bits; the references are transformed alike. Default: detected per image
+        (:mod:`harness.validate.display`).
+    require_method
+        Fail a case whose image matches another shading method than asked (:mod:`harness.validate.methods`);
+        False reports it only.
     progress
         ``progress(case)`` after each case.
 
@@ -230,6 +241,7 @@ def validate(command: str, scenes: Sequence, *, shadings: Sequence[str] = SHADIN
         raise ParameterError("output_format", f"choose from {', '.join(OUTPUT_FORMATS)}, got {output_format!r}")
     if not timeout > 0:
         raise ParameterError("timeout", f"must be a positive number of seconds, got {timeout}")
+    display = _display(output_range, bits)
     loaded = [with_size(resolve_scene(s), size) for s in scenes]
     names = [scene.name for scene in loaded]
     duplicate = next((n for n in names if names.count(n) > 1), None)
@@ -245,7 +257,7 @@ def validate(command: str, scenes: Sequence, *, shadings: Sequence[str] = SHADIN
         for shading in shadings:
             ours = render(scene, shading=shading).rgb.astype(np.float64)
             case = _run_case(argv, scene, scene_json, shading, out, refs, against, ours, thresholds, timeout,
-                             output_format)
+                             output_format, display, require_method)
             cases.append(case)
             if progress:
                 progress(case)
@@ -255,8 +267,24 @@ def validate(command: str, scenes: Sequence, *, shadings: Sequence[str] = SHADIN
     return cases
 
 
+def _display(output_range, bits) -> Display | None:
+    """The display asked for (None: detect it per image)."""
+    if output_range is not None:
+        low, high = (float(x) for x in output_range)
+        if not (np.isfinite(low) and np.isfinite(high) and low < high):
+            raise ParameterError("output_range", f"must be two finite numbers LO < HI, got {low:g},{high:g}")
+    if bits is not None and not (isinstance(bits, int) and 1 <= bits <= 32):
+        raise ParameterError("bits", f"must be an integer from 1 to 32, got {bits!r}")
+    if output_range is None and bits is None:
+        return None
+    if bits is not None and output_range is None:
+        output_range = (0.0, 1.0)  # b linear bits hold [0, 1]
+    return Display(float(output_range[0]), float(output_range[1]), bits, source="given")
+
+
 def _run_case(argv, scene, scene_json: Path, shading: str, out: Path, refs: dict[str, Reference],
-              against: str, ours: np.ndarray, thresholds, timeout: float, output_format: str) -> Case:
+              against: str, ours: np.ndarray, thresholds, timeout: float, output_format: str,
+              display: Display | None = None, require_method: bool = True) -> Case:
     case_dir = out / "cases" / f"{safe_name(scene.name)}-{shading}"
     case_dir.mkdir(parents=True, exist_ok=True)
     target = case_dir / f"render.{output_format}"
@@ -283,8 +311,9 @@ def _run_case(argv, scene, scene_json: Path, shading: str, out: Path, refs: dict
     if problem:
         return failed(problem, output=found, stderr_tail=run.stderr_tail())
     other = "analytic" if against == "mesh" else "mesh"
-    verdict = judge(image, refs[against], ours, other=refs[other], thresholds=thresholds,
-                    ldr=found.suffix.lower() == ".png")
+    png = found.suffix.lower() == ".png"
+    verdict = judge(image, refs[against], ours, other=refs[other], thresholds=thresholds, ldr=png,
+                    display=None if png else display, scene=scene, shading=shading, require_method=require_method)
     case = Case(scene.name, shading, verdict.passed, verdict.diagnosis, run.seconds, case_dir, run.argv,
                 output=found, verdict=verdict, references={g: str(r.path) for g, r in refs.items()})
     if not verdict.passed and verdict.reports:

@@ -53,6 +53,12 @@ def test_failure_message_has_the_table_the_diagnosis_and_the_maps(harness_settin
     assert (maps / "test_vs_mesh_abs_error.png").is_file() and (maps / "reference_mesh.png").is_file()
 
 
+def test_a_phong_image_claimed_as_gouraud_is_named_per_pixel_lighting(harness_settings, example_phong):
+    """As ``harness validate``: the image's method is identified, and a mismatch is the diagnosis."""
+    with pytest.raises(AssertionError, match="this renderer lights per pixel in its Gouraud mode"):
+        testing.assert_image_matches(example_phong, scene="specular_sphere", shading="gouraud", size=SIZE)
+
+
 def test_keyword_thresholds_name_metric_and_mask(harness_settings, example_phong):
     with pytest.raises(AssertionError, match=r"rmse@interior = .* is above the threshold 1e-12"):
         testing.assert_image_matches(example_phong, scene="specular_sphere", shading="phong", size=SIZE,

@@ -27,3 +27,4 @@ def run_validate(out: Path, cache: Path, cmd: str, *args: str, scenes=("specular
                    "--out", str(out), *args])
     results = out / "validate.json"
     return status, (json.loads(results.read_text()) if status in (0, 1) else None)
+MODERNGL_RENDERER = f"{{python}} {EXAMPLES / 'moderngl_renderer.py'} {{scene}} {{out}} --shading {{shading}}"

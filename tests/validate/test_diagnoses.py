@@ -1,0 +1,140 @@
+"""The diagnoses of ``harness validate`` on images made to order: display-referred output, shadows as a region,
+the shading method. No renderer subprocess: the images are our rasterizer's, transformed or re-shaded."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from harness.metrics import standard_masks
+from harness.raster import render
+from harness.scene.catalog import resolve_scene, with_size
+from harness.validate.display import Display, display_for
+from harness.validate.methods import Candidate, candidates, identify, render_candidate, scene_model
+from harness.validate.shadows import shadow_aovs, shadow_findings
+
+SIZE = (48, 36)
+
+
+def small(name: str):
+    return with_size(resolve_scene(name), SIZE)
+
+
+@pytest.fixture(scope="module")
+def sphere():
+    scene = small("specular_sphere")
+    result = render(scene, shading="phong")
+    return scene, result.rgb.astype(np.float64), result.aovs["object_id"] > 0
+
+
+def test_8bit_clipped_copy_is_detected_as_clipped_at_1_and_8bit_quantised(sphere):
+    _, ours, covered = sphere
+    assert ours.max() > 1.2  # the highlight exceeds what an 8-bit framebuffer holds
+    image = np.round(np.clip(ours, 0.0, 1.0) * 255) / 255
+    display = display_for(image.astype(np.float32), ours, covered)
+    assert (display.low, display.high, display.bits, display.srgb) == (0.0, 1.0, 8, False)
+    clipped = int((ours > 1).any(axis=-1).sum())
+    assert display.describe(ours) == (f"display-referred output: clipped at 1 in {clipped} pixels where the reference "
+                                      f"reaches {ours.max():.3g}; 8-bit quantised")
+    np.testing.assert_array_equal(display.apply(ours), image)
+
+
+def test_clipped_float_output_is_a_ceiling_without_quantisation(sphere):
+    _, ours, covered = sphere
+    display = display_for(np.clip(ours, 0.0, 1.0), ours, covered)
+    assert (display.low, display.high, display.bits) == (None, 1.0, None)
+
+
+@pytest.mark.parametrize("bits", [10, 16])
+def test_deeper_quantisation_is_found_at_its_own_bit_depth(sphere, bits):
+    _, ours, covered = sphere
+    levels = 2**bits - 1
+    image = np.round(np.clip(ours, 0.0, 1.0) * levels) / levels
+    assert display_for(image, ours, covered).bits == bits
+
+
+def test_scene_referred_float_output_is_left_alone(sphere):
+    _, ours, covered = sphere
+    display = display_for(ours.astype(np.float32), ours, covered)
+    assert display.linear and display.describe(ours) is None
+
+
+def test_the_brightest_flat_face_is_not_a_ceiling():
+    """Flat shading's brightest face is a plateau below the reference's peak; ours has the same plateau."""
+    scene = small("specular_sphere")
+    flat = render(scene, shading="flat").rgb.astype(np.float64)
+    assert display_for(flat, flat, render(scene, shading="flat").aovs["object_id"] > 0).linear
+
+
+def test_display_transform_is_idempotent(sphere):
+    _, ours, _ = sphere
+    for display in (Display(0.0, 1.0, 8), Display(0.0, 1.0, 8, srgb=True), Display(None, 0.5)):
+        once = display.apply(ours)
+        np.testing.assert_array_equal(display.apply(once), once)
+
+
+@pytest.fixture(scope="module")
+def shadowed():
+    """The directional scene: its floor in the sphere's shadow; our Phong render and its geometry AOVs."""
+    scene = small("directional_scene")
+    result = render(scene, shading="phong")
+    aovs = {k: result.aovs[k] for k in ("object_id",)}
+    for name in ("position", "normal"):
+        for axis, c in enumerate("XYZ"):
+            aovs[f"{name}.{c}"] = result.aovs[name][..., axis]
+    aovs.update(shadow_aovs(scene, aovs, "mesh"))
+    return scene, result.rgb.astype(np.float64), aovs
+
+
+def test_shadow_aov_marks_the_pixels_whose_light_is_blocked(shadowed):
+    scene, ours, aovs = shadowed
+    unblocked = render(dataclasses.replace(scene, lights=tuple(dataclasses.replace(light, shadows=False)
+                                                                for light in scene.lights)), shading="phong")
+    masks = standard_masks(aovs)
+    shadow, lit = masks["shadow"], masks["lit"]
+    assert shadow.sum() > 20 and not (shadow & lit).any()
+    gain = np.abs(unblocked.rgb.astype(np.float64) - ours).max(axis=-1)
+    assert (gain[shadow] > 0).all()  # in the shadow the light adds something once unblocked
+    assert (gain[lit] == 0).all()  # where the reference is lit, shadow rays changed nothing
+
+
+def test_an_image_without_shadows_is_named_shadows_missing(shadowed):
+    scene, ours, aovs = shadowed
+    unshadowed = dataclasses.replace(scene, lights=tuple(dataclasses.replace(light, shadows=False)
+                                                          for light in scene.lights))
+    image = render(unshadowed, shading="phong").rgb
+    (finding,) = shadow_findings(image, aovs, scene, "phong", ours)
+    assert finding.problem.startswith("shadows missing (light 0, directional)")
+    (correct,) = shadow_findings(ours, aovs, scene, "phong", ours)
+    assert correct.problem is None and correct.shadowed_in_region == correct.region > 20
+
+
+def test_an_image_with_a_shifted_shadow_is_named_boundary_shifted(shadowed):
+    scene, ours, aovs = shadowed
+    moved = np.roll(ours, 2, axis=1)  # the shadow (and the floor's shading) two pixels to the right
+    (finding,) = shadow_findings(moved, aovs, scene, "phong", ours)
+    assert finding.problem is not None and finding.problem.startswith("shadow"), finding
+
+
+@pytest.mark.parametrize("candidate", candidates(small("specular_sphere")), ids=lambda c: c.name("phong"))
+def test_each_candidate_methods_own_image_is_identified_as_that_method(candidate):
+    scene = small("specular_sphere")
+    interior = standard_masks({"object_id": render(scene).aovs["object_id"]})["interior"]
+    image = render_candidate(scene, candidate)
+    found = identify(image, scene, candidate.shading, interior)
+    assert found.distances[candidate.name("phong")] == 0.0
+    if candidate.model == scene_model(scene):
+        assert found.best == candidate.name("phong") and not found.contradicts
+    else:  # the same method with Blinn-Phong's term: found, and it contradicts the scene's Phong
+        assert found.best == candidate.name("phong") and found.contradicts
+
+
+def test_gouraud_asked_phong_given_is_named_per_pixel_lighting():
+    scene = small("specular_sphere")
+    interior = standard_masks({"object_id": render(scene).aovs["object_id"]})["interior"]
+    image = render_candidate(scene, Candidate("phong", "perspective", "phong"))
+    found = identify(image, scene, "gouraud", interior)
+    assert found.contradicts and found.best == "phong, perspective"
+    assert found.sentence.endswith("this renderer lights per pixel in its Gouraud mode")
