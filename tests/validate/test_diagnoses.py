@@ -7,6 +7,7 @@ import dataclasses
 
 import numpy as np
 import pytest
+from scipy import ndimage
 
 from harness.metrics import standard_masks
 from harness.raster import render
@@ -109,6 +110,22 @@ def test_an_image_without_shadows_is_named_shadows_missing(shadowed):
     assert finding.problem.startswith("shadows missing (light 0, directional)")
     (correct,) = shadow_findings(ours, aovs, scene, "phong", ours)
     assert correct.problem is None and correct.shadowed_in_region == correct.region > 20
+
+
+def test_an_image_shadowed_where_the_light_reaches_is_named_shadows_where_the_reference_has_none(shadowed):
+    """A dark patch far from the real shadow: the light removed there, as an occluder that is not in the scene
+    would do."""
+    scene, ours, aovs = shadowed
+    unlit = render(dataclasses.replace(scene, lights=()), shading="phong").rgb.astype(np.float64)
+    masks = standard_masks(aovs)
+    far = masks["lit"] & ~ndimage.binary_dilation(masks["shadow"], iterations=6)
+    rows, cols = np.nonzero(far)
+    patch = np.zeros_like(far)
+    patch[rows[:masks["shadow"].sum()], cols[:masks["shadow"].sum()]] = True  # as large as the real shadow
+    image = np.where(patch[..., None], unlit, ours)
+    (finding,) = shadow_findings(image, aovs, scene, "phong", ours)
+    assert finding.problem is not None
+    assert finding.problem.startswith("shadows where the reference has none (light 0, directional)"), finding
 
 
 def test_an_image_with_a_shifted_shadow_is_named_boundary_shifted(shadowed):
