@@ -154,6 +154,11 @@ def is_mask_name(name: str) -> bool:
     return re.fullmatch(r"object_[1-9][0-9]*|shadow_(0|[1-9][0-9]*)", name) is not None
 
 
+def shadow_lights(aovs: Mapping[str, np.ndarray]) -> list[int]:
+    """The lights k that have a per-light shadow AOV ``shadow.<k>``, in order."""
+    return sorted(int(name[len("shadow."):]) for name in aovs if re.fullmatch(r"shadow\.[0-9]+", name))
+
+
 def standard_masks(
     aovs: Mapping[str, np.ndarray], *, unoccluded_aovs: Mapping[str, np.ndarray] | None = None
 ) -> dict[str, np.ndarray]:
@@ -196,7 +201,7 @@ def standard_masks(
             masks[f"object_{identifier}"] = ids == identifier
     if _has(aovs, "ambient", "diffuse", "specular"):
         masks["highlight"] = highlight(aov(aovs, "specular"), aov(aovs, "diffuse"), aov(aovs, "ambient"))
-    lights = sorted(int(k[len("shadow."):]) for k in aovs if re.fullmatch(r"shadow\.[0-9]+", k))
+    lights = shadow_lights(aovs)
     if lights and "object_id" in aovs:
         # Per-light shadow AOVs (1: light k blocked); pixels whose shadow a float32 renderer may decide either
         # way (``shadow_uncertain``) are neither in a shadow nor lit.

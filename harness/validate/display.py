@@ -59,15 +59,8 @@ class Display:
 
     @property
     def step(self) -> float:
-        """One quantisation level in output units (0 when not quantised; sRGB: the largest linear step)."""
-        if self.bits is None:
-            return 0.0
-        levels = 2**self.bits - 1
-        if not self.srgb:
-            return 1.0 / levels
-        from harness.imageio import srgb_decode
-
-        return float(srgb_decode(np.array(1.0)) - srgb_decode(np.array(1.0 - 1.0 / levels)))
+        """One quantisation level in encoded units, 1/(2ᵇ − 1) (0 when not quantised)."""
+        return 0.0 if self.bits is None else 1.0 / (2**self.bits - 1)
 
     def apply(self, rgb: np.ndarray) -> np.ndarray:
         """``rgb`` as this display would have written it: clipped, then quantised."""
@@ -151,16 +144,31 @@ def detect_ceiling(image: np.ndarray, expected: np.ndarray, covered: np.ndarray)
     return 1.0 if abs(top - 1.0) <= 1e-6 else top
 
 
-def display_for(image: np.ndarray, expected: np.ndarray, covered: np.ndarray, *,
-                output_range: tuple[float, float] | None = None, bits: int | None = None,
-                png: bool = False) -> Display:
-    """The :class:`Display` to judge ``image`` with: PNG's, the one asked for, or the one detected (against
-    ``expected``, our rasterizer's image of the same method, on the ``covered`` pixels)."""
+def given_display(output_range: tuple[float, float] | None = None, bits: int | None = None) -> Display | None:
+    """The :class:`Display` a caller states (``--output-range``, ``--bits``), or None to detect it per image.
+
+    b linear bits alone hold [0, 1]. Raises :class:`harness.errors.ParameterError` for a range that is not
+    LO < HI (finite) or a bit depth outside 1 … 32.
+    """
+    from harness.errors import ParameterError
+
+    if output_range is not None:
+        low, high = (float(x) for x in output_range)
+        if not (np.isfinite(low) and np.isfinite(high) and low < high):
+            raise ParameterError("output_range", f"must be two finite numbers LO < HI, got {low:g},{high:g}")
+    if bits is not None and not (isinstance(bits, int) and 1 <= bits <= 32):
+        raise ParameterError("bits", f"must be an integer from 1 to 32, got {bits!r}")
+    if output_range is None and bits is None:
+        return None
+    low, high = output_range if output_range is not None else (0.0, 1.0)
+    return Display(float(low), float(high), bits, source="given")
+
+
+def display_for(image: np.ndarray, expected: np.ndarray, covered: np.ndarray, *, png: bool = False) -> Display:
+    """The :class:`Display` to judge ``image`` with: PNG's, or the one detected (against ``expected``, our
+    rasterizer's image of the same method, on the ``covered`` pixels)."""
     if png:
         return Display(0.0, 1.0, 8, srgb=True, source="png")
-    if output_range is not None or bits is not None:
-        low, high = output_range if output_range is not None else (None, None)
-        return Display(low, high, bits, source="given")
     found_bits = detect_quantisation(image)
     if found_bits is not None:  # the grid k/(2ᵇ − 1) holds [0, 1] only
         return Display(0.0, 1.0, found_bits)

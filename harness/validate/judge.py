@@ -118,7 +118,7 @@ def default_thresholds(reference: Reference, ours: np.ndarray,
 def judge(image: np.ndarray, reference: Reference, ours: np.ndarray, *, other: Reference | None = None,
           thresholds: Sequence[tuple[str, str, float]] | None = None, ldr: bool = False,
           display: Display | None = None, scene=None, shading: str | None = None,
-          require_method: bool = True) -> Verdict:
+          require_method: bool = True, candidate_renders: dict | None = None) -> Verdict:
     """Judge a test image against ``reference`` (thresholds) and ``other`` (reported only).
 
     Parameters
@@ -148,6 +148,9 @@ def judge(image: np.ndarray, reference: Reference, ours: np.ndarray, *, other: R
         checked (:func:`harness.validate.shadows.shadow_findings`).
     require_method
         A case whose image matches another method than ``shading`` fails (False: it is reported only).
+    candidate_renders
+        Our images of the scene per candidate method (:func:`harness.validate.methods.identify`'s ``renders``),
+        read and filled here: one dict per scene saves rendering the candidates again for each shading mode.
     """
     from harness.metrics import compare
     from harness.metrics.thresholds import check_thresholds
@@ -167,8 +170,8 @@ def judge(image: np.ndarray, reference: Reference, ours: np.ndarray, *, other: R
     if display is None:
         display = display_for(image, ours, covered, png=ldr)
     refs = [r for r in (reference, other) if r is not None]
-    clipped = display.clipped(reference.rgb)
     note = display.describe(reference.rgb)
+    scene_referred_ours = ours
     if not display.linear:
         ours = display.apply(ours)
         refs = [_displayed(r, display) for r in refs]
@@ -196,7 +199,9 @@ def judge(image: np.ndarray, reference: Reference, ours: np.ndarray, *, other: R
     else:
         verdict.problem = orientation(image, ours, floor)
     if verdict.problem is None and scene is not None and shading is not None:
-        _shading_checks(verdict, image, reference, ours, scene, shading, display, floor, clipped, require_method)
+        renders = candidate_renders if candidate_renders is not None else {}
+        _shading_checks(verdict, image, reference, ours, scene, shading, display, require_method, renders,
+                        scene_referred_ours)
     verdict.passed = not verdict.failures and verdict.problem is None
     if not verdict.passed and verdict.problem is None:
         verdict.location = locate(image, ours, reference, floor)
@@ -211,10 +216,12 @@ def _displayed(reference: Reference, display: Display) -> Reference:
 
 
 def _shading_checks(verdict: Verdict, image, reference: Reference, ours, scene, shading: str, display: Display,
-                    floor: float, clipped, require_method: bool) -> None:
-    """Shadows per light, then the shading method: the first problem found becomes the verdict's."""
+                    require_method: bool, renders: dict, scene_referred_ours) -> None:
+    """Shadows per light, then the shading method: the first problem found becomes the verdict's. ``reference``
+    and ``ours`` are as the display shows them; ``renders`` caches the candidates' scene-referred images."""
+    from harness.metrics.masks import shadow_lights
     from harness.validate.methods import Candidate, identify, scene_model
-    from harness.validate.shadows import shadow_findings, shadow_lights
+    from harness.validate.shadows import shadow_findings
 
     transform = None if display.linear else display.apply
     if shadow_lights(reference.aovs):
@@ -224,11 +231,12 @@ def _shading_checks(verdict: Verdict, image, reference: Reference, ours, scene, 
     mask = reference.masks.get("interior", reference.masks.get("covered"))
     if mask is None:
         return
-    mask = mask & ~clipped
-    if mask.any():
-        floor = rms(display_rounding(reference.rgb, display), mask)
-    own = Candidate(shading, "centroid" if shading == "flat" else "screen", scene_model(scene))
-    # ``ours`` is that candidate already (transformed: the display's clip and quantisation are idempotent).
-    verdict.method = identify(image, scene, shading, mask, transform=transform, floor=floor, renders={own: ours})
+    if "clipped" in reference.masks:
+        mask = mask & ~reference.masks["clipped"]
+    floor = rms(display_rounding(reference.rgb, display), mask) if mask.any() else 0.0
+    # Our image of the asked mode is that candidate already.
+    renders.setdefault(Candidate(shading, "centroid" if shading == "flat" else "screen", scene_model(scene)),
+                       scene_referred_ours)
+    verdict.method = identify(image, scene, shading, mask, transform=transform, floor=floor, renders=renders)
     if verdict.method.contradicts and require_method and verdict.problem is None:
         verdict.problem = verdict.method.sentence

@@ -164,7 +164,7 @@ def identify(image: np.ndarray, scene: m.Scene, shading: str, mask: np.ndarray, 
 
     ``transform`` maps our renders to the image's display (clip, quantise); ``floor`` is the display's rounding
     (RMS over ``mask``): what a match may differ by, and a gain below which nothing contradicts; ``renders``
-    reuses candidate images already made.
+    caches our scene-referred candidate images of this scene: read, and filled with those rendered here.
     """
     if shading not in SHADINGS:
         raise ValueError(f"shading: must be one of {SHADINGS}, got {shading!r}")
@@ -172,9 +172,11 @@ def identify(image: np.ndarray, scene: m.Scene, shading: str, mask: np.ndarray, 
     image = np.asarray(image, dtype=np.float64)
     distances: dict[str, float] = {}
     asked_names = []
+    renders = {} if renders is None else renders
     for candidate in candidates(scene):
-        rgb = renders[candidate] if renders is not None and candidate in renders else render_candidate(scene,
-                                                                                                       candidate)
+        if candidate not in renders:
+            renders[candidate] = render_candidate(scene, candidate)
+        rgb = renders[candidate]
         if transform is not None:
             rgb = transform(rgb)
         name = candidate.name(own)

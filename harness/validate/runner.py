@@ -17,7 +17,7 @@ import numpy as np
 
 from harness.errors import ParameterError, UserError
 from harness.paths import safe_name
-from harness.validate.display import Display
+from harness.validate.display import Display, given_display
 from harness.validate.judge import Verdict, judge
 from harness.validate.references import Reference, load_reference
 from harness.vocabulary import GEOMETRIES, SHADINGS
@@ -241,7 +241,7 @@ def validate(command: str, scenes: Sequence, *, shadings: Sequence[str] = SHADIN
         raise ParameterError("output_format", f"choose from {', '.join(OUTPUT_FORMATS)}, got {output_format!r}")
     if not timeout > 0:
         raise ParameterError("timeout", f"must be a positive number of seconds, got {timeout}")
-    display = _display(output_range, bits)
+    display = given_display(output_range, bits)
     loaded = [with_size(resolve_scene(s), size) for s in scenes]
     names = [scene.name for scene in loaded]
     duplicate = next((n for n in names if names.count(n) > 1), None)
@@ -254,10 +254,11 @@ def validate(command: str, scenes: Sequence, *, shadings: Sequence[str] = SHADIN
     cases: list[Case] = []
     for scene, refs in zip(loaded, references, strict=True):
         scene_json = export_scene(scene, out / "scenes" / safe_name(scene.name))
+        candidate_renders: dict = {}  # our image of each candidate method, for every shading mode of the scene
         for shading in shadings:
             ours = render(scene, shading=shading).rgb.astype(np.float64)
             case = _run_case(argv, scene, scene_json, shading, out, refs, against, ours, thresholds, timeout,
-                             output_format, display, require_method)
+                             output_format, display, require_method, candidate_renders)
             cases.append(case)
             if progress:
                 progress(case)
@@ -267,24 +268,10 @@ def validate(command: str, scenes: Sequence, *, shadings: Sequence[str] = SHADIN
     return cases
 
 
-def _display(output_range, bits) -> Display | None:
-    """The display asked for (None: detect it per image)."""
-    if output_range is not None:
-        low, high = (float(x) for x in output_range)
-        if not (np.isfinite(low) and np.isfinite(high) and low < high):
-            raise ParameterError("output_range", f"must be two finite numbers LO < HI, got {low:g},{high:g}")
-    if bits is not None and not (isinstance(bits, int) and 1 <= bits <= 32):
-        raise ParameterError("bits", f"must be an integer from 1 to 32, got {bits!r}")
-    if output_range is None and bits is None:
-        return None
-    if bits is not None and output_range is None:
-        output_range = (0.0, 1.0)  # b linear bits hold [0, 1]
-    return Display(float(output_range[0]), float(output_range[1]), bits, source="given")
-
-
 def _run_case(argv, scene, scene_json: Path, shading: str, out: Path, refs: dict[str, Reference],
               against: str, ours: np.ndarray, thresholds, timeout: float, output_format: str,
-              display: Display | None = None, require_method: bool = True) -> Case:
+              display: Display | None = None, require_method: bool = True,
+              candidate_renders: dict | None = None) -> Case:
     case_dir = out / "cases" / f"{safe_name(scene.name)}-{shading}"
     case_dir.mkdir(parents=True, exist_ok=True)
     target = case_dir / f"render.{output_format}"
@@ -313,7 +300,8 @@ def _run_case(argv, scene, scene_json: Path, shading: str, out: Path, refs: dict
     other = "analytic" if against == "mesh" else "mesh"
     png = found.suffix.lower() == ".png"
     verdict = judge(image, refs[against], ours, other=refs[other], thresholds=thresholds, ldr=png,
-                    display=None if png else display, scene=scene, shading=shading, require_method=require_method)
+                    display=None if png else display, scene=scene, shading=shading, require_method=require_method,
+                    candidate_renders=candidate_renders)
     case = Case(scene.name, shading, verdict.passed, verdict.diagnosis, run.seconds, case_dir, run.argv,
                 output=found, verdict=verdict, references={g: str(r.path) for g, r in refs.items()})
     if not verdict.passed and verdict.reports:

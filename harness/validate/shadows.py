@@ -63,11 +63,6 @@ def shadow_aovs(scene: m.Scene, aovs: dict[str, np.ndarray], geometry: str) -> d
     return out
 
 
-def shadow_lights(aovs: dict[str, np.ndarray]) -> list[int]:
-    """The lights that have a shadow AOV, in order."""
-    return sorted(int(name.split(".")[1]) for name in aovs if name.startswith("shadow.") and name[7:].isdigit())
-
-
 @dataclass
 class ShadowFinding:
     """One light's shadow in the image against the reference's: pixel counts and what they mean."""
@@ -109,6 +104,7 @@ def shadow_findings(image: np.ndarray, reference_aovs: dict[str, np.ndarray], sc
     one with it unblocked. ``transform`` maps our renders to the image's display (clip, quantise).
     """
     from harness.metrics._core import luminance
+    from harness.metrics.masks import shadow_lights
     from harness.raster import render
 
     def render_ours(s: m.Scene) -> np.ndarray:
