@@ -9,7 +9,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 from typing import ClassVar
 
@@ -338,6 +338,10 @@ class Scene:
 
     def material_of(self, obj: Object) -> Material:
         return self.materials[obj.material]
+
+    def with_specular_model(self, model: str) -> Scene:
+        """This scene with every material's specular term ``model`` (:data:`harness.vocabulary.SPECULAR_MODELS`)."""
+        return replace(self, materials={k: replace(v, model=model) for k, v in self.materials.items()})
 
     def bounding_sphere(self) -> tuple[np.ndarray, float]:
         """Centre and radius of a sphere enclosing every object (and the camera)."""

@@ -84,22 +84,18 @@ def trimmed_rms(image: np.ndarray, candidate: np.ndarray, mask: np.ndarray) -> f
     return float(np.sqrt(np.mean(kept**2)))
 
 
-def _with_model(scene: m.Scene, model: str) -> m.Scene:
-    return dataclasses.replace(scene, materials={k: dataclasses.replace(v, model=model)
-                                                 for k, v in scene.materials.items()})
-
-
 def _face_normal_meshes(scene: m.Scene) -> list[TriangleMesh]:
-    """Each object's triangles with every vertex carrying its face's normal (oriented like flat shading's)."""
+    """Each object's triangles with every vertex carrying its face's normal, oriented as flat shading's (the
+    rasterizer's own face normals)."""
+    from harness.raster.render import SceneGeometry
+
+    geometry = SceneGeometry.from_scene(scene)
     meshes = []
-    for obj in scene.objects:
-        mesh = obj.triangulate()
-        faces = mesh.faces
-        normals = mesh.face_normals
-        disagree = np.einsum("ij,ij->i", normals, mesh.n_world[faces].sum(axis=1)) < 0
-        normals[disagree] *= -1.0
-        meshes.append(TriangleMesh(mesh.p_world[faces].reshape(-1, 3), np.arange(3 * len(faces)).reshape(-1, 3),
-                                   np.repeat(normals, 3, axis=0)))
+    for index in range(len(scene.objects)):
+        faces = geometry.face_object == index
+        corners = geometry.p_world[geometry.faces[faces]].reshape(-1, 3)
+        meshes.append(TriangleMesh(corners, np.arange(len(corners)).reshape(-1, 3),
+                                   np.repeat(geometry.face_normal[faces], 3, axis=0)))
     return meshes
 
 
@@ -107,7 +103,7 @@ def render_candidate(scene: m.Scene, candidate: Candidate) -> np.ndarray:
     """Our rasterizer's image (H, W, 3) float64 of ``scene`` shaded as ``candidate``."""
     from harness.raster import render
 
-    shaded = _with_model(scene, candidate.model) if candidate.model != scene_model(scene) else scene
+    shaded = scene.with_specular_model(candidate.model) if candidate.model != scene_model(scene) else scene
     if candidate.shading == "flat" and candidate.variant == "per pixel":
         result = render(shaded, shading="phong", meshes=_face_normal_meshes(scene))
     elif candidate.shading == "flat":

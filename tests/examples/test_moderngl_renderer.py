@@ -49,11 +49,6 @@ def without_shadows(scene: m.Scene) -> m.Scene:
                                                    for light in scene.lights))
 
 
-def with_model(scene: m.Scene, model: str) -> m.Scene:
-    materials = {name: dataclasses.replace(mat, model=model) for name, mat in scene.materials.items()}
-    return dataclasses.replace(scene, materials=materials)
-
-
 def canonical(name: str) -> m.Scene:
     return without_shadows(with_size(resolve_scene(name), SIZE))
 
@@ -147,7 +142,7 @@ def test_matches_our_rasterizer_per_pixel(egl, exports, name, shading):
 
 @pytest.mark.parametrize("name", ["specular_sphere", "teapot"])
 def test_blinn_phong_materials_and_the_specular_override(egl, exports, name):
-    phong_scene, blinn_scene = canonical(name), with_model(canonical(name), "blinn-phong")
+    phong_scene, blinn_scene = canonical(name), canonical(name).with_specular_model("blinn-phong")
     phong_json, blinn_json = exports(name, phong_scene), exports(f"{name}-blinn", blinn_scene)
     assert all(mat["model"] == "blinn-phong" for mat in json.loads(blinn_json.read_text())["materials"].values())
     blinn = draw(blinn_json, "phong")

@@ -7,8 +7,6 @@ and an interpolation with non-negative weights keeps a value between the interpo
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 import pytest
 from raster_support import PLACEHOLDER
@@ -218,11 +216,6 @@ def small(scenes_dir, name, width=64, height=48):
                  scenes_dir / f"{name}.toml")
 
 
-def with_specular_model(scene, model: str):
-    return dataclasses.replace(scene, materials={k: dataclasses.replace(v, model=model)
-                                                 for k, v in scene.materials.items()})
-
-
 @pytest.mark.parametrize("specular_model", SPECULAR_MODELS)
 @pytest.mark.parametrize("interp", ["screen", "perspective"])
 @pytest.mark.parametrize("dtype", PRECISIONS)
@@ -230,7 +223,7 @@ def with_specular_model(scene, model: str):
 def test_phong_is_the_model_at_each_pixels_normal_and_position(scenes_dir, name, dtype, interp, specular_model):
     """The oracle sees the float32 AOVs, not the float64 values shaded: the model counts that as input error.
     Both specular models (the seed's R·V and Blinn-Phong's N·H)."""
-    scene = with_specular_model(small(scenes_dir, name), specular_model)
+    scene = small(scenes_dir, name).with_specular_model(specular_model)
     result = render(scene, shading="phong", dtype=dtype, interp=interp)
     assert (result.aovs["object_id"] > 0).mean() > 0.1
     assert_in_render_bounds(scene, result, dtype)

@@ -76,6 +76,11 @@ def test_display_transform_is_idempotent(sphere):
         np.testing.assert_array_equal(display.apply(once), once)
 
 
+def without_shadows(scene):
+    return dataclasses.replace(scene, lights=tuple(dataclasses.replace(light, shadows=False)
+                                                   for light in scene.lights))
+
+
 @pytest.fixture(scope="module")
 def shadowed():
     """The directional scene: its floor in the sphere's shadow; our Phong render and its geometry AOVs."""
@@ -91,8 +96,7 @@ def shadowed():
 
 def test_shadow_aov_marks_the_pixels_whose_light_is_blocked(shadowed):
     scene, ours, aovs = shadowed
-    unblocked = render(dataclasses.replace(scene, lights=tuple(dataclasses.replace(light, shadows=False)
-                                                                for light in scene.lights)), shading="phong")
+    unblocked = render(without_shadows(scene), shading="phong")
     masks = standard_masks(aovs)
     shadow, lit = masks["shadow"], masks["lit"]
     assert shadow.sum() > 20 and not (shadow & lit).any()
@@ -103,9 +107,7 @@ def test_shadow_aov_marks_the_pixels_whose_light_is_blocked(shadowed):
 
 def test_an_image_without_shadows_is_named_shadows_missing(shadowed):
     scene, ours, aovs = shadowed
-    unshadowed = dataclasses.replace(scene, lights=tuple(dataclasses.replace(light, shadows=False)
-                                                          for light in scene.lights))
-    image = render(unshadowed, shading="phong").rgb
+    image = render(without_shadows(scene), shading="phong").rgb
     (finding,) = shadow_findings(image, aovs, scene, "phong", ours)
     assert finding.problem.startswith("shadows missing (light 0, directional)")
     (correct,) = shadow_findings(ours, aovs, scene, "phong", ours)
