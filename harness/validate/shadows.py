@@ -48,7 +48,7 @@ def shadow_aovs(scene: m.Scene, aovs: dict[str, np.ndarray], geometry: str) -> d
     n = aov(aovs, "normal")[covered].astype(np.float64)
     with np.errstate(invalid="ignore", divide="ignore"):
         n = n / np.linalg.norm(n, axis=-1, keepdims=True)
-    visibility = uncertain_visibility(scene, geometry="analytic" if geometry == "analytic" else "mesh")
+    visibility = uncertain_visibility(scene, geometry=geometry)
     out: dict[str, np.ndarray] = {}
     uncertain = np.zeros(ids.shape, dtype=bool)
     for k, light in lights:

@@ -264,15 +264,12 @@ def test_normalized_blinn_phong_albedo_never_exceeds_kd_plus_ks(jit_variant):
                 assert abs(albedo - (kd + ks)) < 5 * sigma + 1e-5
 
 
-def test_blinn_phong_is_reciprocal_in_normalized_mode(variant):
-    """f(wi, wo) = f(wo, wi); the specular factor itself is bitwise symmetric (wi + wo = wo + wi)."""
+def test_blinn_phong_specular_factor_is_bitwise_symmetric(variant):
+    """wi + wo = wo + wi, so s(wi, wo) = s(wo, wi) exactly (the normalized BRDF's reciprocity is tested with
+    Phong's in test_phong_bsdf.py)."""
     rng = np.random.default_rng(18)
     count = count_for_variant(2000)
     a, b = random_directions(rng, count, upper=True), random_directions(rng, count, upper=True)
-    bsdf = blinn(kd=KD, ks=(0.4,) * 3, n=30.0, mode="normalized")
-    forward = call(bsdf, "eval", a, b) / b[:, 2:3]
-    backward = call(bsdf, "eval", b, a) / a[:, 2:3]
-    np.testing.assert_allclose(forward, backward, rtol=RTOL)
     specular = blinn(kd=0.0, ks=1.0, n=30.0)  # classic: eval = ks s
     np.testing.assert_array_equal(call(specular, "eval", a, b), call(specular, "eval", b, a))
 

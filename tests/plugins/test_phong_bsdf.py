@@ -260,11 +260,12 @@ def test_normalized_albedo_is_kd_plus_ks_at_normal_incidence_and_never_more(jit_
     assert albedo < 0.95 * (kd + ks)  # at 85 degrees much of the lobe is below the horizon
 
 
-def test_normalized_brdf_is_reciprocal(variant):
-    rng = np.random.default_rng(8)
+@pytest.mark.parametrize(("model", "seed"), [("phong", 8), ("blinn-phong", 18)])
+def test_normalized_brdf_is_reciprocal(variant, model, seed):
+    rng = np.random.default_rng(seed)
     count = count_for_variant(2000)
     a, b = random_directions(rng, count, upper=True), random_directions(rng, count, upper=True)
-    bsdf = phong(kd=KD, ks=(0.4,) * 3, n=30.0, mode="normalized")
+    bsdf = phong(kd=KD, ks=(0.4,) * 3, n=30.0, mode="normalized", model=model)
     forward = call(bsdf, "eval", a, b) / b[:, 2:3]
     backward = call(bsdf, "eval", b, a) / a[:, 2:3]
     np.testing.assert_allclose(forward, backward, rtol=RTOL)
