@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from functools import lru_cache
+from pathlib import Path
 
 import numpy as np
 
@@ -96,13 +97,23 @@ def faceted(p: np.ndarray, faces: np.ndarray) -> TriangleMesh:
 
 
 def _finish(p: np.ndarray, faces: np.ndarray, smooth: bool, normals: np.ndarray | None = None) -> TriangleMesh:
+    """The mesh as the renderers take it. ``normals`` are the file's; a NaN row (a vertex the file gave no
+    normal) gets the seed's average, as does every vertex when there are none."""
     p = np.ascontiguousarray(p, dtype=np.float64)
     faces = np.ascontiguousarray(faces, dtype=np.int64)
     if not smooth:
         return faceted(p, faces)
-    if normals is None:
-        normals = average_unit_normals(p, faces)
+    if normals is None or np.isnan(normals).any():
+        average = average_unit_normals(p, faces)
+        normals = average if normals is None else np.where(np.isnan(normals), average, normals)
     return TriangleMesh(p, faces, np.ascontiguousarray(normals, dtype=np.float64))
+
+
+def _faces_of(mesh: TriangleMesh, keep: np.ndarray) -> TriangleMesh:
+    """The triangles ``keep`` selects, with only the vertices they use."""
+    faces = mesh.faces[keep]
+    used, compact = np.unique(faces, return_inverse=True)
+    return TriangleMesh(mesh.p_world[used], compact.reshape(faces.shape), mesh.n_world[used])
 
 
 def _grid_faces(rows: int, cols: int) -> np.ndarray:
@@ -221,53 +232,90 @@ def _not_a_mesh(path) -> str | None:
     return None
 
 
-def load_mesh_file(obj: m.Mesh) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
-    """Positions, faces and the file's own vertex normals (None when the file has none)."""
-    import trimesh
-
-    where = f"objects[{obj.index}].file"
-    problem = _not_a_mesh(obj.file)
+def load_mesh_file(file: Path, key: str) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """Positions, faces and the file's own vertex normals (None when the file has none; a NaN row where an
+    OBJ gave some corners a ``vn`` and not this one), of every face of the mesh file of the scene file's
+    object ``key`` (``objects[2]``, for messages)."""
+    where = f"{key}.file"
+    problem = _not_a_mesh(file)
     if problem:
-        raise SceneError(obj.file, "", f"cannot load mesh ({where}): {problem}")
-    try:
-        # Not force="mesh": that path drops the normals the file carries.
-        loaded = trimesh.load(obj.file, process=False)
-    except ImportError:  # trimesh guessing the text encoding of a file it could not parse otherwise
-        raise SceneError(obj.file, "", f"cannot load mesh ({where}): it is neither a binary {obj.file.suffix} "
-                         "file nor UTF-8 text") from None
-    except Exception as exc:  # trimesh raises many types for unreadable files
-        raise SceneError(obj.file, "", f"cannot load mesh ({where}): {exc}") from None
-    parts = list(loaded.geometry.values()) if isinstance(loaded, trimesh.Scene) else [loaded]
-    parts = [g for g in parts if isinstance(g, trimesh.Trimesh)]
-    if not parts:
-        raise SceneError(obj.file, "", f"file holds no triangle mesh ({where})")
-    offsets = np.cumsum([0] + [len(g.vertices) for g in parts])
-    p = np.concatenate([np.asarray(g.vertices, dtype=np.float64) for g in parts])
-    faces = np.concatenate([np.asarray(g.faces, dtype=np.int64) + o for g, o in zip(parts, offsets, strict=False)])
-    # Only normals that came from the file sit in the cache before anyone asks trimesh to compute them.
-    file_normals = [g._cache.cache.get("vertex_normals") for g in parts]
+        raise SceneError(file, "", f"cannot load mesh ({where}): {problem}")
+    if file.suffix.lower() == ".obj":
+        from harness.scene.wavefront import read_obj
+
+        try:
+            wavefront = read_obj(file)
+        except SceneError as exc:
+            raise SceneError(exc.file, exc.key, f"{exc.message} ({where})") from None
+        p, faces = wavefront.positions, wavefront.faces
+        normals = wavefront.normals if wavefront.has_normals else None
+    else:
+        p, faces, normals = _trimesh_file(file, where)
     if len(faces) == 0 or len(p) == 0:
-        raise SceneError(obj.file, "", f"mesh has no triangles ({where})")
+        raise SceneError(file, "", f"mesh has no triangles ({where})")
     if not np.isfinite(p).all():
         bad = int(np.flatnonzero(~np.isfinite(p).all(axis=1))[0])
-        raise SceneError(obj.file, "", f"vertex {bad} has a NaN or infinite coordinate ({where})")
+        raise SceneError(file, "", f"vertex {bad} has a NaN or infinite coordinate ({where})")
     huge = np.abs(p) > _FLOAT32_MAX
     if huge.any():
         vertex, axis = (int(i) for i in np.argwhere(huge)[0])
-        raise SceneError(obj.file, "", f"vertex {vertex} has {'xyz'[axis]} = {p[vertex, axis]:g}, beyond the "
+        raise SceneError(file, "", f"vertex {vertex} has {'xyz'[axis]} = {p[vertex, axis]:g}, beyond the "
                          f"float32 range (±{_FLOAT32_MAX:.7g}) the renderers compute in ({where})")
+    if normals is not None:
+        length = np.linalg.norm(normals, axis=1)
+        given = ~np.isnan(normals[:, 0])
+        bad = np.flatnonzero(given & (~np.isfinite(length) | (length < 1e-12)))
+        if len(bad):
+            raise SceneError(file, "", f"vertex normal {int(bad[0])} is zero or not finite "
+                             f"({len(bad)} such; {where}); fix the file or strip its normals")
+        normals = normals / np.where(given, length, 1.0)[:, None]
+    if not (unit_face_normals(p, faces) != 0).any():
+        raise SceneError(file, "", f"every triangle is degenerate (zero area) ({where})")
+    return p, faces, normals
+
+
+def _trimesh_file(file: Path, where: str) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """A mesh file of a format other than OBJ, through trimesh: every triangle mesh it holds, each placed by
+    the file's scene graph (glTF nodes), with the file's normals where every part has them."""
+    import trimesh
+    try:
+        # Not force="mesh": that path drops the normals the file carries.
+        loaded = trimesh.load(file, process=False)
+    except ImportError:  # trimesh guessing the text encoding of a file it could not parse otherwise
+        raise SceneError(file, "", f"cannot load mesh ({where}): it is neither a binary {file.suffix} "
+                         "file nor UTF-8 text") from None
+    except Exception as exc:  # trimesh raises many types for unreadable files
+        raise SceneError(file, "", f"cannot load mesh ({where}): {exc}") from None
+    if isinstance(loaded, trimesh.Scene):
+        parts = []
+        for node in loaded.graph.nodes_geometry:
+            transform, name = loaded.graph[node]
+            geometry = loaded.geometry[name]
+            if isinstance(geometry, trimesh.Trimesh):
+                parts.append((geometry, np.asarray(transform, dtype=np.float64)))
+    else:
+        parts = [(loaded, np.eye(4))] if isinstance(loaded, trimesh.Trimesh) else []
+    if not parts:
+        raise SceneError(file, "", f"file holds no triangle mesh ({where})")
+    offsets = np.cumsum([0] + [len(g.vertices) for g, _ in parts])
+    p = np.concatenate([np.asarray(g.vertices, dtype=np.float64) @ mat[:3, :3].T + mat[:3, 3] for g, mat in parts])
+    faces = np.concatenate([np.asarray(g.faces, dtype=np.int64)[:, ::1 if np.linalg.det(mat[:3, :3]) > 0 else -1]
+                            + o for (g, mat), o in zip(parts, offsets, strict=False)])
+    # Only normals that came from the file sit in the cache before anyone asks trimesh to compute them.
+    file_normals = [g._cache.cache.get("vertex_normals") for g, _ in parts]
     normals = None
     if all(n is not None for n in file_normals):
-        normals = np.concatenate([np.asarray(n, dtype=np.float64) for n in file_normals])
-        length = np.linalg.norm(normals, axis=1)
-        bad = np.flatnonzero(~np.isfinite(length) | (length < 1e-12))
-        if len(bad):
-            raise SceneError(obj.file, "", f"vertex normal {int(bad[0])} is zero or not finite "
-                             f"({len(bad)} such; {where}); fix the file or strip its normals")
-        normals = normals / length[:, None]
-    if not (unit_face_normals(p, faces) != 0).any():
-        raise SceneError(obj.file, "", f"every triangle is degenerate (zero area) ({where})")
+        normals = np.concatenate([np.asarray(n, dtype=np.float64) @ np.linalg.inv(mat[:3, :3])
+                                  for n, (_, mat) in zip(file_normals, parts, strict=True)])
     return p, faces, normals
+
+
+@lru_cache(maxsize=16)
+def _mesh_file_cached(file: Path, transform: m.Transform, smooth: bool, key: str) -> TriangleMesh:
+    """Every face of a mesh file, placed and with its normals: one per file for all its material groups."""
+    p, faces, normals = load_mesh_file(file, key)
+    p, faces, normals = _apply(transform, p, faces, normals)
+    return _finish(p, faces, smooth, normals)
 
 
 @lru_cache(maxsize=64)
@@ -288,9 +336,13 @@ def _triangulate_cached(obj: m.Object, tessellation: int) -> TriangleMesh:
         p, faces, _ = _apply(obj.transform, p, faces)
         return _finish(p, faces, obj.smooth)
     if isinstance(obj, m.Mesh):
-        p, faces, normals = load_mesh_file(obj)
-        p, faces, normals = _apply(obj.transform, p, faces, normals)
-        return _finish(p, faces, obj.smooth, normals)
+        whole = _mesh_file_cached(obj.file, obj.transform, obj.smooth, obj.key)
+        if obj.group is None:
+            return whole
+        from harness.scene.wavefront import read_obj
+
+        wavefront = read_obj(obj.file)
+        return _faces_of(whole, wavefront.face_group == wavefront.groups.index(obj.group))
     raise TypeError(f"cannot triangulate {type(obj).__name__}")
 
 

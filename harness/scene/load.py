@@ -241,15 +241,23 @@ def _transform(t: _Table) -> m.Transform:
     )
 
 
-def _object(t: _Table, index: int, materials: dict[str, m.Material], base_dir: Path) -> m.Object:
-    shape = t.get("shape", choice(*m.OBJECT_TYPES))
-    material = t.get("material", string)
+def _material_name(t: _Table, materials: dict[str, m.Material], key: str = "material") -> str:
+    material = t.get(key, string)
     if material not in materials:
         known = ", ".join(sorted(materials)) or "none defined"
-        raise t.error("material", f"unknown material {material!r}; defined: {known}")
+        raise t.error(key, f"unknown material {material!r}; defined: {known}")
+    return material
+
+
+def _object(t: _Table, index: int, materials: dict[str, m.Material], base_dir: Path) -> list[m.Object]:
+    """The objects of one ``[[objects]]`` table from ``index`` on: one, or one per material of an OBJ mesh
+    that takes its materials from the file (which adds them to ``materials``)."""
+    shape = t.get("shape", choice(*m.OBJECT_TYPES))
+    if shape == "mesh":
+        return _mesh(t, index, materials, base_dir)
     common = dict(
         name=t.get("name", string, f"{shape}{index}"),
-        material=material,
+        material=_material_name(t, materials),
         smooth=t.get("smooth", boolean, True),
         index=index,
     )
@@ -278,19 +286,67 @@ def _object(t: _Table, index: int, materials: dict[str, m.Material], base_dir: P
                          tessellation=t.get("tessellation", integer(3, 4096), 32))
         if obj.p0 == obj.p1:
             raise t.error("p1", "must differ from p0 (the cylinder has no axis)")
-    elif shape == "teapot":
+    else:
         # 2 is the least at which no Bezier patch degenerates into zero-area triangles (the spout tip).
         obj = m.Teapot(**common, transform=_transform(t), tessellation=t.get("tessellation", integer(2, 4096), 8))
-    else:
-        rel = t.get("file", string)
-        path = (base_dir / rel).resolve()
-        if not path.is_file():
-            raise t.error("file", f"mesh file not found: {path}")
-        obj = m.Mesh(**common, file=path, transform=_transform(t))
-        if "tessellation" in t.data:
-            raise t.error("tessellation", "not used by shape 'mesh' (its triangles come from the file); remove it")
     t.finish()
-    return obj
+    return [obj]
+
+
+#: Mesh files that bring their own materials (the MTL of an OBJ); the materials of every other format are
+#: not the seed's model: glTF's are metallic-roughness, a microfacet model no Phong coefficients reproduce.
+_MATERIAL_FORMATS = (".obj",)
+
+
+def _mesh(t: _Table, index: int, materials: dict[str, m.Material], base_dir: Path) -> list[m.Mesh]:
+    entry = int(t.path.rsplit("[", 1)[1].rstrip("]"))
+    rel = t.get("file", string)
+    path = (base_dir / rel).resolve()
+    if not path.is_file():
+        raise t.error("file", f"mesh file not found: {path}")
+    if "tessellation" in t.data:
+        raise t.error("tessellation", "not used by shape 'mesh' (its triangles come from the file); remove it")
+    own_materials = path.suffix.lower() in _MATERIAL_FORMATS
+    if "material" not in t.data and not own_materials:
+        raise t.error("material", f"missing required key: a {path.suffix or 'suffix-less'} file brings no Phong "
+                      "materials (only an OBJ's MTL does; glTF's metallic-roughness has no Phong equivalent)")
+    common = dict(smooth=t.get("smooth", boolean, True), file=path, transform=_transform(t), entry=entry)
+    name = t.get("name", string, f"mesh{entry}")
+    mapping = t.table("materials", required=False)
+    if "material" in t.data:
+        if mapping is not None:
+            raise t.error("materials", "give either material (one for the whole mesh) or materials (per usemtl "
+                          "name of the file), not both")
+        material = _material_name(t, materials)
+        t.finish()
+        return [m.Mesh(name=name, material=material, index=index, **common)]
+    from harness.scene.wavefront import obj_materials, read_obj
+
+    obj = read_obj(path)
+    mapped = {}
+    if mapping is not None:
+        for group in mapping.data:
+            if group not in obj.groups:
+                used = ", ".join(repr(g) for g in obj.groups if g is not None) or "none"
+                raise mapping.error(group, f"{path.name} has no usemtl {group!r} (it uses {used})")
+            mapped[group] = _material_name(mapping, materials, group)
+        mapping.finish()
+    t.finish()
+    from_file = obj_materials(obj, [g for g in obj.groups if g not in mapped])
+    objects = []
+    for k, group in enumerate(obj.groups):
+        if group in mapped:
+            material = mapped[group]
+        else:
+            source = from_file[group]
+            material = f"{source.file.name}:{group}"
+            imported = m.Material(name=material, **source.coefficients)
+            if materials.setdefault(material, imported) != imported:
+                raise t.error("file", f"material {material!r} of {source.file} differs from another of that "
+                              "name in this scene; rename one of them")
+        objects.append(m.Mesh(name=name if len(obj.groups) == 1 else f"{name}/{group}", material=material,
+                              index=index + k, group=group, **common))
+    return objects
 
 
 def _check_triangles(file: Path, objects: tuple[m.Object, ...]) -> None:
@@ -349,11 +405,13 @@ def loads(text: str, file: str | Path = "<string>", *, base_dir: Path | None = N
     if amb is not None:
         ambient = amb.get("intensity", rgb)
         amb.finish()
-    mats = root.table("materials")
+    # Optional: an OBJ mesh may bring every material the scene needs in its MTL.
+    mats = root.table("materials", required=False)
     materials = {}
-    for mat_name in mats.data:
-        materials[mat_name] = _material(mats.table(mat_name), mat_name)
-    mats.finish()
+    if mats is not None:
+        for mat_name in mats.data:
+            materials[mat_name] = _material(mats.table(mat_name), mat_name)
+        mats.finish()
 
     def array_of_tables(key: str) -> list[_Table]:
         root.used.add(key)
@@ -362,14 +420,17 @@ def loads(text: str, file: str | Path = "<string>", *, base_dir: Path | None = N
             raise SceneError(file, key, f"must be an array of tables ([[{key}]]), got {_kind(items)}")
         return [_Table(file, f"{key}[{i}]", item) for i, item in enumerate(items)]
 
-    objects = tuple(_object(t, i, materials, base_dir) for i, t in enumerate(array_of_tables("objects")))
+    objects: list[m.Object] = []
+    for t in array_of_tables("objects"):
+        objects += _object(t, len(objects), materials, base_dir)
+    objects = tuple(objects)
     if not objects:
         raise SceneError(file, "objects", "the scene has no objects; add at least one [[objects]] table")
     _check_triangles(file, objects)
     names = [o.name for o in objects]
     for i, n in enumerate(names):
         if names.index(n) != i:
-            raise SceneError(file, f"objects[{i}].name", f"duplicate object name {n!r}")
+            raise SceneError(file, f"{objects[i].key}.name", f"duplicate object name {n!r}")
     lights = tuple(_light(t) for t in array_of_tables("lights"))
     root.finish()
     return m.Scene(name=name, file=file, camera=camera, ambient=ambient, materials=materials,

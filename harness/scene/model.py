@@ -162,6 +162,11 @@ class Object:
     #: None where the shape is not known to be either. Render plans drop shadow rays on this.
     convexity: ClassVar[str | None] = None
 
+    @property
+    def key(self) -> str:
+        """The object's table in the scene file, for messages: ``objects[2]``."""
+        return f"objects[{self.index}]"
+
     def triangulate(self, tessellation: int | None = None):
         """The rasterizer's triangle mesh (:class:`harness.scene.geometry.TriangleMesh`) in world space."""
         from harness.scene import geometry
@@ -312,12 +317,25 @@ class Teapot(Object):
 
 @dataclass(frozen=True)
 class Mesh(Object):
-    """A triangle mesh from ``file`` (any format trimesh loads; path resolved against the scene file)."""
+    """A triangle mesh from ``file`` (OBJ read by :mod:`harness.scene.wavefront`, any other format trimesh
+    loads; path resolved against the scene file).
+
+    ``group`` selects the faces of one ``usemtl`` material of an OBJ (None: every face). A scene file's mesh
+    whose OBJ uses several materials becomes one object per material; ``entry`` is then its position in the
+    scene file's ``objects`` array (``index`` counts the objects after that split). Vertex normals are those
+    of the whole file, so a material boundary is smooth where the surface is.
+    """
 
     file: Path = Path()
     transform: Transform = field(default_factory=Transform)
+    group: str | None = None
+    entry: int | None = None
 
     shape = "mesh"
+
+    @property
+    def key(self) -> str:
+        return f"objects[{self.index if self.entry is None else self.entry}]"
 
 
 OBJECT_TYPES = {cls.shape: cls for cls in (Sphere, Rectangle, Cylinder, Teapot, Mesh)}

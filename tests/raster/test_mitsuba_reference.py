@@ -46,17 +46,37 @@ SCENES = ["ambient_sphere", "blinn_sphere", "diffuse_sphere", "directional_scene
           "mach_cylinder", "specular_sphere", "spot_floor", "teapot"]
 
 
+#: Models written by the tests (tests/wavefront_models.py): an OBJ sphere whose faces switch between two MTL
+#: materials mid-file, with the file's vertex normals and without (the seed's average), and an MTL texture
+#: statement (reported, ignored).
+OBJ_MODELS = {"obj_with_vn": True, "obj_without_vn": False}
+
+
+def _obj_scene(name: str):
+    import tempfile
+    import warnings
+
+    from wavefront_models import write_sphere_scene
+
+    from harness.errors import HarnessWarning
+
+    folder = Path(tempfile.mkdtemp(prefix=f"{name}-"))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", HarnessWarning)
+        return loads(write_sphere_scene(folder, normals=OBJ_MODELS[name]).read_text(), folder / "scene.toml")
+
+
 @functools.cache
 def pair(name: str):
     """(scene, Mitsuba's same-mesh render, ours perspective-correct, the silhouette band, |ours − Mitsuba|)."""
-    scene = small(SCENE_DIR, name)
+    scene = _obj_scene(name) if name in OBJ_MODELS else small(SCENE_DIR, name)
     ref = render_module.render_scene(scene, geometry="mesh")
     ours = render(scene, shading="phong", interp="perspective")
     band = silhouette_band(ref.aovs["object_id"]) | silhouette_band(ours.aovs["object_id"])
     return scene, ref, ours, band, np.abs(ours.rgb - ref.rgb).max(axis=-1)
 
 
-@pytest.mark.parametrize("name", SCENES)
+@pytest.mark.parametrize("name", SCENES + list(OBJ_MODELS))
 def test_phong_equals_mitsuba_off_the_silhouettes(name, record_property):
     scene, ref, ours, band, error = pair(name)
     peak = ref.rgb.max()

@@ -110,7 +110,7 @@ def test_mesh_file_without_normals_gets_averaged_face_normals(write_scene, tmp_p
     ("obj", "fragment"),
     [
         ("v 0 0 0\nv 1 0 0\nv 2 0 0\nf 1 2 3\n", "every triangle is degenerate"),
-        ("v 0 0 0\nv 1 0 nan\nv 0 1 0\nf 1 2 3\n", "NaN or infinite"),
+        ("v 0 0 0\nv 1 0 nan\nv 0 1 0\nf 1 2 3\n", r"bad.obj:2: v: must be finite, got nan"),
         ("v 0 0 0\nv 1 0 0\nv 0 1 0\nvn 0 0 0\nvn 0 0 1\nvn 0 0 1\nf 1//1 2//2 3//3\n", "vertex normal 0 is zero"),
     ],
 )
