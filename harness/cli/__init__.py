@@ -23,8 +23,8 @@ from harness.errors import UserError
 
 #: The verb families, in the order ``harness --help`` lists them.
 VERB_MODULES: tuple[str, ...] = tuple(f"harness.cli.{name}" for name in (
-    "render", "refs", "compare", "demo", "analysis", "bench", "plan", "export", "validate", "sweep", "stability",
-    "inverse"))
+    "render", "importer", "refs", "compare", "demo", "analysis", "bench", "plan", "export", "validate", "sweep",
+    "stability", "inverse"))
 
 
 def build_parser() -> argparse.ArgumentParser:

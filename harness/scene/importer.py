@@ -1,0 +1,146 @@
+"""A scene that renders a model at once: the TOML ``harness import`` writes for an OBJ/MTL (or any mesh file).
+
+The camera looks along ``view`` at the centre of the model's bounding sphere, from the distance at which the
+sphere just fits the narrower of the two fields of view (with a margin), and clips at the sphere. A key
+light sits above and to the left of the camera, an optional fill light below and to its right, and a dim
+ambient light lets the MTL's ``Ka`` show. An OBJ's materials are copied into ``[materials]`` and mapped per
+``usemtl`` name (``[objects.materials]``), so that editing the TOML changes them; the mesh is referenced by a
+path relative to the scene file. Other formats get one grey material to edit: their materials are not the
+seed's model (glTF's metallic-roughness is a microfacet model that no Phong coefficients reproduce).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from pathlib import Path
+
+import numpy as np
+
+from harness.errors import ParameterError
+from harness.scene.load import check_resolution
+
+#: The default view: from the front (+z), a little to the right and above, looking at the model's centre.
+DEFAULT_VIEW = (-0.35, -0.35, -1.0)
+DEFAULT_FOV = 40.0
+DEFAULT_SIZE = (320, 240)
+#: How much larger than the bounding sphere the framed field is (so the silhouette does not touch the border).
+FRAME_MARGIN = 1.1
+KEY_INTENSITY, FILL_INTENSITY, AMBIENT_INTENSITY = 0.9, 0.3, 0.15
+
+
+def _unit(v) -> np.ndarray:
+    v = np.asarray(v, dtype=np.float64)
+    return v / np.linalg.norm(v)
+
+
+def _quoted(text: str) -> str:
+    """A TOML basic string (JSON's escapes are TOML's)."""
+    return json.dumps(text, ensure_ascii=False)
+
+
+def _number(x: float) -> str:
+    return f"{float(x):.6g}"
+
+
+def _vector(v) -> str:
+    return "[" + ", ".join(_number(x) for x in v) + "]"
+
+
+def _bounding_sphere(points: np.ndarray) -> tuple[np.ndarray, float]:
+    lo, hi = points.min(axis=0), points.max(axis=0)
+    center = (lo + hi) / 2
+    radius = float(np.linalg.norm(points - center, axis=1).max())
+    return center, radius if radius > 0 else 1.0
+
+
+def import_scene(model: str | os.PathLike, out: str | os.PathLike, *, view=DEFAULT_VIEW, fov: float = DEFAULT_FOV,
+                 size: tuple[int, int] = DEFAULT_SIZE, fill: bool = False) -> str:
+    """The TOML text of a scene at ``out`` that renders the mesh file ``model``.
+
+    Parameters
+    ----------
+    model : path
+        An OBJ (with its MTL) or another mesh file trimesh reads.
+    out : path
+        Where the scene will be written: the mesh path in it is relative to its folder.
+    view : 3 numbers
+        The direction the camera looks along.
+    fov : float
+        The field of view along the width, degrees, 0 < fov < 180.
+    size : (width, height)
+    fill : bool
+        Add a fill light.
+
+    Raises
+    ------
+    harness.errors.SceneError
+        For a model file that cannot be used (located at file and line for OBJ/MTL).
+    harness.errors.ParameterError
+        For a zero ``view``, a ``fov`` outside (0, 180) or a ``size`` beyond the caps.
+    """
+    from harness.scene import model as m
+    from harness.scene.geometry import load_mesh_file
+    from harness.scene.wavefront import obj_materials, read_obj
+
+    model, out = Path(model).resolve(), Path(os.path.abspath(out))
+    view = np.asarray(view, dtype=np.float64)
+    if view.shape != (3,) or not np.isfinite(view).all() or not view.any():
+        raise ParameterError("view", f"must be three finite numbers, not all 0, got {view.tolist()}")
+    if not (math.isfinite(fov) and 0 < fov < 180):
+        raise ParameterError("fov", f"must be > 0 and < 180 degrees, got {fov:g}")
+    too_large = check_resolution(*size)
+    if too_large or min(size) < 1:
+        raise ParameterError("size", too_large or f"width and height must be >= 1, got {size[0]}x{size[1]}")
+    points, _, _ = load_mesh_file(model, "objects[0]")
+    groups = {}
+    if model.suffix.lower() == ".obj":
+        obj = read_obj(model)
+        groups = obj_materials(obj, obj.groups)
+    center, radius = _bounding_sphere(points)
+
+    forward = _unit(view)
+    up_hint = np.array([0.0, 1.0, 0.0]) if abs(forward[1]) < 0.99 else np.array([0.0, 0.0, -1.0])
+    right = _unit(np.cross(forward, up_hint))
+    up = np.cross(right, forward)
+    width, height = size
+    half_width = math.radians(fov) / 2
+    half_narrow = min(half_width, math.atan(math.tan(half_width) * height / width))
+    distance = FRAME_MARGIN * radius / math.sin(half_narrow)
+    origin = center - distance * forward
+    to_camera = -forward
+    key = center + 2 * distance * _unit(to_camera + 0.8 * up - 0.6 * right)
+    fill_at = center + 2 * distance * _unit(to_camera - 0.3 * up + 0.9 * right)
+
+    lines = [f"# Written by `harness import {model.name}`: edit freely (see scenes/example.toml for every key).",
+             f"name = {_quoted(model.stem)}", "",
+             "[camera]  # frames the model's bounding sphere "
+             f"(centre {_vector(center)}, radius {_number(radius)})",
+             f"origin = {_vector(origin)}", f"target = {_vector(center)}", f"up = {_vector(up_hint)}",
+             f"fov = {_number(fov)}", f"width = {width}", f"height = {height}",
+             f"near = {_number(max(distance - radius, distance * 1e-3) / 2)}",
+             f"far = {_number(2 * (distance + radius))}", "",
+             "[ambient]", f"intensity = {_number(AMBIENT_INTENSITY)}", ""]
+    mesh_path = Path(os.path.relpath(model, out.parent)).as_posix()
+    if groups:
+        for name, source in groups.items():
+            material = m.Material(name=name, **source.coefficients)
+            lines += [f"[materials.{_quoted(name)}]  # from {source.file.name}:{source.line} (newmtl {name})",
+                      f"ka = {_vector(material.ka)}", f"kd = {_vector(material.kd)}",
+                      f"ks = {_vector(material.ks)}", f"n = {_number(material.n)}", ""]
+        lines += ["[[objects]]", 'shape = "mesh"', f"file = {_quoted(mesh_path)}", "",
+                  "[objects.materials]  # usemtl name in the file -> material above"]
+        lines += [f"{_quoted(name)} = {_quoted(name)}" for name in groups]
+    else:
+        why = ("its materials are metallic-roughness, which has no Phong equivalent" if model.suffix.lower() in
+               (".gltf", ".glb") else "the file brings no Phong materials")
+        lines += [f"[materials.default]  # {model.suffix or 'this'} file: {why}; set ka, kd, ks, n here",
+                  f"kd = {_vector(m.Material.kd)}", "",
+                  "[[objects]]", 'shape = "mesh"', f"file = {_quoted(mesh_path)}", 'material = "default"']
+    lines += ["", "[[lights]]  # key light, above and left of the camera", 'type = "point"',
+              f"position = {_vector(key)}", f"intensity = {_number(KEY_INTENSITY)}"]
+    if fill:
+        lines += ["", "[[lights]]  # fill light, below and right of the camera", 'type = "point"',
+                  f"position = {_vector(fill_at)}", f"intensity = {_number(FILL_INTENSITY)}"]
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,150 @@
+"""``harness import``: a model file in, a scene out that renders it at once, in both backends, and validates."""
+
+from __future__ import annotations
+
+import json
+import math
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+from wavefront_models import write_sphere_obj
+
+from harness.cli import main
+from harness.errors import HarnessWarning
+from harness.scene import load_scene
+
+ROOT = Path(__file__).resolve().parent.parent
+NUMPY_RENDERER = f"{{python}} {ROOT / 'examples' / 'numpy_renderer.py'} {{scene}} {{out}} --shading {{shading}}"
+
+
+def _import(capsys, *argv) -> dict:
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", HarnessWarning)
+        code = main(["import", *map(str, argv), "--json"])
+    out, err = capsys.readouterr()
+    assert code == 0, err
+    return json.loads(out)
+
+
+def test_import_copies_the_mtl_materials_and_maps_them_per_usemtl(tmp_path, capsys):
+    (tmp_path / "models").mkdir()
+    obj = write_sphere_obj(tmp_path / "models", normals=False)
+    summary = _import(capsys, obj, "--out", tmp_path / "scenes" / "sphere.toml", "--fill")
+    assert summary["objects"] == ["mesh0/red", "mesh0/blue"] and summary["materials"] == ["blue", "red"]
+    assert summary["lights"] == 2 and summary["size"] == [320, 240]
+    text = (tmp_path / "scenes" / "sphere.toml").read_text()
+    assert 'file = "../models/sphere.obj"' in text  # relative to the scene file
+    scene = load_scene(tmp_path / "scenes" / "sphere.toml")  # reads no MTL: the materials are the TOML's
+    red = scene.materials["red"]
+    assert (red.ka, red.kd, red.ks, red.n) == ((0.2, 0.05, 0.05), (0.7, 0.1, 0.1), (0.5,) * 3, 40.0)
+    # Editing the TOML changes the material the mesh is rendered with.
+    edited = tmp_path / "scenes" / "edited.toml"
+    edited.write_text(text.replace("kd = [0.7, 0.1, 0.1]", "kd = [0, 1, 0]"))
+    assert load_scene(edited).material_of(load_scene(edited).objects[0]).kd == (0.0, 1.0, 0.0)
+
+
+@pytest.mark.parametrize(("fov", "size", "view"), [(40.0, "320x240", "-0.35 -0.35 -1"), (90.0, "100x300", "0 -1 0"),
+                                                   (20.0, "400x100", "1 0 0")])
+def test_the_camera_frames_the_models_bounding_sphere(tmp_path, capsys, fov, size, view):
+    from harness.raster.camera import projection
+
+    obj = write_sphere_obj(tmp_path, normals=True)
+    _import(capsys, obj, "--out", tmp_path / "s.toml", "--fov", fov, "--size", size, "--view", *view.split())
+    scene = load_scene(tmp_path / "s.toml")
+    width, height = scene.camera.width, scene.camera.height
+    assert f"{width}x{height}" == size and scene.camera.fov == fov
+    forward = np.subtract(scene.camera.target, scene.camera.origin)
+    np.testing.assert_allclose(forward / np.linalg.norm(forward), np.array(view.split(), float) /
+                               np.linalg.norm(np.array(view.split(), float)), atol=1e-5)
+    # Every vertex lands inside the image, and the sphere fills most of its narrower side.
+    points = np.concatenate([o.triangulate().p_world for o in scene.objects])
+    pixels = projection(scene.camera).world_to_screen(points)
+    assert (pixels[:, 0] > 0).all() and (pixels[:, 0] < width).all()
+    assert (pixels[:, 1] > 0).all() and (pixels[:, 1] < height).all()
+    extent = np.ptp(pixels, axis=0) / [width, height]
+    assert extent.max() > 0.7
+    assert scene.camera.near < np.linalg.norm(scene.camera.origin) - 1 < scene.camera.far
+
+
+def test_an_imported_model_renders_in_both_backends_alike(tmp_path, capsys):
+    obj = write_sphere_obj(tmp_path, normals=False)
+    _import(capsys, obj, "--out", tmp_path / "s.toml", "--size", "48x36")
+    from harness.imageio import aov, read_exr, rgb
+
+    assert main(["render", str(tmp_path / "s.toml"), "--backend", "raster", "--interp", "perspective",
+                 "--out", str(tmp_path / "r.exr")]) == 0
+    assert main(["render", str(tmp_path / "s.toml"), "--geometry", "mesh", "--out", str(tmp_path / "m.exr")]) == 0
+    ours, ref = read_exr(tmp_path / "r.exr"), read_exr(tmp_path / "m.exr")
+    ids = np.rint(aov(ref, "object_id")).reshape(36, 48)
+    covered = (aov(ours, "object_id").reshape(36, 48) > 0) & (ids > 0)
+    assert covered.mean() > 0.3 and set(np.unique(ids)) == {0, 1, 2}
+    # The pixel-by-pixel comparison under the error model is tests/raster/test_mitsuba_reference.py's; here the
+    # command line's two images are the same picture.
+    assert np.median(np.abs(rgb(ours) - rgb(ref))[covered]) < 1e-5
+
+
+def test_validate_runs_on_an_imported_scene(tmp_path, capsys):
+    obj = write_sphere_obj(tmp_path, normals=True)
+    _import(capsys, obj, "--out", tmp_path / "s.toml", "--size", "32x24")
+    code = main(["validate", "--cmd", NUMPY_RENDERER, "--scenes", str(tmp_path / "s.toml"), "--output-format", "npy",
+                 "--out", str(tmp_path / "validate"), "--cache", str(tmp_path / "cache"), "--json"])
+    out, err = capsys.readouterr()
+    assert code == 0, err
+    cases = json.loads(out)["cases"]
+    assert len(cases) == 3 and all(case["passed"] for case in cases)
+
+
+def test_a_gltf_model_gets_one_material_to_edit_and_the_reason(tmp_path, capsys):
+    import trimesh
+
+    trimesh.creation.icosphere(subdivisions=2).export(tmp_path / "ball.glb")
+    summary = _import(capsys, tmp_path / "ball.glb", "--out", tmp_path / "ball.toml")
+    assert summary["materials"] == ["default"]
+    assert "metallic-roughness, which has no Phong equivalent" in (tmp_path / "ball.toml").read_text()
+
+
+def test_unsupported_mtl_statements_are_warned_on_stderr_once_each(tmp_path, capsys):
+    obj = write_sphere_obj(tmp_path, normals=False)
+    assert main(["import", str(obj), "--out", str(tmp_path / "s.toml")]) == 0
+    err = capsys.readouterr().err
+    assert err == f"harness: warning: {tmp_path / 'sphere.mtl'}:8: map_Kd: a texture map is not supported; ignored\n"
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["{obj}", "--view", "1", "x", "2"], "--view: expected a number, got 'x'"),
+        (["{obj}", "--view", "0", "0", "0"], "--view: must be three finite numbers, not all 0, got [0.0, 0.0, 0.0]"),
+        (["{obj}", "--fov", "180"], "--fov: must be > 0 and < 180 degrees, got 180"),
+        (["{obj}", "--fov", "0"], "--fov: must be > 0, got 0"),
+        (["{obj}", "--size", "10by10"], "--size: expected WIDTHxHEIGHT"),
+        (["{tmp}/nowhere.obj"], "{tmp}/nowhere.obj: no such model file"),
+        (["{obj}", "--out", "{tmp}/s.json"], "--out: must end in .toml, got {tmp}/s.json"),
+        (["{broken}"], "{tmp}/broken.obj:2: mtllib: missing.mtl not found"),
+    ],
+)
+def test_bad_input_is_one_line_exit_2_and_writes_nothing(tmp_path, capsys, argv, message):
+    obj = write_sphere_obj(tmp_path, normals=False)
+    (tmp_path / "broken.obj").write_text("v 0 0 0\nmtllib missing.mtl\nv 1 0 0\nv 0 1 0\nusemtl a\nf 1 2 3\n")
+    fill = {"obj": str(obj), "tmp": str(tmp_path), "broken": str(tmp_path / "broken.obj")}
+    argv = [a.format(**fill) for a in argv]
+    if "--out" not in argv:
+        argv += ["--out", str(tmp_path / "s.toml")]
+    assert main(["import", *argv]) == 2
+    err = capsys.readouterr().err.splitlines()
+    errors = [line for line in err if not line.startswith("harness: warning:")]
+    assert len(errors) == 1 and message.format(**fill) in errors[0], err
+    assert not (tmp_path / "s.toml").exists() and not (tmp_path / "s.json").exists()
+
+
+def test_fov_is_along_the_width(tmp_path, capsys):
+    obj = write_sphere_obj(tmp_path, normals=False)
+    _import(capsys, obj, "--out", tmp_path / "s.toml", "--size", "400x100", "--fov", "60")
+    camera = load_scene(tmp_path / "s.toml").camera
+    # A wide image: the narrow (vertical) field decides the distance, from the horizontal fov and the aspect.
+    half_vertical = math.atan(math.tan(math.radians(30)) * 100 / 400)
+    distance = np.linalg.norm(np.subtract(camera.origin, camera.target))
+    radius = 1.0  # the unit sphere's bounding sphere
+    assert distance == pytest.approx(1.1 * radius / math.sin(half_vertical), rel=1e-5)
