@@ -148,3 +148,22 @@ def test_fov_is_along_the_width(tmp_path, capsys):
     distance = np.linalg.norm(np.subtract(camera.origin, camera.target))
     radius = 1.0  # the unit sphere's bounding sphere
     assert distance == pytest.approx(1.1 * radius / math.sin(half_vertical), rel=1e-5)
+
+
+@pytest.mark.parametrize("argv", [
+    ["plan", "{scene}"], ["export", "{scene}", "--out", "{tmp}/export"],
+    ["artefacts", "{scene}", "--out", "{tmp}/artefacts", "--no-study"],
+    ["sweep", "{scene}", "--out", "{tmp}/sweep", "--repeats", "1", "--budget", "rmse=1e30"],
+    ["refs", "build", "{scene}", "--out", "{tmp}/refs"],
+    ["render", "{scene}", "--backend", "raster", "--shading", "flat", "--out", "{tmp}/flat.exr"],
+], ids=lambda argv: argv[0])
+def test_every_scene_verb_runs_on_a_scene_whose_materials_come_from_an_mtl(tmp_path, capsys, argv):
+    from wavefront_models import write_sphere_scene
+
+    scene = write_sphere_scene(tmp_path, normals=False)
+    scene.write_text(scene.read_text().replace("width = 64", "width = 16").replace("height = 48", "height = 12"))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", HarnessWarning)
+        code = main([a.format(scene=scene, tmp=tmp_path) for a in argv])
+    err = capsys.readouterr().err
+    assert code == 0 and "Traceback" not in err, err
