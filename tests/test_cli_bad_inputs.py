@@ -124,7 +124,27 @@ FILE_OUTPUTS = [
     ("validate-junit", [*VALIDATE, "--out", "{tmp}/v"], "--junit", "j.xml"),
 ]
 
+#: Verbs with --size and --scale: (name, argv without them).
+SIZED_VERBS = [
+    ("render", ["render", "{in}/scene.toml", "--out", "{tmp}/a.exr"]),
+]
+#: Bad --size / --scale values for every verb of SIZED_VERBS: (id, options, fragment). The scenes are 16 x 12
+#: (the canonical scenes, which the demo renders, 160 x 120): a factor of 2000 is beyond the width cap for both.
+SIZE_AND_SCALE_ROWS = [
+    ("size-and-scale", ["--size", "8x6", "--scale", "2"], "--scale: cannot be combined with --size"),
+    ("size-0x0", ["--size", "0x0"], "--size: expected WIDTHxHEIGHT with positive integers"),
+    ("size-beyond-the-cap", ["--size", "20000x4"], "--size: width must be <= 16384, got 20000"),
+    ("scale-0", ["--scale", "0"], "--scale: must be > 0, got 0"),
+    ("scale-negative", ["--scale", "-0.5"], "--scale: must be > 0, got -0.5"),
+    ("scale-nan", ["--scale", "nan"], "--scale: must be a finite number, got nan"),
+    ("scale-not-a-number", ["--scale", "half"], "--scale: expected a number, got 'half'"),
+    ("scale-beyond-the-cap", ["--scale", "2000"], "--scale 2000: width must be <= 16384, got "),
+]
+
 ROWS = [
+    # -- --size and --scale on the verbs that render scenes
+    *[(f"{verb}-{name}", [*argv, *options], fragment) for verb, argv in SIZED_VERBS
+      for name, options, fragment in SIZE_AND_SCALE_ROWS],
     # -- sizes and counts the renderers cannot meet (C2, C3, C14)
     ("validate-size-20000x4", [*VALIDATE, "--size", "20000x4", "--out", "{tmp}/v"],
      "--size: width must be <= 16384, got 20000"),

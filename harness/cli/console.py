@@ -134,6 +134,23 @@ def parse_size(text: str, option: str = "--size") -> tuple[int, int]:
     return width, height
 
 
+def add_size_options(parser: argparse.ArgumentParser, what: str = "the scene's") -> None:
+    """``--size WxH`` and ``--scale F`` on ``parser``: ``args.size`` is (width, height) or None, ``args.scale``
+    a factor > 0 or None; :func:`size_options` refuses the two together."""
+    parser.add_argument("--size", metavar="WxH", type=parse_size,
+                        help=f"render at this resolution instead of {what} own (the field of view along the "
+                             "width is kept), e.g. 64x48")
+    parser.add_argument("--scale", metavar="F", type=float_option("--scale", 0.0, lo_open=True),
+                        help=f"multiply {what} own width and height by F (rounded, at least 1 pixel)")
+
+
+def size_options(args) -> tuple[tuple[int, int] | None, float | None]:
+    """``(size, scale)`` of :func:`add_size_options`; a UserError naming ``--scale`` when both are given."""
+    if args.size is not None and args.scale is not None:
+        raise UserError("--scale: cannot be combined with --size; give one of them")
+    return args.size, args.scale
+
+
 def _probe(folder: Path, option: str, path: Path) -> None:
     """Create and delete a file in ``folder``: the one test that a read-only file system, missing
     permissions and pseudo-file systems (``/sys``, ``/proc``) all fail alike."""

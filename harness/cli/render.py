@@ -6,7 +6,15 @@ import json
 import sys
 from pathlib import Path
 
-from harness.cli.console import EXIT_OK, check_output_file, int_option, print_json, table
+from harness.cli.console import (
+    EXIT_OK,
+    add_size_options,
+    check_output_file,
+    int_option,
+    print_json,
+    size_options,
+    table,
+)
 from harness.errors import UserError
 from harness.vocabulary import ENERGY_POLICIES
 
@@ -121,9 +129,10 @@ def _write_render(out: Path, rgb, aovs, metadata: dict) -> None:
 
 
 def cmd_render(args) -> int:
-    from harness.scene.catalog import resolve_scene
+    from harness.scene.catalog import resized, resolve_scene
 
     given = _backend_options(args)
+    size, scale = size_options(args)
     out = Path(args.out)
     if out.suffix.lower() != ".exr":
         raise UserError(f"--out: must end in .exr, got {args.out}")
@@ -134,7 +143,7 @@ def cmd_render(args) -> int:
 
         check_mode_options(args.mode, args.spp, "--energy" in given)
         check_variant(args.variant)
-    scene = resolve_scene(args.scene)  # validates before anything is written
+    scene = resized(resolve_scene(args.scene), size=size, scale=scale)  # validates before anything is written
     if args.backend == "mitsuba":
         from harness.mitsuba.render import render_scene
 
@@ -154,7 +163,10 @@ def cmd_render(args) -> int:
         meta = {"backend": "raster", "shading": args.shading, "interp": args.interp, "ssaa": args.ssaa,
                 "dtype": args.dtype, "render_s": seconds}
         rgb, aovs = result.rgb, result.aovs
-    meta["scene_hash"] = scene.content_hash()
+    meta["scene_hash"] = scene.content_hash()  # of the scene as rendered: at the resolution below
+    meta.update(width=scene.camera.width, height=scene.camera.height)
+    if scale is not None:
+        meta["scale"] = scale
     _write_render(out, rgb, aovs, {**meta, "render_s": f"{seconds:.6f}"})
     if args.json:
         print_json({"out": args.out, "preview": str(out.with_suffix(".png")), **meta})
@@ -195,5 +207,6 @@ def add_commands(sub, Parser) -> None:
     r.add_argument("--ssaa", type=int_option("--ssaa", 1, MAX_SSAA),
                    help="raster: K x K samples per pixel (default 1)")
     r.add_argument("--dtype", choices=("float32", "float64"), help="raster (default float32)")
+    add_size_options(r)
     r.add_argument("--json", action="store_true")
     r.set_defaults(func=cmd_render)

@@ -8,6 +8,7 @@ figures; reference sets, the demo and validation default to them.
 from __future__ import annotations
 
 import dataclasses
+import math
 from pathlib import Path
 
 from harness.errors import ParameterError, UserError
@@ -91,3 +92,62 @@ def with_size(scene: m.Scene, size: tuple[int, int] | None) -> m.Scene:
         raise ParameterError("size", too_large)
     camera = dataclasses.replace(scene.camera, width=int(width), height=int(height))
     return dataclasses.replace(scene, camera=camera)
+
+
+def scaled_size(scene: m.Scene, factor: float) -> tuple[int, int]:
+    """``scene``'s width and height times ``factor``, each rounded to the nearest integer (halves up) and at
+    least 1.
+
+    Raises
+    ------
+    harness.errors.ParameterError
+        Naming ``scale`` for a factor that is not a finite number > 0, or one that takes the image beyond the
+        scene format's caps (the same reason :func:`with_size` gives).
+    """
+    from harness.scene.load import MAX_SIDE, check_resolution
+
+    if isinstance(factor, bool) or not isinstance(factor, (int, float)) or not math.isfinite(factor) \
+            or factor <= 0:
+        raise ParameterError("scale", f"must be a finite number > 0, got {factor!r}")
+    sides = []
+    for name, side in (("width", scene.camera.width), ("height", scene.camera.height)):
+        exact = side * float(factor)
+        if not exact <= 2 * MAX_SIDE:  # (also inf) beyond any cap: said without a 300-digit integer
+            got = f"{exact:.0f}" if exact < 1e15 else f"{exact:.4g}"
+            raise ParameterError("scale", f"{name} must be <= {MAX_SIDE}, got {got}", value=f"{factor:g}")
+        sides.append(max(1, math.floor(exact + 0.5)))
+    width, height = sides
+    too_large = check_resolution(width, height)
+    if too_large:
+        raise ParameterError("scale", too_large, value=f"{factor:g}")
+    return width, height
+
+
+def with_scale(scene: m.Scene, factor: float | None) -> m.Scene:
+    """``scene`` with its camera's width and height multiplied by ``factor`` (:func:`scaled_size`; the field of
+    view along the width is kept); ``None`` leaves it as it is.
+
+    Raises
+    ------
+    harness.errors.ParameterError
+        Naming ``scale`` (see :func:`scaled_size`).
+    """
+    if factor is None:
+        return scene
+    width, height = scaled_size(scene, factor)
+    camera = dataclasses.replace(scene.camera, width=width, height=height)
+    return dataclasses.replace(scene, camera=camera)
+
+
+def resized(scene: m.Scene, *, size: tuple[int, int] | None = None, scale: float | None = None) -> m.Scene:
+    """``scene`` at ``size`` (:func:`with_size`) or scaled by ``scale`` (:func:`with_scale`); as it is with
+    neither.
+
+    Raises
+    ------
+    harness.errors.ParameterError
+        Naming ``scale`` when both are given, else as :func:`with_size` and :func:`with_scale` do.
+    """
+    if size is not None and scale is not None:
+        raise ParameterError("scale", "give a size or a scale factor, not both")
+    return with_scale(with_size(scene, size), scale)
