@@ -2,7 +2,9 @@
 
 Layout of ``reference/NAME/``::
 
-    manifest.json          one entry per item: scene hash, parameters, versions, variant, spp,
+    manifest.json          one entry per item: scene file (relative to the set's folder), scene hash,
+                           parameters (with the resolution asked for, ``size``), the resolution rendered
+                           (``width``, ``height``), versions, variant, spp,
                            render time, SHA-256 of every file of the item, the render plan it was
                            rendered with (``plan``), each backend's minimal plan (``minimal_plans``)
                            and the factor each material's kd and ks were divided by in path mode
@@ -11,7 +13,11 @@ Layout of ``reference/NAME/``::
     <item>.png             sRGB preview
     .items/<item>.json     per-item record, written atomically when the item is complete
 
-An item is one scene in one configuration (geometry, mode, spp). Every file is written to a temporary
+An item is one scene in one configuration (geometry, mode, spp, and a resolution that replaces the scene
+file's own, ``size``, or none). Its scene hash is that of the scene as rendered, at that resolution; ``verify``
+and a resumed ``build`` apply the recorded size before they compare it. A record names its scene file relative
+to the set's folder (records of format 1, before ``"format": 2``, named it as the build was given it: absolute,
+or relative to the working directory; they are still read so). Every file is written to a temporary
 name and renamed, and an item's record is written last, so an interrupted build loses at most the items
 in flight: ``build`` skips every item whose record, files and scene hash are intact, and merges the
 records into the manifest once at the end. ``verify`` detects missing, changed and corrupt files, scenes
@@ -60,7 +66,8 @@ MANIFEST = "manifest.json"
 ITEMS_DIR = ".items"
 #: The file a build locks (``flock``) while it writes the set.
 LOCK = ".build.lock"
-FORMAT_VERSION = 1
+#: 2: each record says ``"format": 2`` and names its scene file relative to the set's folder (1: as given).
+FORMAT_VERSION = 2
 #: Environment variable of the fault-injection hook (see the module docstring).
 KILL_ONCE_ENV = "HARNESS_TEST_KILL_ONCE"
 
@@ -73,6 +80,23 @@ class Item:
     geometry: str = "analytic"
     mode: str = "phong"
     spp: int = 1
+    #: (width, height) replacing the scene file's resolution (:func:`harness.scene.catalog.with_size`); None:
+    #: the file's own. Not part of the key: a set holds each scene at one resolution.
+    size: tuple[int, int] | None = None
+
+    def load(self, base_dir: str | os.PathLike | None = None):
+        """The scene as this item renders it: the file (relative to ``base_dir``, default the working
+        directory) at :attr:`size`."""
+        from harness.scene import load_scene
+        from harness.scene.catalog import with_size
+
+        return with_size(load_scene(Path(base_dir or ".", self.scene)), self.size)
+
+    def to_record(self, out: Path, base_dir: str | os.PathLike | None = None) -> dict:
+        """The item as its record in the set ``out`` names it: the scene file relative to ``out``."""
+        scene = Path(base_dir or ".", self.scene).resolve()
+        return {**asdict(self), "scene": os.path.relpath(scene, Path(out).resolve()),
+                "size": list(self.size) if self.size else None}
 
     @property
     def key(self) -> str:
@@ -114,11 +138,10 @@ def render_item(item: Item, out_dir: str, variant: str = "auto", *, base_dir: st
     from harness.imageio import write_exr_image, write_png_preview
     from harness.mitsuba.render import render_scene
     from harness.plan import derive_plan
-    from harness.scene import load_scene
     from harness.scene.energy import energy_conserving
 
     out = Path(out_dir)
-    scene = load_scene(Path(base_dir or ".", item.scene))
+    scene = item.load(base_dir)
     if threads:
         import drjit as dr
 
@@ -141,7 +164,8 @@ def render_item(item: Item, out_dir: str, variant: str = "auto", *, base_dir: st
     (out / ITEMS_DIR).mkdir(exist_ok=True)
     _kill_once_hook(item.key, out)
     record = {
-        "item": asdict(item),
+        "format": FORMAT_VERSION,
+        "item": item.to_record(out, base_dir),
         "scene_name": scene.name,
         "scene_hash": scene_hash,
         "variant": result.variant,
@@ -183,7 +207,11 @@ def _record_is_complete(out: Path, item: Item, scene_hash: str) -> dict | None:
         return None
     # The scene is identified by its content (the hash), not by how its path was spelled.
     recorded, wanted = record.get("item"), asdict(item)
-    if not isinstance(recorded, dict) or {**recorded, "scene": None} != {**wanted, "scene": None}:
+    if not isinstance(recorded, dict):
+        return None
+    size = recorded.get("size")  # a list in JSON; absent from records written before sizes were recorded
+    recorded = {**recorded, "size": tuple(size) if isinstance(size, list) else size}
+    if {**recorded, "scene": None} != {**wanted, "scene": None}:
         return None
     files = record.get("files")
     if not isinstance(files, dict) or not files:
@@ -195,9 +223,31 @@ def _record_is_complete(out: Path, item: Item, scene_hash: str) -> dict | None:
     return record
 
 
-def reference_items(scenes: Iterable[str | Path], *, geometries=("analytic",), mode="phong", spp=1) -> list[Item]:
-    """The items of a set: every scene in every geometry, in one mode and sample count."""
-    return [Item(str(s), g, mode, spp) for s in scenes for g in geometries]
+def reference_items(scenes: Iterable[str | Path], *, geometries=("analytic",), mode="phong", spp=1,
+                    size: tuple[int, int] | None = None, scale: float | None = None) -> list[Item]:
+    """The items of a set: every scene in every geometry, in one mode and sample count, at the scene's own
+    resolution, at ``size`` (width, height), or at the scene's own times ``scale``
+    (:func:`harness.scene.catalog.scaled_size`, recorded as the size it gives).
+
+    Raises
+    ------
+    harness.errors.ParameterError
+        Naming ``size`` or ``scale`` for a bad value, or ``scale`` when both are given
+        (:func:`harness.scene.catalog.resized`).
+    harness.errors.UserError
+        With ``scale``, for a scene that does not load.
+    """
+    from harness.scene import load_scene
+    from harness.scene.catalog import resized
+
+    items = []
+    for s in scenes:
+        wanted = size
+        if size is not None or scale is not None:
+            camera = resized(load_scene(s), size=size, scale=scale).camera
+            wanted = (camera.width, camera.height)
+        items += [Item(str(s), g, mode, spp, wanted) for g in geometries]
+    return items
 
 
 def build(items: list[Item], out_dir: str | Path, *, variant: str = "auto", workers: int = 1,
@@ -256,15 +306,13 @@ def build(items: list[Item], out_dir: str | Path, *, variant: str = "auto", work
 
 def _build(items: list[Item], out: Path, *, variant: str, workers: int, executor: str, scheduler: str | None,
            progress: Callable[[str, Item, dict | None], None] | None, attempts: int) -> dict:
-    from harness.scene import load_scene
-
-    hashes: dict[str, str] = {}
+    hashes: dict[tuple, str] = {}
     records: dict[str, dict] = {}
     todo: list[Item] = []
     for item in items:
-        if item.scene not in hashes:
-            hashes[item.scene] = load_scene(item.scene).content_hash()
-        done = _record_is_complete(out, item, hashes[item.scene])
+        if (item.scene, item.size) not in hashes:
+            hashes[item.scene, item.size] = item.load().content_hash()
+        done = _record_is_complete(out, item, hashes[item.scene, item.size])
         if done is not None:
             records[item.key] = done
             if progress:
@@ -375,6 +423,27 @@ def _run(todo: list[Item], out: Path, *, variant: str, workers: int, executor: s
         yield from executors.run_local(render_item, todo, workers=workers, attempts=attempts, **task)
 
 
+def recorded_scene_file(out: str | Path, record: dict) -> str | None:
+    """The scene file of an item's ``record`` in the set ``out``, as a path from the working directory: a
+    record of format 2 names it relative to the set's folder, an older one as its build was given it."""
+    item = record.get("item")
+    scene = item.get("scene") if isinstance(item, dict) else None
+    if not isinstance(scene, str) or not scene:
+        return None
+    version = record.get("format")
+    if not (isinstance(version, int) and version >= 2):
+        return scene
+    return os.path.normpath(os.path.join(out, scene))
+
+
+def recorded_size(record: dict) -> tuple[int, int] | None:
+    """The resolution an item's ``record`` was asked to render at instead of its scene file's; None: the file's
+    own (also for records from before sizes were recorded)."""
+    item = record.get("item")
+    size = item.get("size") if isinstance(item, dict) else None
+    return (int(size[0]), int(size[1])) if isinstance(size, list) and len(size) == 2 else None
+
+
 def _read_manifest(out: Path) -> dict:
     path = out / MANIFEST
     try:
@@ -423,7 +492,6 @@ def verify(out_dir: str | Path, *, check_scenes: bool = True, render: bool = Fal
         ``(manifest, problems)``; the set is intact when ``problems`` is empty.
     """
     from harness.imageio import read_image
-    from harness.scene import load_scene
 
     out = Path(out_dir)
     if not (out / MANIFEST).exists() and finished_items(out):
@@ -434,7 +502,7 @@ def verify(out_dir: str | Path, *, check_scenes: bool = True, render: bool = Fal
                                        f"gathers them; run `harness refs build` again to finish the set")]
     manifest = _read_manifest(out)
     problems: list[Problem] = []
-    scenes: dict[str, object] = {}  # scene file -> its scene, or the UserError of loading it
+    scenes: dict[tuple, object] = {}  # (scene file, size) -> its scene, or the UserError of loading it
     for key, record in manifest["items"].items():
         readable = set()
         for name, digest in record.get("files", {}).items():
@@ -452,19 +520,20 @@ def verify(out_dir: str | Path, *, check_scenes: bool = True, render: bool = Fal
             if actual != digest:
                 problems.append(Problem(name, "changed",
                                         f"sha256 {actual[:12]}… != manifest {digest[:12]}…"))
-        scene_file = record.get("item", {}).get("scene")
+        scene_file = recorded_scene_file(out, record)
         present = bool(scene_file) and os.path.isfile(scene_file)
         if render and not present:
             problems.append(Problem(str(scene_file), "missing",
                                     f"scene file of item {key} is not there: cannot render it again"))
         if not (check_scenes and present):
             continue
-        if scene_file not in scenes:
+        size = recorded_size(record)
+        if (scene_file, size) not in scenes:
             try:
-                scenes[scene_file] = load_scene(scene_file)
+                scenes[scene_file, size] = Item(scene_file, size=size).load()
             except UserError as exc:
-                scenes[scene_file] = exc
-        scene = scenes[scene_file]
+                scenes[scene_file, size] = exc
+        scene = scenes[scene_file, size]
         if isinstance(scene, UserError):
             problems.append(Problem(scene_file, "stale", f"scene of item {key} no longer loads: {scene}"))
         elif scene.content_hash() != record.get("scene_hash"):

@@ -127,6 +127,7 @@ FILE_OUTPUTS = [
 #: Verbs with --size and --scale: (name, argv without them).
 SIZED_VERBS = [
     ("render", ["render", "{in}/scene.toml", "--out", "{tmp}/a.exr"]),
+    ("refs-build", ["refs", "build", "{in}/scene.toml", "--out", "{tmp}/r"]),
 ]
 #: Bad --size / --scale values for every verb of SIZED_VERBS: (id, options, fragment). The scenes are 16 x 12
 #: (the canonical scenes, which the demo renders, 160 x 120): a factor of 2000 is beyond the width cap for both.

@@ -94,3 +94,35 @@ def test_render_writes_the_resolution_asked_for_and_records_it(tmp_path, capsys,
     assert metadata["scene_hash"] == info["scene_hash"] == with_size(resolve_scene("specular_sphere"),
                                                                      SIZE).content_hash()
     assert info.get("scale") == (0.2 if option[0] == "--scale" else None)
+
+
+# -- harness refs build / verify -----------------------------------------------------------------------------
+
+@pytest.mark.parametrize("option", [["--size", SIZE_ARG], ["--scale", SCALE_ARG]], ids=["size", "scale"])
+def test_refs_build_at_a_size_records_it_and_the_set_verifies(tmp_path, capsys, option):
+    out = tmp_path / "set"
+    printed, _ = run_ok(capsys, "refs", "build", "specular_sphere", "--geometry", "analytic", *option, "--out", out,
+                        "--json")
+    assert json.loads(printed)["sizes"] == {"specular_sphere": list(SIZE)}
+    record = json.loads((out / "manifest.json").read_text())["items"]["specular_sphere"]
+    assert (record["width"], record["height"]) == SIZE and record["item"]["size"] == list(SIZE)
+    assert record["scene_hash"] == with_size(resolve_scene("specular_sphere"), SIZE).content_hash()
+    assert read_exr(out / "specular_sphere.exr")["R"].shape == SIZE[::-1]
+    # verify loads the scene file and applies the recorded size before comparing the hash (and rendering again).
+    printed, _ = run_ok(capsys, "refs", "verify", out, "--render", "--json")
+    assert json.loads(printed)["problems"] == []
+
+
+def test_refs_build_resumes_a_set_at_its_size_and_renders_it_again_at_another(tmp_path, capsys):
+    out = tmp_path / "set"
+    build = ["refs", "build", "specular_sphere", "--geometry", "analytic", "--out", out]
+    run_ok(capsys, *build, "--size", SIZE_ARG)
+    record = out / ".items" / "specular_sphere.json"
+    before = record.stat().st_mtime_ns
+    run_ok(capsys, *build, "--scale", SCALE_ARG)  # the same 32 x 24: kept
+    assert record.stat().st_mtime_ns == before
+    run_ok(capsys, *build, "--size", "16x12")  # another size: rendered again, as for an edited scene
+    assert record.stat().st_mtime_ns != before
+    assert read_exr(out / "specular_sphere.exr")["R"].shape == (12, 16)
+    printed, _ = run_ok(capsys, "refs", "verify", out, "--json")
+    assert json.loads(printed)["problems"] == []

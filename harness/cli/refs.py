@@ -8,11 +8,13 @@ from pathlib import Path
 from harness.cli.console import (
     EXIT_FAILED,
     EXIT_OK,
+    add_size_options,
     check_output_dir,
     int_option,
     plural,
     print_json,
     scene_args,
+    size_options,
     table,
 )
 from harness.cli.render import check_mode_options, path_energy, warn_mono
@@ -29,13 +31,15 @@ def cmd_refs_build(args) -> int:
 
     energy_given = args.energy is not None
     energy = args.energy or "scale"
+    size, scale = size_options(args)
     check_mode_options(args.mode, args.spp, energy_given)
     check_variant(args.variant)
     refs.check_executor(args.executor, args.scheduler, args.workers)
     check_output_dir(args.out)
     scenes = scene_args(args.scenes)
     geometries = ("analytic", "mesh") if args.geometry == "both" else (args.geometry,)
-    items = refs.reference_items(scenes, geometries=geometries, mode=args.mode, spp=args.spp)
+    items = refs.reference_items(scenes, geometries=geometries, mode=args.mode, spp=args.spp, size=size,
+                                 scale=scale)
     refs.check_keys(items)
     for s in scenes:  # every scene valid before the first render
         scene = load_scene(s)
@@ -59,7 +63,9 @@ def cmd_refs_build(args) -> int:
             print(f"harness refs build: {exc}", file=sys.stderr)
             return EXIT_FAILED
     if args.json:
-        print_json({"out": args.out, "items": sorted(manifest["items"])})
+        print_json({"out": args.out, "items": sorted(manifest["items"]),
+                    "sizes": {item.key: [manifest["items"][item.key]["width"], manifest["items"][item.key]["height"]]
+                              for item in items}})
     else:
         print(f"reference set {args.out}: {plural(len(manifest['items']), 'item')}, manifest "
               f"{Path(args.out) / refs.MANIFEST}")
@@ -98,6 +104,7 @@ def add_commands(sub, Parser) -> None:
     b.add_argument("--workers", type=int_option("--workers", 1), default=1)
     b.add_argument("--executor", choices=("local", "dask"), default="local")
     b.add_argument("--scheduler", default=None, help="dask scheduler address (default: a LocalCluster)")
+    add_size_options(b, "each scene's")
     b.add_argument("--attempts", type=int_option("--attempts", 1), default=3,
                    help="renders of an item whose worker dies before giving up")
     b.add_argument("--json", action="store_true")

@@ -164,7 +164,7 @@ def test_verify_reports_a_scene_edited_after_the_build_as_stale(built, tiny_scen
     out, manifest = built
     edited = tiny_scenes[1]
     edited.write_text(edited.read_text().replace("intensity = 0.1", "intensity = 0.3"))
-    stale_items = [k for k, r in manifest["items"].items() if r["item"]["scene"] == str(edited)]
+    stale_items = [k for k, r in manifest["items"].items() if refs.recorded_scene_file(out, r) == str(edited)]
     assert len(stale_items) == 2
     assert _problems(out) == [(str(edited), "stale")] * 2
 
@@ -213,3 +213,56 @@ def test_bad_executor_options_are_refused_naming_the_parameter_not_a_flag(tmp_pa
     with pytest.raises(ParameterError, match=f"^{parameter}: ") as error:
         refs.build(tiny_items, tmp_path / "set", **options)
     assert error.value.parameter == parameter and "--" not in str(error.value)
+
+
+# -- scene files named relative to the set -------------------------------------------------------------------
+
+def test_manifest_names_each_scene_file_relative_to_the_set(built, tiny_scenes):
+    out, manifest = built
+    for record in manifest["items"].values():
+        assert record["format"] == refs.FORMAT_VERSION
+        assert not os.path.isabs(record["item"]["scene"])
+        assert os.path.samefile(out / record["item"]["scene"], refs.recorded_scene_file(out, record))
+    assert {refs.recorded_scene_file(out, r) for r in manifest["items"].values()} == {str(p) for p in tiny_scenes}
+
+
+def test_set_moved_with_its_scenes_verifies_from_anywhere_against_the_moved_scenes(built, tmp_path, monkeypatch):
+    import shutil
+
+    out, _ = built
+    moved = tmp_path / "elsewhere"
+    shutil.copytree(tmp_path / "scenes", moved / "scenes")
+    shutil.copytree(out, moved / "set")
+    monkeypatch.chdir(moved / "scenes")
+    assert _problems("../set") == []
+    edited = moved / "scenes" / "diffuse_sphere.toml"  # the moved scene is the one checked
+    edited.write_text(edited.read_text().replace("intensity = 0.1", "intensity = 0.3"))
+    assert _problems("../set") == [(os.path.join("..", "scenes", "diffuse_sphere.toml"), "stale")] * 2
+
+
+@pytest.mark.parametrize("spelling", ["absolute", "from the working directory"])
+def test_old_manifest_naming_scene_files_as_given_still_verifies(built, tiny_scenes, tmp_path, monkeypatch,
+                                                                  spelling):
+    """Records of format 1 (no "format", no "size") named the scene file as the build was given it."""
+    out, manifest = built
+    monkeypatch.chdir(tmp_path)
+    for record in manifest["items"].values():
+        del record["format"], record["item"]["size"]
+        scene = refs.recorded_scene_file(out, {**record, "format": 2})
+        record["item"]["scene"] = scene if spelling == "absolute" else os.path.relpath(scene, tmp_path)
+    (out / refs.MANIFEST).write_text(json.dumps({**manifest, "format": 1}))
+    assert _problems(out) == []
+    tiny_scenes[0].write_text(tiny_scenes[0].read_text().replace("intensity = 0.1", "intensity = 0.3"))
+    assert [kind for _, kind in _problems(out)] == ["stale"] * 2  # the old path still finds the scene
+
+
+def test_build_resumes_a_set_whose_records_are_of_format_1(tmp_path, tiny_items):
+    out = tmp_path / "set"
+    _build(tiny_items, out)
+    for path in (out / refs.ITEMS_DIR).glob("*.json"):
+        record = json.loads(path.read_text())
+        del record["format"], record["item"]["size"]
+        record["item"]["scene"] = refs.recorded_scene_file(out, {**record, "format": 2})
+        path.write_text(json.dumps(record))
+    _, events = _build(tiny_items, out)
+    assert {event for event, _ in events} == {"skip"}
