@@ -128,6 +128,7 @@ FILE_OUTPUTS = [
 SIZED_VERBS = [
     ("render", ["render", "{in}/scene.toml", "--out", "{tmp}/a.exr"]),
     ("refs-build", ["refs", "build", "{in}/scene.toml", "--out", "{tmp}/r"]),
+    ("artefacts", ["artefacts", "{in}/scene.toml", "--out", "{tmp}/a"]),
 ]
 #: Bad --size / --scale values for every verb of SIZED_VERBS: (id, options, fragment). The scenes are 16 x 12
 #: (the canonical scenes, which the demo renders, 160 x 120): a factor of 2000 is beyond the width cap for both.

@@ -126,3 +126,19 @@ def test_refs_build_resumes_a_set_at_its_size_and_renders_it_again_at_another(tm
     assert read_exr(out / "specular_sphere.exr")["R"].shape == (12, 16)
     printed, _ = run_ok(capsys, "refs", "verify", out, "--json")
     assert json.loads(printed)["problems"] == []
+
+
+# -- harness artefacts ---------------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("option", [["--size", SIZE_ARG], ["--scale", SCALE_ARG]], ids=["size", "scale"])
+def test_artefacts_analyse_the_resolution_asked_for_and_record_it(tmp_path, capsys, option):
+    from harness.scene.catalog import scene_path
+
+    out = tmp_path / "art"
+    # The smallest highlight sweep: one orientation, one tessellation, one exponent.
+    run_ok(capsys, "artefacts", "specular_sphere", *option, "--out", out, "--orientations", "1", "--tessellation",
+           "8", "--exponent", "30", "--no-study", "--json")
+    saved = json.loads((out / "artefacts.json").read_text())
+    assert (saved["width"], saved["height"]) == SIZE
+    assert not saved["scene_file"].startswith("/")
+    assert (out / saved["scene_file"]).samefile(scene_path("specular_sphere"))

@@ -21,7 +21,7 @@ def run_artefacts(scene_path: str | os.PathLike, out_dir: str | os.PathLike, *,
                   shadings: Sequence[str] = SHADINGS, progress: Callable[[str], None] | None = None,
                   tessellations: Sequence[int] = TESSELLATIONS, exponents: Sequence[float] = EXPONENTS,
                   orientations: int = ORIENTATIONS, viewing: Viewing | None = None,
-                  study: bool = True) -> dict:
+                  study: bool = True, size: tuple[int, int] | None = None) -> dict:
     """Mach bands, highlights and flat-shading errors of a scene's raster renders against Mitsuba.
 
     Parameters
@@ -41,11 +41,15 @@ def run_artefacts(scene_path: str | os.PathLike, out_dir: str | os.PathLike, *,
         Observer of the perceptual Mach-band measure (default: 67 pixels per degree).
     study
         Run the scene-independent flat-shading assumption study (with "flat" among ``shadings``).
+    size
+        (width, height) to render the scene at instead of its own resolution
+        (:func:`harness.scene.catalog.with_size`); the study keeps its own.
 
     Returns
     -------
     dict
-        JSON-able: ``scene``, ``shadings``, ``mach``, ``highlights``, ``flat`` (None without "flat") and
+        JSON-able: ``scene``, ``scene_file`` (relative to ``out_dir``), ``width`` and ``height`` (the
+        resolution analysed), ``shadings``, ``mach``, ``highlights``, ``flat`` (None without "flat") and
         ``files`` (names in ``out_dir``).
 
     Raises
@@ -55,6 +59,8 @@ def run_artefacts(scene_path: str | os.PathLike, out_dir: str | os.PathLike, *,
         empty or invalid; before anything is written.
     harness.errors.SceneError
         If the scene file is invalid.
+    harness.errors.ParameterError
+        Naming ``size`` for a resolution below 1 pixel or beyond the scene format's caps.
     """
     shadings = list(shadings)
     unknown = [s for s in shadings if s not in SHADINGS]
@@ -74,7 +80,9 @@ def run_artefacts(scene_path: str | os.PathLike, out_dir: str | os.PathLike, *,
         if progress:
             progress(message)
 
-    scene = load_scene(scene_path)
+    from harness.scene.catalog import with_size
+
+    scene = with_size(load_scene(scene_path), size)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     say("rendering the analytic reference")
@@ -96,7 +104,8 @@ def run_artefacts(scene_path: str | os.PathLike, out_dir: str | os.PathLike, *,
     files = ["mach.json", *mach["figures"], "highlights.json", *highlights["figures"]]
     if flat is not None:
         files += ["flat.json", *flat["figures"]]
-    result = jsonable({"scene": scene.name, "scene_file": str(scene.file), "shadings": shadings,
+    result = jsonable({"scene": scene.name, "scene_file": os.path.relpath(Path(scene.file).resolve(), out.resolve()),
+                       "width": scene.camera.width, "height": scene.camera.height, "shadings": shadings,
                        "reference": {"geometry": "analytic", "variant": reference.variant},
                        "mach": mach, "highlights": highlights, "flat": flat,
                        "files": ["artefacts.json", *files]})

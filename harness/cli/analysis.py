@@ -5,7 +5,16 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from harness.cli.console import EXIT_OK, check_output_dir, float_option, int_option, print_json, table
+from harness.cli.console import (
+    EXIT_OK,
+    add_size_options,
+    check_output_dir,
+    float_option,
+    int_option,
+    print_json,
+    size_options,
+    table,
+)
 from harness.errors import UserError
 from harness.text import fmt
 
@@ -13,12 +22,13 @@ from harness.text import fmt
 def cmd_artefacts(args) -> int:
     from harness.analysis.run import run_artefacts
     from harness.scene import load_scene
-    from harness.scene.catalog import scene_path
+    from harness.scene.catalog import resized, scene_path
 
+    size, scale = size_options(args)
     scene = scene_path(args.scene)
     check_output_dir(args.out)
-    load_scene(scene)
-    kwargs = {}
+    camera = resized(load_scene(scene), size=size, scale=scale).camera
+    kwargs = {"size": (camera.width, camera.height)} if size or scale else {}
     for name in ("orientations", "tessellations", "exponents"):
         if getattr(args, name) is not None:
             kwargs[name] = getattr(args, name)
@@ -55,6 +65,7 @@ def add_commands(sub, Parser) -> None:
     a.add_argument("--exponent", dest="exponents", type=float_option("--exponent", 0.0, lo_open=True),
                    action="append", help="specular exponents n of the highlight sweep (repeatable; default 10, "
                                          "30, 100, 300)")
+    add_size_options(a)
     a.add_argument("--no-study", action="store_true", help="skip the scene-independent flat-assumption study")
     a.add_argument("--json", action="store_true")
     a.set_defaults(func=cmd_artefacts)
