@@ -12,6 +12,12 @@ Everything goes under one folder (default ``out/demo``)::
 
 A rerun reuses the reference set and the sweep's measurements (only missing or stale items are redone) and
 recomputes the rest.
+
+``size`` (width, height) or ``scale`` (a factor on each scene's own width and height) renders the canonical
+scenes at another resolution: the reference set (rendered for that resolution: a set of another resolution in
+the folder is rendered again, as for an edited scene), the rasterizer's renders, the comparisons and the
+artefact analyses. The sweep, the render plans, the stability cases and the inverse study measure at their own
+resolutions. ``summary.json`` and the report say the resolution of every scene.
 """
 
 from __future__ import annotations
@@ -97,10 +103,11 @@ def _sha256(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
-def build_references(out: Path, scenes: list[str], stages: Stages) -> tuple[Path, dict]:
+def build_references(out: Path, scenes: list[str], stages: Stages, *, size: tuple[int, int] | None = None,
+                     scale: float | None = None) -> tuple[Path, dict]:
     from harness import refs
 
-    items = refs.reference_items(scenes, geometries=("analytic", "mesh"))
+    items = refs.reference_items(scenes, geometries=("analytic", "mesh"), size=size, scale=scale)
     advance = stages.stage("reference set (Mitsuba)", len(items))
     ref_dir = out / "reference"
     manifest = refs.build(items, ref_dir, progress=lambda *a: advance())
@@ -110,17 +117,19 @@ def build_references(out: Path, scenes: list[str], stages: Stages) -> tuple[Path
     return ref_dir, manifest
 
 
-def render_and_compare(out: Path, ref_dir: Path, scenes: list[str], stages: Stages) -> tuple[list, list]:
+def render_and_compare(out: Path, ref_dir: Path, scenes: list[str], stages: Stages,
+                       sizes: dict[str, tuple[int, int] | None] | None = None) -> tuple[list, list]:
+    """Raster renders and comparisons of ``scenes``, each at ``sizes[scene]`` (None or absent: its own)."""
     from harness.imageio import read_image
     from harness.metrics import compare, standard_masks, write_error_maps
     from harness.raster import render
-    from harness.scene import load_scene
 
     advance = stages.stage("raster renders + comparisons", len(scenes) * len(SHADINGS))
     report_scenes, summary_rows = [], []
     for scene_file in scenes:
-        scene = load_scene(scene_file)
-        stem = Item(scene_file).key  # the reference set's file name, which also names this scene's folders
+        item = Item(scene_file, size=(sizes or {}).get(scene_file))
+        scene = item.load()  # as the reference set rendered it
+        stem = item.key  # the reference set's file name, which also names this scene's folders
         reference, ref_aovs = read_image(ref_dir / f"{stem}.exr")
         masks = standard_masks(ref_aovs)
         render_dir, compare_dir = out / "renders" / stem, out / "compare" / stem
@@ -147,8 +156,11 @@ def render_and_compare(out: Path, ref_dir: Path, scenes: list[str], stages: Stag
                                  metrics.get("highlight", {}).get("max_abs"), sum(result.timings.values()) * 1e3])
             advance()
         write_json(compare_dir / "metrics.json", all_metrics)
+        resolution = f"Rendered at {scene.camera.width}×{scene.camera.height} pixels" + (
+            " (instead of the scene file's own resolution)" if item.size else "")
         report_scenes.append({
-            "name": stem, "description": f"{_description(scene_file)} {_materials_line(scene)}".strip(),
+            "name": stem,
+            "description": f"{_description(scene_file)} {_materials_line(scene)} {resolution}.".strip(),
             "reference": {"png": _relative(ref_dir / f"{stem}.png", out),
                           "exr": _relative(ref_dir / f"{stem}.exr", out)},
             "renders": renders,
@@ -175,15 +187,20 @@ def _description(scene_file: str) -> str:
         return tomllib.load(f).get("description", "")
 
 
-def run_artefact_analyses(out: Path, scenes_dir: Path, stages: Stages) -> list[dict]:
+def run_artefact_analyses(out: Path, scenes_dir: Path, stages: Stages,
+                          sizes: dict[str, tuple[int, int] | None] | None = None) -> list[dict]:
+    """The artefact analyses of :data:`ARTEFACT_SCENES`, each at ``sizes[str(scene file)]`` (None or absent:
+    its own resolution)."""
     from harness.analysis.run import run_artefacts
 
     advance = stages.stage("artefact analyses", len(ARTEFACT_SCENES))
     results = {}
     for name in ARTEFACT_SCENES:
-        results[name] = run_artefacts(scenes_dir / f"{name}.toml", out / "artefacts" / name,
+        scene_file = scenes_dir / f"{name}.toml"
+        results[name] = run_artefacts(scene_file, out / "artefacts" / name,
                                       tessellations=DEMO_TESSELLATIONS, exponents=DEMO_EXPONENTS,
-                                      orientations=DEMO_ORIENTATIONS, study=name == "mach_cylinder")
+                                      orientations=DEMO_ORIENTATIONS, study=name == "mach_cylinder",
+                                      size=(sizes or {}).get(str(scene_file)))
         advance()
     return _artefact_sections(out, results)
 
@@ -400,31 +417,44 @@ def run_inverse_section(out: Path, stages: Stages) -> dict:
     }
 
 
-def run_demo(out_dir: str | Path = "out/demo", *, progress: Progress | None = None) -> dict:
-    """Run the whole demo into ``out_dir``; returns a summary (also written to ``summary.json``).
+def run_demo(out_dir: str | Path = "out/demo", *, progress: Progress | None = None,
+             size: tuple[int, int] | None = None, scale: float | None = None) -> dict:
+    """Run the whole demo into ``out_dir``; returns a summary (also written to ``summary.json``, where the
+    report's path is relative to ``out_dir``).
 
-    ``progress(stage, done, total)`` is told how far each stage is (see :data:`Progress`).
+    ``progress(stage, done, total)`` is told how far each stage is (see :data:`Progress`). ``size`` (width,
+    height) or ``scale`` (a factor on each scene's own width and height) renders the canonical scenes at
+    another resolution (module docstring).
+
+    Raises
+    ------
+    harness.errors.ParameterError
+        Naming ``size`` or ``scale`` for a bad value or both given, before anything is written.
     """
     from harness.raster import compile as compile_raster
     from harness.report import write_report
     from harness.scene.catalog import canonical_scene_paths
 
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
     scene_paths = canonical_scene_paths()
     scenes = [str(p) for p in scene_paths]
+    sizes = scene_sizes(size, scale, scenes)  # checks size and scale before anything is written
+    out.mkdir(parents=True, exist_ok=True)
     stages = Stages(progress)
-    ref_dir, manifest = build_references(out, scenes, stages)
+    ref_dir, manifest = build_references(out, scenes, stages, size=size, scale=scale)
     done = stages.stage("compiling the rasterizer", 1)
     compile_raster()
     done()
-    report_scenes, summary_rows = render_and_compare(out, ref_dir, scenes, stages)
-    sections = run_artefact_analyses(out, scene_paths[0].parent, stages)
+    report_scenes, summary_rows = render_and_compare(out, ref_dir, scenes, stages, sizes)
+    sections = run_artefact_analyses(out, scene_paths[0].parent, stages, sizes)
     sections.append(_sweep_section(out, run_short_sweep(out, scene_paths[0].parent, stages)))
     sections.append(_plans_section(run_plans(scenes, stages)))
     sections.append(run_stability_section(stages))
     sections.append(run_inverse_section(out, stages))
     variant = next(iter(manifest["items"].values()))["variant"]
+    # (width, height) of each scene's references, as their records say.
+    rendered = {Item(s).key: (manifest["items"][Item(s).key]["width"], manifest["items"][Item(s).key]["height"])
+                for s in scenes}
     manifest_copy = out / "reference" / "manifest.json"
     model = {
         "title": "shading-harness: rasterized shading against the truth",
@@ -440,14 +470,47 @@ def run_demo(out_dir: str | Path = "out/demo", *, progress: Progress | None = No
         "metrics": {k: METRIC_INFO[k] for k in REPORT_METRICS},
         "scenes": report_scenes,
         "sections": sections + [_timing_section(stages.times)],
-        "reference_set": {"path": str(ref_dir), "manifest": _relative(manifest_copy, out),
-                          "manifest_sha256": _sha256(manifest_copy), "items": len(manifest["items"])},
+        "reference_set": {"path": _relative(ref_dir, out), "manifest": _relative(manifest_copy, out),
+                          "manifest_sha256": _sha256(manifest_copy), "items": len(manifest["items"]),
+                          "description": _resolution_line(rendered, size, scale)},
         "environment": environment(variant),
     }
     index = write_report(out, model)
-    summary = {"report": str(index), "rows": summary_rows, "stage_seconds": stages.times}
+    resolution = {"size": list(size) if size else None, "scale": scale,
+                  "scenes": {key: list(sides) for key, sides in rendered.items()}}
+    summary = {"report": _relative(index, out), "rows": summary_rows, "stage_seconds": stages.times,
+               "resolution": resolution}
     write_json(out / "summary.json", summary)
-    return summary
+    return {**summary, "report": str(index)}
+
+
+def scene_sizes(size: tuple[int, int] | None = None, scale: float | None = None,
+                scenes: list[str] | None = None) -> dict[str, tuple[int, int] | None]:
+    """Scene file (default: the canonical scenes) -> the (width, height) the demo renders it at instead of its
+    own; None for each without ``size`` or ``scale``.
+
+    Raises
+    ------
+    harness.errors.ParameterError
+        Naming ``size`` or ``scale`` for a bad value or both given.
+    """
+    from harness.refs import reference_items
+    from harness.scene.catalog import canonical_scene_paths
+
+    scenes = [str(p) for p in canonical_scene_paths()] if scenes is None else scenes
+    return {item.scene: item.size for item in reference_items(scenes, size=size, scale=scale)}
+
+
+def _resolution_line(rendered: dict[str, tuple[int, int]], size: tuple[int, int] | None,
+                     scale: float | None) -> str:
+    """The report's sentence on the resolution of the references (scene -> (width, height))."""
+    sides = sorted(set(rendered.values()))
+    shown = ", ".join(f"{w}×{h}" for w, h in sides)
+    if size:
+        return f"Every scene rendered at {shown} pixels instead of its own resolution."
+    if scale is not None:
+        return f"Every scene rendered at {scale:g} times its own resolution: {shown} pixels."
+    return f"Every scene at its own resolution: {shown} pixels."
 
 
 def _timing_section(times: dict[str, float]) -> dict:

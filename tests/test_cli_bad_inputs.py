@@ -129,6 +129,7 @@ SIZED_VERBS = [
     ("render", ["render", "{in}/scene.toml", "--out", "{tmp}/a.exr"]),
     ("refs-build", ["refs", "build", "{in}/scene.toml", "--out", "{tmp}/r"]),
     ("artefacts", ["artefacts", "{in}/scene.toml", "--out", "{tmp}/a"]),
+    ("demo", ["demo", "--out", "{tmp}/d"]),
 ]
 #: Bad --size / --scale values for every verb of SIZED_VERBS: (id, options, fragment). The scenes are 16 x 12
 #: (the canonical scenes, which the demo renders, 160 x 120): a factor of 2000 is beyond the width cap for both.

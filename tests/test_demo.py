@@ -12,6 +12,7 @@ import pytest
 from environment_support import require_browser
 from PIL import Image
 
+from harness.cli import main
 from harness.report.screenshot import headless_chromium
 
 pytestmark = pytest.mark.slow
@@ -94,3 +95,84 @@ def test_the_report_names_each_materials_specular_model():
     assert set(SPECULAR_TERMS) == set(SPECULAR_MODELS)
     assert _materials_line(resolve_scene("blinn_sphere")) == "Materials: plastic (Blinn-Phong (N·H)ⁿ, n = 240)."
     assert _materials_line(resolve_scene("specular_sphere")) == "Materials: plastic (Phong (R·V)ⁿ, n = 60)."
+
+
+# -- --size and --scale ----------------------------------------------------------------------------------------
+
+#: The scenes of the resized demos: the two that the artefact analyses need.
+RESIZED_SCENES = ("specular_sphere", "mach_cylinder")
+
+
+@pytest.fixture(scope="module")
+def resized_demos(tmp_path_factory):
+    """``harness demo --size 32x24``, then ``--scale 0.25`` (40 x 30) into the same folder: (folder, per run its
+    summary.json, the modification times of its reference records, and :func:`_resolutions_written`).
+
+    What is tested is the path of the scenes' size, so the rest is cut down: two scenes (those the artefact
+    analyses need), a trimmed highlight sweep without the scene-independent flat study, and the stages that
+    measure at their own resolutions (sweep, render plans, stability, inverse study) stubbed.
+    """
+    from harness import demo
+    from harness.analysis import run as analysis_run
+    from harness.refs import ITEMS_DIR
+    from harness.scene import catalog
+
+    out = tmp_path_factory.mktemp("resized-demo")
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(catalog, "canonical_scene_paths", lambda: [catalog.SCENES_DIR / f"{name}.toml"
+                                                                 for name in RESIZED_SCENES])
+        for name in ("run_short_sweep", "run_plans"):
+            patch.setattr(demo, name, lambda *args: None)
+        for name, anchor in (("_sweep_section", "speed-accuracy"), ("_plans_section", "render-plans"),
+                             ("run_stability_section", "stability"), ("run_inverse_section", "inverse")):
+            patch.setattr(demo, name, lambda *args, anchor=anchor: {"id": anchor, "title": anchor, "text": "stub"})
+        patch.setattr(demo, "DEMO_TESSELLATIONS", (8,))
+        patch.setattr(demo, "DEMO_EXPONENTS", (30.0,))
+        patch.setattr(demo, "DEMO_ORIENTATIONS", 1)
+        real = analysis_run.run_artefacts
+        patch.setattr(analysis_run, "run_artefacts", lambda *args, **kwargs: real(*args, **{**kwargs, "study": False}))
+        runs = []
+        for option in (["--size", "32x24"], ["--scale", "0.25"]):
+            assert main(["demo", *option, "--out", str(out), "--json"]) == 0
+            times = {p.name: p.stat().st_mtime_ns for p in (out / "reference" / ITEMS_DIR).glob("*.json")}
+            runs.append((json.loads((out / "summary.json").read_text()), times, _resolutions_written(out)))
+    return out, runs
+
+
+def _resolutions_written(out) -> dict[str, tuple[int, int]]:
+    """(width, height) of each reference, raster render and artefact analysis of the demo in ``out``, and
+    ``(0, 0)`` for "verify" if the reference set does not verify."""
+    from harness import refs
+    from harness.imageio import read_exr
+
+    found = {}
+    for scene in RESIZED_SCENES:
+        images = [f"reference/{scene}.exr", f"reference/{scene}@mesh.exr",
+                  *(f"renders/{scene}/{shading}.exr" for shading in ("flat", "gouraud", "phong"))]
+        for name in images:
+            height, width = read_exr(out / name)["R"].shape
+            found[name] = (width, height)
+        saved = json.loads((out / "artefacts" / scene / "artefacts.json").read_text())
+        found[f"artefacts/{scene}"] = (saved["width"], saved["height"])
+    if refs.verify(out / "reference")[1]:
+        found["verify"] = (0, 0)
+    return found
+
+
+def test_demo_at_a_size_renders_the_scenes_at_it_and_records_it(resized_demos):
+    _, runs = resized_demos
+    first, _, written = runs[0]
+    assert set(written.values()) == {(32, 24)}
+    assert first["resolution"] == {"size": [32, 24], "scale": None, "scenes": dict.fromkeys(RESIZED_SCENES, [32, 24])}
+    assert first["report"] == "index.html"  # relative to the demo's folder
+
+
+def test_demo_at_a_scale_renders_fresh_references_over_a_set_of_another_size_and_records_it(resized_demos):
+    out, runs = resized_demos
+    (_, first_times, _), (second, second_times, written) = runs
+    assert set(written.values()) == {(40, 30)}
+    assert second["resolution"] == {"size": None, "scale": 0.25, "scenes": dict.fromkeys(RESIZED_SCENES, [40, 30])}
+    assert set(second_times) == set(first_times)
+    assert all(second_times[name] != first_times[name] for name in first_times)  # every item rendered again
+    report = (out / "index.html").read_text()
+    assert "0.25 times its own resolution: 40×30 pixels" in report and "Rendered at 40×30 pixels" in report

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from harness.cli.console import EXIT_OK, check_output_dir, print_json, table
+from harness.cli.console import EXIT_OK, add_size_options, check_output_dir, print_json, size_options, table
 from harness.text import fmt
 
 
@@ -31,11 +31,13 @@ class StageBars:
 
 
 def cmd_demo(args) -> int:
-    from harness.demo import run_demo
+    from harness.demo import run_demo, scene_sizes
 
+    size, scale = size_options(args)
+    scene_sizes(size, scale)  # a bad size or scale is one line before the progress bars start
     check_output_dir(args.out)
     with StageBars(quiet=args.json) as bars:
-        summary = run_demo(args.out, progress=bars)
+        summary = run_demo(args.out, progress=bars, size=size, scale=scale)
     if args.json:
         print_json(summary)
         return EXIT_OK
@@ -49,5 +51,6 @@ def cmd_demo(args) -> int:
 def add_commands(sub, Parser) -> None:
     dm = sub.add_parser("demo", help="the main job: references, all shadings, comparisons, analyses, report")
     dm.add_argument("--out", default="out/demo")
+    add_size_options(dm, "each canonical scene's")
     dm.add_argument("--json", action="store_true")
     dm.set_defaults(func=cmd_demo)
