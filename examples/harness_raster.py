@@ -30,17 +30,19 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--interp", choices=("screen", "perspective"), default="screen")
     args = parser.parse_args(argv)
 
+    from harness.export import source_file
     from harness.imageio import write_exr_image, write_png_preview
     from harness.raster import render
     from harness.scene import load_scene
 
     exported = json.loads(args.scene.read_text())
-    scene = load_scene(exported["source"]["file"])
+    source = source_file(args.scene, exported)  # source.file is relative to the folder of scene.json
+    scene = load_scene(source)
     size = exported["image"]
     camera = dataclasses.replace(scene.camera, width=size["width"], height=size["height"])
     scene = dataclasses.replace(scene, camera=camera)
     if scene.content_hash() != exported["source"]["content_hash"]:
-        parser.error(f"{exported['source']['file']} changed since {args.scene} was exported; export it again")
+        parser.error(f"{source} changed since {args.scene} was exported; export it again")
     result = render(scene, shading=args.shading, interp=args.interp)
     suffix = args.out.suffix.lower()
     if suffix == ".exr":

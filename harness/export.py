@@ -2,7 +2,9 @@
 
 ``harness export SCENE --format obj|ply|json|all --out DIR`` writes::
 
-    DIR/scene.json          camera (4×4 view and projection matrices, pixel-centre rule), ambient Ia,
+    DIR/scene.json          the scene file it comes from (``source.file``, relative to DIR; absolute in exports
+                            before that: :func:`source_file` reads both) and its content hash,
+                            camera (4×4 view and projection matrices, pixel-centre rule), ambient Ia,
                             materials (ka, kd, ks, n, specular model), lights (Ip, attenuation, spot cone, direction),
                             objects (material, object id, mesh files), the shading rules: the seed's terms
     DIR/meshes/<object>.obj v / vn / f a//a b//b c//c: one normal per vertex, 1-based indices
@@ -22,6 +24,7 @@ right-handed, +x right, +y up, looking down −z; NDC z runs from −1 (near) to
 from __future__ import annotations
 
 import math
+import os
 from pathlib import Path
 
 import numpy as np
@@ -235,7 +238,9 @@ def export_scene(scene: m.Scene, out_dir: str | Path, *, formats=MESH_FORMATS) -
                         "files": files})
     record = {
         "format": "shading-harness-scene", "version": EXPORT_VERSION, "name": scene.name,
-        "source": {"file": str(Path(scene.file).resolve()), "content_hash": scene.content_hash()},
+        # Relative to the export's folder, so that the folder moves with the scenes (say, a clone of the repository).
+        "source": {"file": os.path.relpath(Path(scene.file).resolve(), out.resolve()),
+                   "content_hash": scene.content_hash()},
         "image": {"width": scene.camera.width, "height": scene.camera.height, "background": [0.0, 0.0, 0.0]},
         "camera": camera_record(scene.camera),
         "Ia": list(scene.ambient),
@@ -247,3 +252,30 @@ def export_scene(scene: m.Scene, out_dir: str | Path, *, formats=MESH_FORMATS) -
     path = out / SCENE_FILE
     write_json(path, record)
     return path
+
+
+def source_file(scene_json: str | Path, record: dict | None = None) -> Path:
+    """The scene file that ``scene_json`` (a ``scene.json`` written by :func:`export_scene`) was exported from:
+    its ``source.file`` resolved against the folder of ``scene_json`` (an absolute one, as older exports wrote,
+    is taken as it is). ``record`` is the parsed ``scene_json`` where the caller has read it already.
+
+    Raises
+    ------
+    harness.errors.UserError
+        If ``scene_json`` cannot be read or names no source file.
+    """
+    import json
+
+    from harness.errors import UserError
+
+    path = Path(scene_json)
+    if record is None:
+        try:
+            record = json.loads(path.read_text())
+        except (OSError, ValueError) as exc:
+            raise UserError(f"{path}: cannot read the exported scene: {exc}") from None
+    source = record.get("source") if isinstance(record, dict) else None
+    file = source.get("file") if isinstance(source, dict) else None
+    if not isinstance(file, str) or not file:
+        raise UserError(f"{path}: source.file: missing (not a scene.json of `harness export`)")
+    return Path(os.path.normpath(path.parent / file))

@@ -8,6 +8,7 @@ import math
 import re
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -192,6 +193,36 @@ def test_export_cli_writes_the_chosen_mesh_format_and_size(tmp_path, capsys, fmt
     assert set(record["objects"][0]["files"]) == written
     assert {p.suffix[1:] for p in (out / "meshes").iterdir()} == written
     assert (record["image"]["width"], record["image"]["height"]) == (32, 24)
+
+
+def test_scene_json_names_its_source_file_relative_to_its_folder_and_it_resolves_there(tmp_path, monkeypatch):
+    import shutil
+
+    from harness.export import source_file
+    from harness.scene.catalog import scene_path
+
+    scene = tmp_path / "scenes" / "sphere.toml"
+    scene.parent.mkdir()
+    shutil.copy(scene_path("specular_sphere"), scene)
+    monkeypatch.chdir(tmp_path)  # the export is given relative paths; the record does not depend on them
+    assert main(["export", "scenes/sphere.toml", "--format", "obj", "--out", "exports/sphere"]) == 0
+    record = json.loads((tmp_path / "exports" / "sphere" / "scene.json").read_text())
+    assert record["source"]["file"] == "../../scenes/sphere.toml"
+    # The folder moves with the scenes: the path resolves against the folder of scene.json, not the cwd.
+    shutil.copytree(tmp_path, tmp_path.parent / "moved")
+    moved = tmp_path.parent / "moved"
+    monkeypatch.chdir(moved / "exports")
+    assert source_file(moved / "exports" / "sphere" / "scene.json").samefile(moved / "scenes" / "sphere.toml")
+    assert source_file("sphere/scene.json") == Path("../scenes/sphere.toml")  # from the working directory
+
+
+def test_source_file_of_an_older_export_naming_it_absolute_is_that_file(tmp_path):
+    from harness.export import source_file
+    from harness.scene.catalog import scene_path
+
+    absolute = str(scene_path("teapot").resolve())
+    (tmp_path / "scene.json").write_text(json.dumps({"source": {"file": absolute}}))
+    assert str(source_file(tmp_path / "scene.json")) == absolute
 
 
 @pytest.mark.parametrize(("args", "mentioned"), [(["no_such_scene"], "no_such_scene"),
