@@ -149,11 +149,17 @@ class Case:
     files: dict[str, str] = field(default_factory=dict)
     references: dict[str, str] = field(default_factory=dict)
 
-    def to_json(self) -> dict:
+    def to_json(self, relative_to: str | Path | None = None) -> dict:
+        """The case as JSON; with ``relative_to``, its paths (``case_dir``, ``output``, ``files``,
+        ``references``) relative to that folder (as ``validate.json`` writes them), else as they were made."""
+        def path(p) -> str:
+            return os.path.relpath(Path(p).resolve(), Path(relative_to).resolve()) if relative_to else str(p)
+
         out = {"scene": self.scene, "shading": self.shading, "passed": self.passed,
-               "diagnosis": self.diagnosis, "seconds": round(self.seconds, 4), "case_dir": str(self.case_dir),
-               "output": str(self.output) if self.output else None, "stderr_tail": self.stderr_tail,
-               "files": self.files, "references": self.references, "argv": self.argv}
+               "diagnosis": self.diagnosis, "seconds": round(self.seconds, 4), "case_dir": path(self.case_dir),
+               "output": path(self.output) if self.output else None, "stderr_tail": self.stderr_tail,
+               "files": {k: path(v) for k, v in self.files.items()},
+               "references": {k: path(v) for k, v in self.references.items()}, "argv": self.argv}
         if self.verdict is not None:
             v = self.verdict
             out.update(display=v.display, method=v.method.to_json() if v.method else None,
@@ -199,7 +205,8 @@ def validate(command: str, scenes: Sequence, *, shadings: Sequence[str] = SHADIN
         Modes among :data:`SHADINGS`.
     out_dir
         Folder for the exported scenes (``scenes/NAME/``), each case's output, logs and, on failure, the
-        reference, test and error maps (``cases/NAME-SHADING/``), and ``validate.json``.
+        reference, test and error maps (``cases/NAME-SHADING/``), and ``validate.json`` (its paths relative to
+        ``out_dir``).
     thresholds
         ``(metric, mask, limit)``; default :func:`default_thresholds` per case.
     against : {"mesh", "analytic"}
@@ -264,7 +271,8 @@ def validate(command: str, scenes: Sequence, *, shadings: Sequence[str] = SHADIN
                 progress(case)
     from harness.jsonio import write_json
 
-    write_json(out / "validate.json", {"command": command, "cases": [c.to_json() for c in cases]})
+    # Paths relative to out_dir, so that the folder can be moved or archived as a whole.
+    write_json(out / "validate.json", {"command": command, "cases": [c.to_json(out) for c in cases]})
     return cases
 
 

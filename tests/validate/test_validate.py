@@ -73,11 +73,20 @@ def test_wrong_specular_exponent_fails_in_the_highlight(validate_cli):
 
 def test_failed_case_writes_reference_test_and_error_maps(mirrored_run):
     case = by_shading(mirrored_run[1])["phong"]
+    out = mirrored_run[2].parent  # validate.json's paths are relative to its folder
     written = {Path(p).name for p in case["files"].values()}
     assert {"reference_mesh.png", "test.png", "ours.png"} <= written
     assert {f"test_vs_mesh_{kind}_error.png" for kind in ("abs", "rel", "flip")} <= written
-    assert all(Path(p).is_file() for p in case["files"].values())
-    assert (Path(case["case_dir"]) / "test_vs_mesh_abs_error.exr").is_file()
+    assert all((out / p).is_file() for p in case["files"].values())
+    assert (out / case["case_dir"] / "test_vs_mesh_abs_error.exr").is_file()
+
+
+def test_validate_json_paths_are_relative_to_its_folder_and_resolve_there(mirrored_run):
+    case = by_shading(mirrored_run[1])["phong"]
+    out = mirrored_run[2].parent
+    paths = [case["case_dir"], case["output"], *case["files"].values(), *case["references"].values()]
+    assert not any(Path(p).is_absolute() for p in paths)
+    assert all((out / p).exists() for p in paths)
 
 
 def test_junit_xml_has_one_testcase_per_case_and_the_failures(mirrored_run):
