@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import csv
 import io
+import os
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -90,7 +91,11 @@ def analyse(model: dict, *, metric: str = "rmse", mask: str = "all", clock: str 
 
 
 def write_outputs(out: str | Path, model: dict) -> list[Path]:
-    """Write the sweep's files for a model that :func:`analyse` has filled in; returns their paths."""
+    """Write the sweep's files for a model that :func:`analyse` has filled in; returns their paths.
+
+    Each scene of ``model`` gets its plot's path (``plot``, as made from ``out``); ``sweep.json`` names the plot
+    and the scene file (``file``) relative to ``out``.
+    """
     out = Path(out)
     written = [out / "sweep.json", out / "sweep.csv", out / "summary.txt"]
     for scene in model["scenes"]:
@@ -100,7 +105,14 @@ def write_outputs(out: str | Path, model: dict) -> list[Path]:
                     clock=model["selection"]["clock"])
         scene["plot"] = str(path)
         written.append(path)
-    write_json(out / "sweep.json", model, sort_keys=False)
+
+    def relative(path) -> str:
+        return os.path.relpath(Path(path).resolve(), out.resolve())
+
+    saved = {**model, "scenes": [{**scene, "plot": relative(scene["plot"]),
+                                  **({"file": relative(scene["file"])} if scene.get("file") else {})}
+                                 for scene in model["scenes"]]}
+    write_json(out / "sweep.json", saved, sort_keys=False)
     with atomic_path(out / "sweep.csv") as temporary:
         temporary.write_text(csv_text(model))
     with atomic_path(out / "summary.txt") as temporary:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import io
+from pathlib import Path
 
 import pytest
 
@@ -87,3 +88,20 @@ def test_cpu_clock_is_refused_for_records_timed_on_several_threads():
 def test_unknown_metric_or_mask_is_a_value_error(kwargs, parameter):
     with pytest.raises(ValueError, match=f"^{parameter}"):
         analyse(model([], {}), **kwargs)
+
+
+def test_sweep_json_names_plots_and_scene_files_relative_to_its_folder(tmp_path, monkeypatch):
+    import json
+
+    from harness.scene.catalog import scene_path
+    from harness.sweep.output import write_outputs
+
+    analysed = analyse(model([dict(r) for r in RECORDS], {"run-1": {"cpu": 2.0}}), metric="flip")
+    analysed["scenes"][0]["file"] = str(scene_path("specular_sphere").resolve())
+    monkeypatch.chdir(tmp_path)
+    write_outputs("out", analysed)
+    assert analysed["scenes"][0]["plot"] == str(Path("out") / "s" / "pareto.png")  # as made, for the caller
+    saved = json.loads((tmp_path / "out" / "sweep.json").read_text())["scenes"][0]
+    assert saved["plot"] == "s/pareto.png" and (tmp_path / "out" / saved["plot"]).is_file()
+    assert not Path(saved["file"]).is_absolute()
+    assert (tmp_path / "out" / saved["file"]).samefile(scene_path("specular_sphere"))
