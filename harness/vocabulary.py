@@ -28,8 +28,11 @@ ENERGY_POLICIES = ("scale", "error")
 IMAGE_FORMATS = ("exr", "png", "npy")
 #: Mesh files ``harness export`` writes.
 MESH_FORMATS = ("obj", "ply", "json")
+#: The rasterizer's outputs besides RGB, each computed only when asked for: the model's terms, the coverage
+#: of the K × K samples, and the representative sample's object id, camera depth, position and normal.
+RASTER_AOVS = ("ambient", "diffuse", "specular", "depth", "position", "normal", "object_id", "coverage")
 #: The render plans :func:`harness.plan.resolve_plan` knows by name.
 PLAN_NAMES = ("minimal", "full")
 
 __all__ = ["BACKENDS", "ENERGY_POLICIES", "GEOMETRIES", "IMAGE_FORMATS", "INTERPOLATIONS", "MESH_FORMATS", "MODES",
-           "PLAN_NAMES", "PRECISIONS", "SHADINGS", "SPECULAR_MODELS", "TERMS"]
+           "PLAN_NAMES", "PRECISIONS", "RASTER_AOVS", "SHADINGS", "SPECULAR_MODELS", "TERMS"]

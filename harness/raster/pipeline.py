@@ -36,8 +36,9 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 
-from harness.raster.shaders import ShaderProgram, fragment
+from harness.raster.shaders import FLAT, PHONG, ShaderProgram, fragment
 from harness.raster.shadows import STACK_DEPTH
+from harness.vocabulary import RASTER_AOVS
 
 #: Guard band half-width in NDC units: clip |X|, |Y| <= GUARD·W. 2¹⁰ screens wide keeps |p_screen| below
 #: ~10⁶ pixels, where float64 edge functions are still exact to ~10⁻¹⁰ px.
@@ -49,6 +50,10 @@ _CHUNK = 2048
 #: Slack (in samples) of the per-row column ranges of :func:`_span`, which only skip samples that are
 #: certainly outside; the crossing points it bounds are computed to ~1e-10 samples.
 _SPAN_MARGIN = 1e-3
+#: Triangles whose sample bounding box spans at least this many columns beyond the first have each row
+#: narrowed to the columns between their edges' crossings (:func:`_span`); narrower ones test their few
+#: samples directly (the crossings cost three divisions).
+_NARROW_FROM = 4
 _MAX_POLY = 9  # a triangle clipped by 6 planes has at most 3 + 6 vertices
 _POLY_FIELDS = 7  # X, Y, Z, W and the barycentric coordinates b0, b1, b2 in the original triangle
 
@@ -373,18 +378,25 @@ def _edge_value(e, px, py):
 # Binning and scan conversion
 
 
+#: Slack (in samples) of the sample bounding box of a triangle: only samples whose centre lies within its
+#: vertices' bounds can be inside it, and those bounds (xmin·K − ½ …) are computed to ~1e-10 samples (|p_screen|
+#: <= the guard band, ~1e6 px); the samples kept are still tested exactly.
+_BBOX_MARGIN = 1e-7
+
+
 @nb.njit(cache=True, inline="always")
 def _sample_bbox(xy, r, ssaa, n_cols, n_rows):
-    """Inclusive sample-index bounds (c0, c1, r0, r1) of raster triangle r, one sample of margin."""
+    """Inclusive sample-index bounds (c0, c1, r0, r1) of the samples whose centres lie within raster
+    triangle r's bounds (empty, c0 > c1 or r0 > r1, for a triangle between sample centres)."""
     xmin = min(xy[r, 0, 0], xy[r, 1, 0], xy[r, 2, 0])
     xmax = max(xy[r, 0, 0], xy[r, 1, 0], xy[r, 2, 0])
     ymin = min(xy[r, 0, 1], xy[r, 1, 1], xy[r, 2, 1])
     ymax = max(xy[r, 0, 1], xy[r, 1, 1], xy[r, 2, 1])
     # Sample s sits at (s + ½)/K; |p_screen| is bounded by the guard band, so the casts are safe.
-    c0 = max(int(np.floor(xmin * ssaa - 0.5)), 0)
-    c1 = min(int(np.ceil(xmax * ssaa - 0.5)), n_cols - 1)
-    r0 = max(int(np.floor(ymin * ssaa - 0.5)), 0)
-    r1 = min(int(np.ceil(ymax * ssaa - 0.5)), n_rows - 1)
+    c0 = max(int(np.ceil(xmin * ssaa - 0.5 - _BBOX_MARGIN)), 0)
+    c1 = min(int(np.floor(xmax * ssaa - 0.5 + _BBOX_MARGIN)), n_cols - 1)
+    r0 = max(int(np.ceil(ymin * ssaa - 0.5 - _BBOX_MARGIN)), 0)
+    r1 = min(int(np.floor(ymax * ssaa - 0.5 + _BBOX_MARGIN)), n_rows - 1)
     return c0, c1, r0, r1
 
 
@@ -461,22 +473,29 @@ def _rasterize(xy, iw, offsets, entries, ssaa, n_cols, n_rows, raster_id, count,
         tile_depth = np.zeros((TILE, TILE))  # 1/W; 0 is infinitely far
         for e in range(offsets[t], offsets[t + 1]):
             r = entries[e]
-            e0, e1, e2 = _setup(xy, r)
             c0, c1, r0, r1 = _sample_bbox(xy, r, ssaa, n_cols, n_rows)
             c0, c1, r0, r1 = max(c0, tc0), min(c1, tc1), max(r0, tr0), min(r1, tr1)
+            if c0 > c1 or r0 > r1:
+                continue
+            e0, e1, e2 = _setup(xy, r)
             iw0, iw1, iw2 = iw[r, 0], iw[r, 1], iw[r, 2]
             # The three edge values sum to twice the area (non-zero: zero-area triangles were dropped).
             inv_area = 1.0 / abs(_area2(xy[r, 0, 0], xy[r, 0, 1], xy[r, 1, 0], xy[r, 1, 1], xy[r, 2, 0], xy[r, 2, 1]))
-            a0, b0 = _crossing(e0, ssaa)
-            a1, b1 = _crossing(e1, ssaa)
-            a2, b2 = _crossing(e2, ssaa)
+            # Narrowing each row to the edges' crossings pays only for triangles wider than a few samples.
+            narrow = c1 - c0 >= _NARROW_FROM
+            if narrow:
+                a0, b0 = _crossing(e0, ssaa)
+                a1, b1 = _crossing(e1, ssaa)
+                a2, b2 = _crossing(e2, ssaa)
             for row in range(r0, r1 + 1):
                 py = (row + 0.5) * inv_k
                 # The row's part of each edge value, dx·(py − sy): the same bits for both owners of an edge.
                 q0, q1, q2 = e0[2] * (py - e0[1]), e1[2] * (py - e1[1]), e2[2] * (py - e2[1])
-                lo, hi = _span(e0, q0, a0, b0, row, c0, c1)
-                lo, hi = _span(e1, q1, a1, b1, row, lo, hi)
-                lo, hi = _span(e2, q2, a2, b2, row, lo, hi)
+                lo, hi = c0, c1
+                if narrow:
+                    lo, hi = _span(e0, q0, a0, b0, row, lo, hi)
+                    lo, hi = _span(e1, q1, a1, b1, row, lo, hi)
+                    lo, hi = _span(e2, q2, a2, b2, row, lo, hi)
                 for col in range(lo, hi + 1):
                     px = (col + 0.5) * inv_k
                     v0 = e0[4] * (q0 - e0[3] * (px - e0[0]))
@@ -515,6 +534,30 @@ def rasterize(raster: RasterTriangles, width: int, height: int, ssaa: int = 1, *
     return Visibility(raster_id, ssaa, count if count_fragments else None)
 
 
+@nb.njit(cache=True, parallel=True)
+def _mark_visible(raster_id, face_of, faces, face_seen, vertex_seen):
+    for row in nb.prange(raster_id.shape[0]):
+        for col in range(raster_id.shape[1]):
+            r = raster_id[row, col]
+            if r >= 0:
+                f = face_of[r]
+                face_seen[f] = True  # threads may write the same True: no race on the value
+                vertex_seen[faces[f, 0]] = True
+                vertex_seen[faces[f, 1]] = True
+                vertex_seen[faces[f, 2]] = True
+
+
+def visible(visibility: Visibility, raster: RasterTriangles, faces: np.ndarray,
+            n_vertices: int) -> tuple[np.ndarray, np.ndarray]:
+    """Which faces (F,) and vertices (V,) some sample sees: the only ones whose shading a frame reads."""
+    face_seen = np.zeros(len(faces), np.bool_)
+    vertex_seen = np.zeros(n_vertices, np.bool_)
+    if len(raster):
+        _mark_visible(visibility.raster_id, raster.face, np.ascontiguousarray(faces, dtype=np.int64), face_seen,
+                      vertex_seen)
+    return face_seen, vertex_seen
+
+
 # ---------------------------------------------------------------------------------------------------------
 # Deferred shading and resolve
 
@@ -543,34 +586,47 @@ def _representative(labels, order):
 
 @nb.njit(cache=True, parallel=True)
 def _shade_pixels(raster_id, xy, iw, face_of, bary_index, bary, faces, p_world, face_object, vertex_vary,
-                  face_vary, ssaa, perspective, order, shader, uniforms, rgb, ambient, diffuse, specular, depth,
+                  face_vary, ssaa, perspective, order, shader, uniforms, wants, rgb, ambient, diffuse, specular, depth,
                   position, normal, object_id, coverage):
-    height, width = coverage.shape
+    height, width = rgb.shape[0], rgb.shape[1]
     kk = ssaa * ssaa
     inv_k = 1.0 / ssaa
     inv_kk = 1.0 / kk
     n_vary = vertex_vary.shape[1]
+    w_terms, w_normal, w_depth, w_position, w_object, w_coverage = wants[0], wants[1], wants[2], wants[3], \
+        wants[4], wants[5]
+    # The representative sample matters only to the AOVs it gives; flat shading needs no weights at all
+    # unless an AOV is interpolated, Gouraud and Phong need no position unless shaded there or asked for.
+    w_sample = w_normal or w_depth or w_position or w_object
+    need_weights = shader != FLAT or w_depth or w_position
+    need_position = shader == PHONG or w_position
+    n_out = 12 if (w_terms or shader == PHONG) else 3
     for prow in nb.prange(height):
         weights = np.empty(3, vertex_vary.dtype)
         vary = np.empty(n_vary, vertex_vary.dtype)
-        p = np.empty(3, vertex_vary.dtype)
-        terms = np.empty(9, vertex_vary.dtype)
+        p = np.zeros(3, vertex_vary.dtype)
+        out = np.empty(12, vertex_vary.dtype)
         nrm = np.empty(3, vertex_vary.dtype)
-        acc = np.empty(9, vertex_vary.dtype)
+        acc = np.empty(12, vertex_vary.dtype)
         labels = np.empty(kk, np.int64)
         stack = np.empty(STACK_DEPTH, np.int64)
         last = -1
         e0, e1, e2 = _setup(xy, 0)
         for px in range(width):
-            covered = 0
-            for s in range(kk):
-                r = raster_id[prow * ssaa + s // ssaa, px * ssaa + s % ssaa]
-                labels[s] = face_object[face_of[r]] + 1 if r >= 0 else 0
-                covered += r >= 0
-            if covered == 0:
-                continue  # the outputs are zero-initialised: background pages are never touched
-            rep = _representative(labels, order) if kk > 1 else 0
-            acc[:] = 0.0
+            rep = 0
+            if kk > 1:
+                covered = 0
+                for s in range(kk):
+                    r = raster_id[prow * ssaa + s // ssaa, px * ssaa + s % ssaa]
+                    labels[s] = face_object[face_of[r]] + 1 if r >= 0 else 0
+                    covered += r >= 0
+                if covered == 0:
+                    continue  # the outputs are zero-initialised: background pages are never touched
+                if w_sample:
+                    rep = _representative(labels, order)
+            elif raster_id[prow, px] < 0:
+                continue
+            acc[:n_out] = 0.0
             covered = 0
             for s in range(kk):
                 srow, scol = prow * ssaa + s // ssaa, px * ssaa + s % ssaa
@@ -578,78 +634,109 @@ def _shade_pixels(raster_id, xy, iw, face_of, bary_index, bary, faces, p_world, 
                 if r < 0:
                     continue
                 covered += 1
-                if r != last:
-                    e0, e1, e2 = _setup(xy, r)
-                    last = r
-                sx, sy = (scol + 0.5) * inv_k, (srow + 0.5) * inv_k
-                v0, v1, v2 = _edge_value(e0, sx, sy), _edge_value(e1, sx, sy), _edge_value(e2, sx, sy)
-                inv_total = 1.0 / (v0 + v1 + v2)
-                s0, s1, s2 = v1 * inv_total, v2 * inv_total, v0 * inv_total  # screen-space barycentrics
-                h0, h1, h2 = s0 * iw[r, 0], s1 * iw[r, 1], s2 * iw[r, 2]
-                z = 1.0 / (h0 + h1 + h2)
-                p0, p1, p2 = h0 * z, h1 * z, h2 * z  # perspective-correct
-                b = bary_index[r]
-                if b >= 0:  # a clipped piece: to barycentrics in the original face
-                    t0 = s0 * bary[b, 0, 0] + s1 * bary[b, 1, 0] + s2 * bary[b, 2, 0]
-                    t1 = s0 * bary[b, 0, 1] + s1 * bary[b, 1, 1] + s2 * bary[b, 2, 1]
-                    t2 = s0 * bary[b, 0, 2] + s1 * bary[b, 1, 2] + s2 * bary[b, 2, 2]
-                    u0 = p0 * bary[b, 0, 0] + p1 * bary[b, 1, 0] + p2 * bary[b, 2, 0]
-                    u1 = p0 * bary[b, 0, 1] + p1 * bary[b, 1, 1] + p2 * bary[b, 2, 1]
-                    u2 = p0 * bary[b, 0, 2] + p1 * bary[b, 1, 2] + p2 * bary[b, 2, 2]
-                    s0, s1, s2, p0, p1, p2 = t0, t1, t2, u0, u1, u2
-                if perspective:
-                    weights[0], weights[1], weights[2] = p0, p1, p2
-                else:
-                    weights[0], weights[1], weights[2] = s0, s1, s2
                 f = face_of[r]
-                a, bb, c = faces[f, 0], faces[f, 1], faces[f, 2]
-                for q in range(3):
-                    p[q] = p0 * p_world[a, q] + p1 * p_world[bb, q] + p2 * p_world[c, q]
-                for q in range(n_vary):
-                    vary[q] = weights[0] * vertex_vary[a, q] + weights[1] * vertex_vary[bb, q] + \
-                        weights[2] * vertex_vary[c, q]
-                fragment(shader, vary, face_vary, f, p, face_object[f], uniforms, stack, terms, nrm)
-                for q in range(9):
-                    acc[q] += terms[q]
-                if s == rep:
-                    depth[prow, px] = z
-                    object_id[prow, px] = labels[s]
-                    for q in range(3):
-                        position[prow, px, q] = p[q]
-                        normal[prow, px, q] = nrm[q]
+                z = 0.0
+                if need_weights:
+                    if r != last:
+                        e0, e1, e2 = _setup(xy, r)
+                        last = r
+                    sx, sy = (scol + 0.5) * inv_k, (srow + 0.5) * inv_k
+                    v0, v1, v2 = _edge_value(e0, sx, sy), _edge_value(e1, sx, sy), _edge_value(e2, sx, sy)
+                    inv_total = 1.0 / (v0 + v1 + v2)
+                    s0, s1, s2 = v1 * inv_total, v2 * inv_total, v0 * inv_total  # screen-space barycentrics
+                    h0, h1, h2 = s0 * iw[r, 0], s1 * iw[r, 1], s2 * iw[r, 2]
+                    z = 1.0 / (h0 + h1 + h2)
+                    p0, p1, p2 = h0 * z, h1 * z, h2 * z  # perspective-correct
+                    b = bary_index[r]
+                    if b >= 0:  # a clipped piece: to barycentrics in the original face
+                        t0 = s0 * bary[b, 0, 0] + s1 * bary[b, 1, 0] + s2 * bary[b, 2, 0]
+                        t1 = s0 * bary[b, 0, 1] + s1 * bary[b, 1, 1] + s2 * bary[b, 2, 1]
+                        t2 = s0 * bary[b, 0, 2] + s1 * bary[b, 1, 2] + s2 * bary[b, 2, 2]
+                        u0 = p0 * bary[b, 0, 0] + p1 * bary[b, 1, 0] + p2 * bary[b, 2, 0]
+                        u1 = p0 * bary[b, 0, 1] + p1 * bary[b, 1, 1] + p2 * bary[b, 2, 1]
+                        u2 = p0 * bary[b, 0, 2] + p1 * bary[b, 1, 2] + p2 * bary[b, 2, 2]
+                        s0, s1, s2, p0, p1, p2 = t0, t1, t2, u0, u1, u2
+                    if perspective:
+                        weights[0], weights[1], weights[2] = p0, p1, p2
+                    else:
+                        weights[0], weights[1], weights[2] = s0, s1, s2
+                    a, bb, c = faces[f, 0], faces[f, 1], faces[f, 2]
+                    if need_position:
+                        for q in range(3):
+                            p[q] = p0 * p_world[a, q] + p1 * p_world[bb, q] + p2 * p_world[c, q]
+                    for q in range(n_vary):
+                        vary[q] = weights[0] * vertex_vary[a, q] + weights[1] * vertex_vary[bb, q] + \
+                            weights[2] * vertex_vary[c, q]
+                fragment(shader, vary, face_vary, f, p, face_object[f], uniforms, stack, out, nrm, w_terms, w_normal)
+                if kk == 1:
+                    for q in range(n_out):
+                        acc[q] = out[q]
+                else:
+                    for q in range(n_out):
+                        acc[q] += out[q]
+                if s == rep and w_sample:
+                    if w_depth:
+                        depth[prow, px] = z
+                    if w_object:
+                        object_id[prow, px] = face_object[f] + 1
+                    if w_position:
+                        for q in range(3):
+                            position[prow, px, q] = p[q]
+                    if w_normal:
+                        for q in range(3):
+                            normal[prow, px, q] = nrm[q]
             for q in range(3):
-                ambient[prow, px, q] = acc[q] * inv_kk
-                diffuse[prow, px, q] = acc[3 + q] * inv_kk
-                specular[prow, px, q] = acc[6 + q] * inv_kk
-                rgb[prow, px, q] = (acc[q] + acc[3 + q] + acc[6 + q]) * inv_kk
-            coverage[prow, px] = covered * inv_kk
+                rgb[prow, px, q] = acc[q] * inv_kk
+            if w_terms:
+                for q in range(3):
+                    ambient[prow, px, q] = acc[3 + q] * inv_kk
+                    diffuse[prow, px, q] = acc[6 + q] * inv_kk
+                    specular[prow, px, q] = acc[9 + q] * inv_kk
+            if w_coverage:
+                coverage[prow, px] = covered * inv_kk
 
 
 def shade_pixels(visibility: Visibility, raster: RasterTriangles, faces: np.ndarray, p_world: np.ndarray,
-                 face_object: np.ndarray, program: ShaderProgram, *, interp: str = "screen") -> dict[str, np.ndarray]:
-    """Deferred shading of every visible sample, box-filtered to pixels, with the per-pixel AOVs.
+                 face_object: np.ndarray, program: ShaderProgram, *, interp: str = "screen",
+                 aovs=RASTER_AOVS) -> dict[str, np.ndarray]:
+    """Deferred shading of every visible sample, box-filtered to pixels, with the per-pixel AOVs ``aovs``.
 
     Per covered sample: barycentric weights in its original face (float64; "screen": linear in screen
     space, "perspective": perspective-correct), the perspective-correct world position, the shader's
     vertex varyings interpolated with those weights (in the varyings' dtype) and its face varyings; the
-    shader (:func:`harness.raster.shaders.fragment`) returns the ambient, diffuse and specular terms and
-    the shading normal. Terms are averaged over the K × K samples (uncovered ones count as 0).
+    shader (:func:`harness.raster.shaders.fragment`) returns the colour, the ambient, diffuse and specular
+    terms and the shading normal. They are averaged over the K × K samples (uncovered ones count as 0). What
+    no output needs is not computed: the terms only for their AOVs, the weights of flat shading only for
+    ``depth`` and ``position``, the position only for Phong shading and its AOV; the colour is the same bits
+    whichever AOVs are asked for.
 
     The AOVs ``depth``, ``position``, ``normal`` and ``object_id`` come from the pixel's representative
     sample: the most frequent label (object index + 1, background 0) among its K × K samples, ties to
     the label met first in order of distance to the pixel centre, and of that label the sample nearest
-    the centre; 0 where that label is the background. Returns float32 (H, W[, 3]) arrays: ``rgb``,
-    ``ambient``, ``diffuse``, ``specular``, ``depth``, ``position``, ``normal``, ``object_id``,
-    ``coverage``.
+    the centre; 0 where that label is the background. Returns float32 (H, W[, 3]) arrays: ``rgb`` and each
+    of ``aovs`` (:data:`harness.vocabulary.RASTER_AOVS`: ``ambient``, ``diffuse``, ``specular``, ``depth``,
+    ``position``, ``normal``, ``object_id``, ``coverage``).
     """
     height, width = visibility.raster_id.shape[0] // visibility.ssaa, visibility.raster_id.shape[1] // visibility.ssaa
-    out = {name: np.zeros((height, width, 3), np.float32) for name in ("rgb", "ambient", "diffuse", "specular",
-                                                                        "position", "normal")}
-    out.update({name: np.zeros((height, width), np.float32) for name in ("depth", "object_id", "coverage")})
+    wanted = set(aovs)
+    terms = bool(wanted & {"ambient", "diffuse", "specular"})
+    if program.shader != PHONG and (terms != program.terms or ("normal" in wanted) != program.normals):
+        raise ValueError("program: its varyings were built for other AOVs than asked for")
+    none3, none1 = np.zeros((1, 1, 3), np.float32), np.zeros((1, 1), np.float32)
+
+    def image(name: str, channels: int) -> np.ndarray:
+        if name == "rgb" or name in wanted or (name in ("ambient", "diffuse", "specular") and terms):
+            return np.zeros((height, width, 3) if channels == 3 else (height, width), np.float32)
+        return none3 if channels == 3 else none1
+
+    out = {name: image(name, 3) for name in ("rgb", "ambient", "diffuse", "specular", "position", "normal")}
+    out.update({name: image(name, 1) for name in ("depth", "object_id", "coverage")})
+    wants = np.array([terms, "normal" in wanted, "depth" in wanted, "position" in wanted, "object_id" in wanted,
+                      "coverage" in wanted])
     if len(raster):
         _shade_pixels(visibility.raster_id, raster.p_screen, raster.inv_w, raster.face, raster.bary_index,
                       raster.bary, faces, p_world, face_object, program.vertex_varyings, program.face_varyings,
                       visibility.ssaa, interp == "perspective", centre_order(visibility.ssaa), program.shader,
-                      program.uniforms, out["rgb"], out["ambient"], out["diffuse"], out["specular"], out["depth"],
-                      out["position"], out["normal"], out["object_id"], out["coverage"])
-    return out
+                      program.uniforms, wants, out["rgb"], out["ambient"], out["diffuse"], out["specular"],
+                      out["depth"], out["position"], out["normal"], out["object_id"], out["coverage"])
+    return {name: image for name, image in out.items() if name == "rgb" or name in wanted}

@@ -16,7 +16,7 @@ from harness.raster.camera import projection
 from harness.raster.shadows import BVH, build_bvh
 from harness.scene import model as m
 from harness.scene.geometry import TriangleMesh, unit_face_normals
-from harness.vocabulary import INTERPOLATIONS, PRECISIONS, SHADINGS
+from harness.vocabulary import INTERPOLATIONS, PRECISIONS, RASTER_AOVS, SHADINGS
 
 #: The precisions by name, as NumPy types.
 DTYPES = {name: np.dtype(name).type for name in PRECISIONS}
@@ -84,6 +84,7 @@ class RasterResult:
     rgb : (H, W, 3) float32
         ambient + diffuse + specular, box-averaged over the K × K samples (background black).
     aovs : dict of float32 arrays
+        Those asked for (all by default; :data:`harness.vocabulary.RASTER_AOVS`):
         ``ambient``, ``diffuse``, ``specular`` (H, W, 3): the terms of ``rgb``; ``coverage`` (H, W): the
         fraction of covered samples; from the pixel's representative sample (K = 1: the centre; else the
         object seen by most samples, background included, ties to the one seen nearest the centre, and
@@ -145,7 +146,8 @@ class _Clock:
 
 def render(scene: m.Scene, *, shading: str = "phong", interp: str = "screen", ssaa: int = 1,
            dtype: str = "float32", tessellation: int | None = None,
-           meshes: Sequence[TriangleMesh] | None = None, plan: str | Plan = "full") -> RasterResult:
+           meshes: Sequence[TriangleMesh] | None = None, plan: str | Plan = "full",
+           aovs: Sequence[str] = RASTER_AOVS) -> RasterResult:
     """Rasterize ``scene`` with flat, Gouraud or Phong shading.
 
     Parameters
@@ -170,8 +172,16 @@ def render(scene: m.Scene, *, shading: str = "phong", interp: str = "screen", ss
     plan : {"full", "minimal"} or harness.plan.Plan
         What to model (:mod:`harness.plan`): ``"full"`` (the default) everything the scene describes;
         ``"minimal"`` or a derived plan only its lights and shadow rays (the switches the rasterizer has).
+    aovs : sequence of str
+        The outputs besides ``rgb`` to compute (:data:`harness.vocabulary.RASTER_AOVS`, all by default); the
+        fragment stage does no work for the others, and ``rgb`` is the same bits whichever are asked for.
+        ``()`` renders the colour only, as a timed render should.
     """
     dtype = _check(shading, interp, ssaa, dtype)
+    unknown = sorted(set(aovs) - set(RASTER_AOVS))
+    if isinstance(aovs, str) or unknown:
+        raise ValueError(f"aovs: must be a sequence of {', '.join(RASTER_AOVS)}, got {aovs!r}")
+    terms = bool(set(aovs) & {"ambient", "diffuse", "specular"})
     if isinstance(plan, str) and plan == "full":
         resolved = functools.partial(full_plan, scene, "raster", samples_per_pixel=ssaa * ssaa)
     else:
@@ -194,17 +204,21 @@ def render(scene: m.Scene, *, shading: str = "phong", interp: str = "screen", ss
     bvh = _bvh(geometry) if any(light.shadows for light in scene.lights) else None
     clock.lap("shadow_bvh")
     inputs = shaders.shading_inputs(scene, dtype, bvh)
+    if shading != "phong":  # a deferred renderer shades only what some sample sees
+        face_seen, vertex_seen = pipeline.visible(visibility, raster, geometry.faces, len(geometry.p_world))
     if shading == "flat":
         program = shaders.flat_program(geometry.centroid, geometry.face_normal, geometry.face_object,
-                                       len(geometry.p_world), inputs)
+                                       len(geometry.p_world), inputs, terms=terms, normals="normal" in aovs,
+                                       shade=face_seen)
     elif shading == "gouraud":
         program = shaders.gouraud_program(geometry.p_world, geometry.n_world, geometry.vertex_object,
-                                          len(geometry.faces), inputs)
+                                          len(geometry.faces), inputs, terms=terms, normals="normal" in aovs,
+                                          shade=vertex_seen)
     else:
         program = shaders.phong_program(geometry.n_world, geometry.face_normal, inputs)
     clock.lap("vertex_shading")
     out = pipeline.shade_pixels(visibility, raster, geometry.faces, geometry.p_world, geometry.face_object, program,
-                                interp=interp)
+                                interp=interp, aovs=aovs)
     rgb = out.pop("rgb")
     clock.lap("fragment_shading")
     return RasterResult(rgb, out, clock.total(), resolved)
@@ -259,7 +273,7 @@ def compile() -> float:
     """Compile (or load from numba's on-disk cache) every kernel; returns the seconds it took.
 
     Renders a tiny scene (cut by the near plane, with shadows) once per shading, interpolation, dtype and
-    ssaa ∈ {1, 2}, so that later renders measure run time only.
+    ssaa ∈ {1, 2}, with every AOV and with none, so that later renders measure run time only.
     """
     from harness.scene import loads
 
@@ -269,5 +283,6 @@ def compile() -> float:
         for interp in INTERPOLATIONS:
             for dtype in DTYPES:
                 for ssaa in (1, 2):
-                    render(scene, shading=shading, interp=interp, ssaa=ssaa, dtype=dtype)
+                    for aovs in (RASTER_AOVS, ()):
+                        render(scene, shading=shading, interp=interp, ssaa=ssaa, dtype=dtype, aovs=aovs)
     return time.perf_counter() - start

@@ -261,12 +261,16 @@ class ShaderProgram:
 
     ``vertex_varyings`` (V, kv) are interpolated to each fragment with its barycentric weights;
     ``face_varyings`` (F, kf) are the fragment's face's row; ``uniforms`` are passed through untouched.
+    Flat and Gouraud varyings hold the colour (RGB, the sum of the three terms) first, then the 9 terms
+    only with ``terms`` and the normal only with ``normals``: a fragment computes no output nobody reads.
     """
 
     shader: int
     vertex_varyings: np.ndarray
     face_varyings: np.ndarray
     uniforms: tuple
+    terms: bool = True
+    normals: bool = True
 
 
 def _uniforms(inputs: ShadingInputs) -> tuple:
@@ -275,29 +279,49 @@ def _uniforms(inputs: ShadingInputs) -> tuple:
             np.array([inputs.bvh is not None]))
 
 
+def _varyings(points, normals, objects, inputs: ShadingInputs, with_terms: bool, with_normals: bool,
+              shade: np.ndarray | None) -> np.ndarray:
+    """The model at ``points`` with ``normals`` as varyings: the colour (the terms summed as :func:`fragment`
+    sums Phong's, ambient + diffuse + specular), then the 9 terms and the normal where asked for, in the
+    inputs' dtype. Only the rows ``shade`` selects (all if None) are shaded; the others stay 0."""
+    dtype = inputs.consts.dtype
+    columns = 3 + 9 * with_terms + 3 * with_normals
+    out = np.zeros((len(points), columns), dtype)
+    rows = np.flatnonzero(shade) if shade is not None else slice(None)
+    terms = shade_points(points[rows], normals[rows], normals[rows], objects[rows], inputs)
+    out[rows, 0:3] = terms[:, 0:3] + terms[:, 3:6] + terms[:, 6:9]
+    if with_terms:
+        out[rows, 3:12] = terms
+    if with_normals:
+        out[:, columns - 3:] = normals
+    return out
+
+
 def flat_program(centroids: np.ndarray, face_normals: np.ndarray, face_object: np.ndarray, n_vertices: int,
-                 inputs: ShadingInputs) -> ShaderProgram:
+                 inputs: ShadingInputs, *, terms: bool = True, normals: bool = True,
+                 shade: np.ndarray | None = None) -> ShaderProgram:
     """Flat shading: the model once per face, at its centroid (F, 3) with its face normal (F, 3).
 
-    Face varyings: the face's 9 terms and its normal (the AOV normal).
+    Face varyings: the face's colour, its 9 terms (``terms``) and its normal (the AOV normal, ``normals``);
+    with ``shade`` (F,) bool only the faces it selects are shaded (those a frame sees).
     """
     dtype = inputs.consts.dtype
-    terms = shade_points(centroids, face_normals, face_normals, face_object, inputs)
     return ShaderProgram(FLAT, np.zeros((n_vertices, 0), dtype),
-                         np.ascontiguousarray(np.concatenate([terms, face_normals.astype(dtype)], axis=1)),
-                         _uniforms(inputs))
+                         _varyings(centroids, face_normals, face_object, inputs, terms, normals, shade),
+                         _uniforms(inputs), terms, normals)
 
 
 def gouraud_program(p_world: np.ndarray, n_world: np.ndarray, vertex_object: np.ndarray, n_faces: int,
-                    inputs: ShadingInputs) -> ShaderProgram:
+                    inputs: ShadingInputs, *, terms: bool = True, normals: bool = True,
+                    shade: np.ndarray | None = None) -> ShaderProgram:
     """Gouraud shading: the model once per vertex (V, 3) with its own normal (V, 3) and V.
 
-    Vertex varyings: the 9 terms (interpolated: the seed's scanline formulas) and the normal (for the AOV).
+    Vertex varyings (interpolated: the seed's scanline formulas): the colour, the 9 terms (``terms``) and
+    the normal (for the AOV, ``normals``); with ``shade`` (V,) bool only the vertices it selects are shaded.
     """
     dtype = inputs.consts.dtype
-    terms = shade_points(p_world, n_world, n_world, vertex_object, inputs)
-    return ShaderProgram(GOURAUD, np.ascontiguousarray(np.concatenate([terms, n_world.astype(dtype)], axis=1)),
-                         np.zeros((n_faces, 0), dtype), _uniforms(inputs))
+    return ShaderProgram(GOURAUD, _varyings(p_world, n_world, vertex_object, inputs, terms, normals, shade),
+                         np.zeros((n_faces, 0), dtype), _uniforms(inputs), terms, normals)
 
 
 def phong_program(n_world: np.ndarray, face_normals: np.ndarray, inputs: ShadingInputs) -> ShaderProgram:
@@ -319,25 +343,32 @@ def _unit_into(x, y, z, out):
 
 
 @nb.njit(cache=True, inline="always")
-def fragment(shader, vary, face_vary, face, p, obj, uniforms, stack, terms, normal):
+def fragment(shader, vary, face_vary, face, p, obj, uniforms, stack, out, normal, terms, normals):
     """The fragment stage of ``shader`` (FLAT, GOURAUD or PHONG) for one sample.
 
-    ``vary``: its interpolated vertex varyings; ``face_vary[face]``: its face's varyings; ``p``: world
-    position; ``obj``: object index. Writes the 9 terms to ``terms`` and the unit shading normal to ``normal``.
+    ``vary``: its interpolated vertex varyings (flat: none; Gouraud: as many columns as the pipeline
+    interpolated, the colour always); ``face_vary[face]``: its face's varyings; ``p``: world position;
+    ``obj``: object index. Writes the colour to ``out[0:3]``, with ``terms`` the 9 terms to ``out[3:12]``, and
+    with ``normals`` the unit shading normal to ``normal``.
     """
     if shader == FLAT:
-        for q in range(9):
-            terms[q] = face_vary[face, q]
-        for q in range(3):
-            normal[q] = face_vary[face, 9 + q]
+        for q in range(12 if terms else 3):
+            out[q] = face_vary[face, q]
+        if normals:
+            at = 12 if terms else 3
+            for q in range(3):
+                normal[q] = face_vary[face, at + q]
     elif shader == GOURAUD:
-        for q in range(9):
-            terms[q] = vary[q]
-        _unit_into(vary[9], vary[10], vary[11], normal)
+        for q in range(12 if terms else 3):
+            out[q] = vary[q]
+        if normals:
+            at = 12 if terms else 3
+            _unit_into(vary[at], vary[at + 1], vary[at + 2], normal)
     else:
         _unit_into(vary[0], vary[1], vary[2], normal)
         bvh = (uniforms[5], uniforms[6], uniforms[7], uniforms[8], uniforms[9], uniforms[10], uniforms[11])
         _illuminate(p, normal, face_vary[face, 0], face_vary[face, 1], face_vary[face, 2], uniforms[0], obj,
-                    uniforms[1], uniforms[2], uniforms[3], uniforms[4], bvh, uniforms[12][0], stack, terms)
-
+                    uniforms[1], uniforms[2], uniforms[3], uniforms[4], bvh, uniforms[12][0], stack, out[3:12])
+        for q in range(3):
+            out[q] = out[3 + q] + out[6 + q] + out[9 + q]
 

@@ -20,6 +20,8 @@ BALL = '[[objects]]\nshape = "sphere"\nmaterial = "m"\nradius = 1.0\ntessellatio
     (dict(dtype="float16"), "dtype"),
     (dict(dtype=int), "dtype"),
     (dict(meshes=[]), "meshes"),
+    (dict(aovs=("albedo",)), "aovs"),
+    (dict(aovs="depth"), "aovs"),
 ])
 def test_bad_arguments_raise_value_error_naming_the_parameter(make_scene, kwargs, parameter):
     with pytest.raises(ValueError, match=f"^{parameter}: "):
@@ -41,6 +43,28 @@ def test_result_has_every_aov_as_float32_images(make_scene, shading):
     background = result.aovs["coverage"] == 0
     assert background.any() and (result.aovs["object_id"][background] == 0).all()
     assert (result.rgb[background] == 0).all() and (result.aovs["depth"][background] == 0).all()
+
+
+SCENES_WITH_EVERYTHING = ("spot_floor", "directional_scene", "teapot", "blinn_sphere")
+
+
+@pytest.mark.parametrize("name", SCENES_WITH_EVERYTHING)
+@pytest.mark.parametrize("shading", ["flat", "gouraud", "phong"])
+@pytest.mark.parametrize(("interp", "ssaa", "dtype"), [("screen", 1, "float32"), ("perspective", 2, "float64")])
+def test_rgb_is_bit_identical_with_and_without_aovs(scenes_dir, name, shading, interp, ssaa, dtype):
+    from harness.scene import loads
+    from harness.vocabulary import RASTER_AOVS
+
+    text = (scenes_dir / f"{name}.toml").read_text().replace("width = 160", "width = 48")
+    scene = loads(text.replace("height = 120", "height = 36"), scenes_dir / f"{name}.toml")
+    full = render(scene, shading=shading, interp=interp, ssaa=ssaa, dtype=dtype)
+    assert set(full.aovs) == set(RASTER_AOVS)
+    for aovs in [(), ("specular",), ("normal", "object_id"), ("depth", "coverage"), ("position",)]:
+        some = render(scene, shading=shading, interp=interp, ssaa=ssaa, dtype=dtype, aovs=aovs)
+        assert set(some.aovs) == set(aovs)
+        np.testing.assert_array_equal(some.rgb, full.rgb)
+        for name_ in aovs:  # an AOV asked for alone is the same as among all
+            np.testing.assert_array_equal(some.aovs[name_], full.aovs[name_])
 
 
 def test_timings_cover_the_stages_and_add_up_to_the_total(make_scene):
