@@ -1,0 +1,527 @@
+"""A real OpenGL baseline for the rasterizer: the same triangles, the same shading, drawn by Mesa's llvmpipe.
+
+:func:`open_pipeline` creates a headless OpenGL 4.5 core context through EGL (moderngl, an optional
+dependency: ``pip install moderngl``; Debian's ``libegl1`` and ``libgl1-mesa-dri`` provide EGL and llvmpipe),
+uploads a scene's triangles once (:meth:`harness.raster.render.SceneGeometry.from_scene`: the rasterizer's own
+triangulation, in world space, float32) and draws them into an RGBA32F colour renderbuffer with a 24-bit
+depth buffer at the scene's size (depth test ``<``, no culling, no blending, one sample per pixel, black
+background). What is missing is not an error: :func:`open_pipeline` and :func:`time_frames` return ``None``
+and a reason (:func:`unavailable` says it once per process).
+
+The shading is the rasterizer's (:mod:`harness.raster.shaders`, :mod:`harness.shading.phong`), in float32 GLSL
+with the same careful forms (1 − cos α = |R − V|²/2, cosⁿ = exp(n·log1p(−(1 − cos))), the spot cone's
+1 − cos ψ = |axis + L|²/2 against :func:`plugins.common.cone_edge`); V from the camera origin, each object
+with its material (ka, kd, ks, n, Phong or Blinn-Phong specular), ambient ka·Ia:
+
+- ``flat``: one colour per face, the model at the face's centroid with its oriented unit face normal (the
+  rasterizer's :class:`SceneGeometry` centroid and face_normal, uploaded per face: each face has its own
+  three vertices carrying them); the vertex shader evaluates the model and passes it as a ``flat`` varying;
+- ``gouraud``: the model per vertex in the vertex shader (vertex normal, V from the vertex), the colour
+  interpolated;
+- ``phong``: the normal and the position interpolated, the model per fragment (the normal renormalised).
+
+``interp`` is the rasterizer's: ``"screen"`` (its default, the seed's scanline formulas) interpolates Gouraud's
+colour and Phong's normal linearly in screen space, ``"perspective"`` perspective-correctly; the position is
+always perspective-correct. Screen-linear varyings are made from perspective-correct ones (q·w and w,
+divided per fragment), not with GLSL's ``noperspective``: Mesa 22.3's clipper gives NaN with that qualifier
+where a triangle is clipped against two frustum planes (see examples/moderngl_renderer.py).
+
+Lights: point, spot and directional lights (up to :data:`MAX_LIGHTS`) with the scene's attenuation. Lights
+with ``shadows = true`` are refused (:class:`harness.errors.ParameterError`): there are no shadow rays here,
+and an image without the shadows would not be the same frame. Pixel (i, j), row 0 at the top, is OpenGL's
+window pixel (i, H − 1 − j); the projection is the rasterizer's (:func:`harness.raster.camera.projection`)
+with its NDC depth mapped from [0, 1] to OpenGL's [−1, 1].
+
+Timing (:meth:`GLPipeline.time`): the mesh is uploaded once, outside the timing; each frame clears, draws
+and reads the RGB float image back into a NumPy array (``glReadPixels``; the rasterizer returns its image in
+memory, so the read-back belongs to a fair frame); ``warmup`` frames first (shader compilation, llvmpipe's
+JIT), then the median of ``repeats`` frames in ms. llvmpipe draws with ``LP_NUM_THREADS`` threads (default:
+one per core).
+"""
+
+from __future__ import annotations
+
+import functools
+import statistics
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from harness.errors import ParameterError
+from harness.raster.camera import projection
+from harness.raster.render import SceneGeometry
+from harness.scene import model as m
+from plugins.common import cone_edge
+
+#: How to get the baseline where it is missing.
+INSTALL_HINT = "pip install moderngl; apt install libegl1 libgl1-mesa-dri"
+SHADINGS = ("flat", "gouraud", "phong")
+INTERPOLATIONS = ("screen", "perspective")
+MAX_LIGHTS = 8
+GL_VERSION = 450
+_POINT, _SPOT, _DIRECTIONAL = 0, 1, 2
+
+# -- GLSL ------------------------------------------------------------------------------------------------------
+
+_HEADER = f"#version {GL_VERSION} core\n"
+
+_MODEL = f"""
+#define MAX_LIGHTS {MAX_LIGHTS}
+uniform vec3 eye;
+uniform vec3 Ia;
+uniform vec3 ka;
+uniform vec3 kd;
+uniform vec3 ks;
+uniform float shininess;
+uniform int blinn;                           // 1: Blinn-Phong cos^n(beta), 0: Phong cos^n(alpha)
+uniform int n_lights;
+uniform int light_type[MAX_LIGHTS];          // 0 point, 1 spot, 2 directional
+uniform vec3 light_position[MAX_LIGHTS];
+uniform vec3 light_direction[MAX_LIGHTS];    // spot: unit cone axis; directional: unit L (towards the light)
+uniform vec3 light_Ip[MAX_LIGHTS];
+uniform vec3 light_attenuation[MAX_LIGHTS];  // c0, c1, c2
+uniform float light_cone_edge[MAX_LIGHTS];   // 1 - cos(cutoff)
+uniform float light_exponent[MAX_LIGHTS];
+
+// log(1 + x) without the cancellation of log(1.0 + x) for small x (Goldberg's trick); `precise` keeps the
+// compiler from folding (u - 1) back into x.
+float log1p_(float x) {{
+    precise float u = 1.0 + x;
+    if (u == 1.0) return x;
+    precise float d = u - 1.0;
+    return log(u) * (x / d);
+}}
+
+// c^n from h = 1 - c (0 <= h): exp(n log1p(-h)) where c > 0, else 0; n = 0 gives 1 where c > 0.
+float power_from_gap(float h, float n) {{
+    if (!(h < 1.0)) return 0.0;
+    if (n <= 0.0) return 1.0;
+    return exp(n * log1p_(-h));
+}}
+
+vec3 shade(vec3 p, vec3 n_in) {{
+    vec3 colour = ka * Ia;
+    float n_len = length(n_in);
+    if (!(n_len > 0.0)) return colour;       // a zero normal: ambient only, as the rasterizer
+    vec3 N = n_in / n_len;
+    vec3 V = normalize(eye - p);
+    for (int k = 0; k < n_lights; ++k) {{
+        vec3 L;
+        float att = 1.0;
+        if (light_type[k] == {_DIRECTIONAL}) {{
+            L = light_direction[k];
+        }} else {{
+            vec3 delta = light_position[k] - p;
+            float d = length(delta);
+            if (!(d > 0.0)) continue;         // the point is at the light: no direction to it
+            L = delta / d;
+            vec3 c = light_attenuation[k];
+            att = 1.0 / (c.x + c.y * d + c.z * d * d);
+            if (light_type[k] == {_SPOT}) {{
+                vec3 a = light_direction[k] + L;  // 1 - cos(psi) = |axis + L|^2 / 2, psi: axis vs -L
+                float h = 0.5 * dot(a, a);
+                if (!(h <= light_cone_edge[k])) continue;
+                if (light_exponent[k] > 0.0) att *= power_from_gap(h, light_exponent[k]);
+            }}
+        }}
+        float cos_theta = dot(N, L);
+        if (!(cos_theta > 0.0)) continue;     // N.L <= 0: neither diffuse nor specular
+        vec3 gap;
+        if (blinn == 1) {{
+            vec3 H = L + V;
+            float h_len = length(H);
+            gap = h_len > 0.0 ? N - H / h_len : vec3(2.0, 0.0, 0.0);  // |N - H|^2 / 2 = 1 - cos(beta)
+        }} else {{
+            gap = 2.0 * cos_theta * N - L - V;                        // |R - V|^2 / 2 = 1 - cos(alpha)
+        }}
+        float spec = power_from_gap(0.5 * dot(gap, gap), shininess);
+        colour += light_Ip[k] * att * (kd * cos_theta + ks * spec);
+    }}
+    return colour;
+}}
+"""
+
+
+def _varying(interp: str, name: str) -> dict[str, str]:
+    """Declarations, assignment and read of a vec3 varying, screen-linear or perspective-correct.
+
+    Screen-linear from perspective-correct varyings: q·w and w interpolate perspective-correctly, and
+    (Σ λᵢ qᵢwᵢ/wᵢ / Σ λᵢ/wᵢ) / (Σ λᵢ wᵢ/wᵢ / Σ λᵢ/wᵢ) = Σ λᵢ qᵢ, the screen-space barycentric mean.
+    """
+    if interp == "perspective":
+        return {"out": f"out vec3 {name};", "in": f"in vec3 {name};", "set": f"{name} = {{}};", "get": name}
+    return {"out": f"out vec3 {name}; out float {name}_w;", "in": f"in vec3 {name}; in float {name}_w;",
+            "set": f"{name} = ({{}}) * gl_Position.w; {name}_w = gl_Position.w;", "get": f"({name} / {name}_w)"}
+
+
+def _sources(shading: str, interp: str) -> dict[str, str]:
+    """The vertex and fragment shaders of one shading method."""
+    if shading == "flat":
+        vertex = _HEADER + _MODEL + """
+uniform mat4 world_to_clip;
+in vec3 in_position;
+in vec3 in_centroid;
+in vec3 in_face_normal;
+flat out vec3 colour;
+void main() {
+    gl_Position = world_to_clip * vec4(in_position, 1.0);
+    colour = shade(in_centroid, in_face_normal);
+}
+"""
+        fragment = _HEADER + "flat in vec3 colour;\nout vec4 frag;\nvoid main() { frag = vec4(colour, 1.0); }\n"
+    elif shading == "gouraud":
+        colour = _varying(interp, "colour")
+        vertex = _HEADER + _MODEL + f"""
+uniform mat4 world_to_clip;
+in vec3 in_position;
+in vec3 in_normal;
+{colour["out"]}
+void main() {{
+    gl_Position = world_to_clip * vec4(in_position, 1.0);
+    {colour["set"].format("shade(in_position, in_normal)")}
+}}
+"""
+        fragment = _HEADER + f"""
+{colour["in"]}
+out vec4 frag;
+void main() {{ frag = vec4({colour["get"]}, 1.0); }}
+"""
+    else:
+        normal = _varying(interp, "normal")
+        vertex = _HEADER + f"""
+uniform mat4 world_to_clip;
+in vec3 in_position;
+in vec3 in_normal;
+out vec3 world;
+{normal["out"]}
+void main() {{
+    gl_Position = world_to_clip * vec4(in_position, 1.0);
+    world = in_position;
+    {normal["set"].format("in_normal")}
+}}
+"""
+        fragment = _HEADER + _MODEL + f"""
+in vec3 world;
+{normal["in"]}
+out vec4 frag;
+void main() {{ frag = vec4(shade(world, {normal["get"]}), 1.0); }}
+"""
+    return {"vertex_shader": vertex, "fragment_shader": fragment}
+
+
+# -- the scene as uniforms -------------------------------------------------------------------------------------
+
+def gl_world_to_clip(camera: m.Camera) -> np.ndarray:
+    """The rasterizer's world-to-clip matrix (4, 4) with OpenGL's depth: NDC z = 2·z_rasterizer − 1.
+
+    The rasterizer's clip space has 0 <= Z <= W (:mod:`harness.raster.camera`); OpenGL's −W <= Z <= W, so the
+    Z row becomes 2·Z − W. X and Y (NDC x right, y up) are OpenGL's already.
+    """
+    clip = projection(camera).world_to_clip.copy()
+    clip[2] = 2.0 * clip[2] - clip[3]
+    return clip
+
+
+def light_uniforms(lights: tuple[m.Light, ...]) -> dict[str, list]:
+    """The lights as the shaders' uniform arrays (padded to :data:`MAX_LIGHTS`).
+
+    Raises
+    ------
+    harness.errors.ParameterError
+        (``scene``) for more than :data:`MAX_LIGHTS` lights or a light with ``shadows = true``.
+    """
+    if len(lights) > MAX_LIGHTS:
+        raise ParameterError("scene", f"the OpenGL baseline draws at most {MAX_LIGHTS} lights, got {len(lights)}")
+    out = {"type": [], "position": [], "direction": [], "Ip": [], "attenuation": [], "cone_edge": [],
+           "exponent": []}
+    for k, light in enumerate(lights):
+        if light.shadows:
+            raise ParameterError("scene", f"lights[{k}] casts shadows; the OpenGL baseline has no shadow rays, "
+                                          "so its frame would not be the same image (switch the shadows off)")
+        if isinstance(light, m.DirectionalLight):
+            kind, position, attenuation = _DIRECTIONAL, (0.0, 0.0, 0.0), (1.0, 0.0, 0.0)
+            direction = -np.asarray(light.direction, dtype=np.float64)
+        elif isinstance(light, m.PointLight):  # spot lights are point lights with a cone
+            kind = _SPOT if isinstance(light, m.SpotLight) else _POINT
+            position, attenuation = light.position, light.attenuation
+            direction = np.asarray(light.direction if kind == _SPOT else (0.0, 0.0, 0.0), dtype=np.float64)
+        else:
+            raise ParameterError("scene", f"lights[{k}]: the OpenGL baseline draws point, spot and directional "
+                                          f"lights, not {type(light).__name__}")
+        length = float(np.linalg.norm(direction))
+        out["type"].append(kind)
+        out["position"].append(tuple(map(float, position)))
+        out["direction"].append(tuple(map(float, direction / length)) if length > 0 else (0.0, 0.0, 0.0))
+        out["Ip"].append(tuple(map(float, light.intensity)))
+        out["attenuation"].append(tuple(map(float, attenuation)))
+        out["cone_edge"].append(cone_edge(light.cutoff) if kind == _SPOT else 2.0)
+        out["exponent"].append(float(light.exponent) if kind == _SPOT else 0.0)
+    pad = MAX_LIGHTS - len(lights)
+    out["type"] += [0] * pad
+    for name in ("position", "direction", "Ip", "attenuation"):
+        out[name] += [(0.0, 0.0, 0.0)] * pad
+    for name in ("cone_edge", "exponent"):
+        out[name] += [0.0] * pad
+    out["count"] = len(lights)
+    return out
+
+
+def _set(program, name: str, value) -> None:
+    """Set a uniform the compiler kept (an unused one is optimised away)."""
+    if name in program:
+        program[name].value = value
+
+
+# -- the context -----------------------------------------------------------------------------------------------
+
+def _create_context():
+    """(context, None) or (None, why not)."""
+    try:
+        import moderngl
+    except ImportError:
+        return None, f"not installed ({INSTALL_HINT})"
+    try:
+        return moderngl.create_standalone_context(backend="egl", require=GL_VERSION), None
+    except Exception as exc:  # glcontext raises plain Exceptions carrying the EGL error
+        cause = " ".join(str(exc).split()) or type(exc).__name__
+        version = f"{GL_VERSION // 100}.{GL_VERSION // 10 % 10}"
+        return None, f"no OpenGL {version} context through EGL ({cause}; {INSTALL_HINT})"
+
+
+@functools.lru_cache(maxsize=1)
+def _probe() -> tuple[str | None, str | None]:
+    ctx, reason = _create_context()
+    if ctx is None:
+        return None, reason
+    try:
+        return ctx.info["GL_RENDERER"], None
+    finally:
+        ctx.release()
+
+
+def unavailable() -> str | None:
+    """Why there is no OpenGL baseline here (e.g. ``"not installed (pip install moderngl; …)"``), or None.
+
+    Probed once per process by creating (and releasing) a context.
+    """
+    return _probe()[1]
+
+
+def renderer() -> str | None:
+    """The renderer string OpenGL reports (``GL_RENDERER``, e.g. ``"llvmpipe (LLVM 15.0.6, 256 bits)"``), or
+    None where there is no context."""
+    return _probe()[0]
+
+
+@dataclass
+class _Draw:
+    vao: object
+    first: int
+    count: int
+    material: m.Material
+
+
+class GLPipeline:
+    """One scene uploaded to one OpenGL context; build with :func:`open_pipeline`, release with :meth:`close`
+    (or use it as a context manager).
+
+    Attributes
+    ----------
+    renderer : str
+        ``GL_RENDERER`` of the context.
+    width, height : int
+        The framebuffer's size (the scene camera's).
+    """
+
+    def __init__(self, ctx, scene: m.Scene, interp: str, shadings=SHADINGS):
+        self._ctx = ctx
+        self._interp = interp
+        self.renderer = ctx.info["GL_RENDERER"]
+        camera = scene.camera
+        self.width, self.height = camera.width, camera.height
+        self._lights = light_uniforms(scene.lights)
+        self._scene = scene
+        self._world_to_clip = tuple(gl_world_to_clip(camera).T.ravel())  # column-major, as GL_FALSE wants
+        self._programs: dict[str, object] = {}
+        self._draws: dict[str, list[_Draw]] = {}
+        self._buffers = []
+        self._indexed = None
+        self._geometry = SceneGeometry.from_scene(scene)
+        self.triangles = len(self._geometry.faces)
+        with ctx:  # every call makes its context current: several pipelines may be open at once
+            self._colour = ctx.renderbuffer((self.width, self.height), 4, dtype="f4")
+            self._depth = ctx.depth_renderbuffer((self.width, self.height))
+            self._fbo = ctx.framebuffer(color_attachments=[self._colour], depth_attachment=self._depth)
+        for shading in shadings:
+            self.upload(shading)
+
+    def upload(self, shading: str) -> None:
+        """Compile ``shading``'s shaders and upload its vertex data (done once; :meth:`frame` does it for a
+        shading not uploaded yet, so time a frame only after one untimed frame)."""
+        _check_shading(shading)
+        if shading not in self._programs:
+            with self._ctx:
+                self._upload(shading)
+
+    def _buffer(self, array: np.ndarray):
+        buffer = self._ctx.buffer(np.ascontiguousarray(array).tobytes())
+        self._buffers.append(buffer)
+        return buffer
+
+    def _upload(self, shading: str) -> None:
+        ctx, geometry = self._ctx, self._geometry
+        program = ctx.program(**_sources(shading, self._interp))
+        self._programs[shading] = program
+        _set(program, "world_to_clip", self._world_to_clip)
+        _set(program, "eye", tuple(map(float, self._scene.camera.origin)))
+        _set(program, "Ia", tuple(map(float, self._scene.ambient)))
+        _set(program, "n_lights", self._lights["count"])
+        for name in ("type", "position", "direction", "Ip", "attenuation", "cone_edge", "exponent"):
+            _set(program, f"light_{name}", self._lights[name])
+        faces = geometry.faces
+        if not len(faces):  # nothing to draw: a frame is the clear and the read-back
+            self._draws[shading] = []
+            return
+        if shading == "flat":
+            # Every face its own three vertices, each carrying the face's centroid and normal.
+            per_face = np.hstack([geometry.centroid, geometry.face_normal])
+            vertices = np.hstack([geometry.p_world[faces.ravel()], np.repeat(per_face, 3, axis=0)]).astype("f4")
+            vbo = self._buffer(vertices)
+            vao = ctx.vertex_array(program, [(vbo, "3f 3f 3f", "in_position", "in_centroid", "in_face_normal")])
+        else:
+            names = [name for name in ("in_position", "in_normal") if name in program]
+            layout = " ".join("3f" if name in names else "12x" for name in ("in_position", "in_normal"))
+            if self._indexed is None:  # Gouraud and Phong draw the same shared vertices
+                self._indexed = (self._buffer(np.hstack([geometry.p_world, geometry.n_world]).astype("f4")),
+                                 self._buffer(faces.astype("i4")))
+            vbo, ibo = self._indexed
+            vao = ctx.vertex_array(program, [(vbo, layout, *names)], index_buffer=ibo, index_element_size=4)
+        self._buffers.append(vao)
+        # SceneGeometry concatenates the objects in order: each object's faces are one contiguous run.
+        bounds = np.searchsorted(geometry.face_object, np.arange(len(self._scene.objects) + 1))
+        self._draws[shading] = [
+            _Draw(vao, 3 * int(start), 3 * int(stop - start), self._scene.materials[obj.material])
+            for obj, start, stop in zip(self._scene.objects, bounds[:-1], bounds[1:], strict=True) if stop > start]
+
+    def _draw(self, shading: str) -> None:
+        ctx, program = self._ctx, self._programs[shading]
+        self._fbo.use()
+        ctx.viewport = (0, 0, self.width, self.height)
+        ctx.disable(ctx.CULL_FACE | ctx.BLEND)
+        ctx.enable(ctx.DEPTH_TEST)
+        ctx.depth_func = "<"
+        self._fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
+        for draw in self._draws[shading]:
+            material = draw.material
+            for name in ("ka", "kd", "ks"):
+                _set(program, name, tuple(map(float, getattr(material, name))))
+            _set(program, "shininess", float(material.n))
+            _set(program, "blinn", int(material.model == "blinn-phong"))
+            draw.vao.render(mode=ctx.TRIANGLES, vertices=draw.count, first=draw.first)
+
+    def _read(self) -> np.ndarray:
+        raw = self._fbo.read(components=3, dtype="f4")
+        return np.frombuffer(raw, dtype=np.float32).reshape(self.height, self.width, 3)[::-1]
+
+    def frame(self, shading: str) -> np.ndarray:
+        """One frame: clear, draw, read back; the (H, W, 3) float32 image, row 0 at the top (a read-only view)."""
+        self.upload(shading)
+        with self._ctx:
+            self._draw(shading)
+            return self._read()
+
+    def render(self, shading: str) -> np.ndarray:
+        """:meth:`frame` as a contiguous, writable array."""
+        return np.array(self.frame(shading))
+
+    def time(self, shading: str, repeats: int = 5, warmup: int = 2) -> dict:
+        """Frame times of ``shading``: ``warmup`` untimed frames, then ``repeats`` timed ones.
+
+        Returns dict(ms (median), ms_min, repeats, warmup, renderer, triangles).
+        """
+        self.upload(shading)
+        if repeats < 1:
+            raise ParameterError("repeats", f"must be >= 1, got {repeats}")
+        for _ in range(max(warmup, 0)):
+            self.frame(shading)
+        times = []
+        for _ in range(repeats):
+            start = time.perf_counter()
+            self.frame(shading)
+            times.append(time.perf_counter() - start)
+        return {"ms": 1000 * statistics.median(times), "ms_min": 1000 * min(times), "repeats": repeats,
+                "warmup": warmup, "renderer": self.renderer, "triangles": self.triangles}
+
+    def close(self) -> None:
+        """Release the buffers, programs and the context (a second call does nothing)."""
+        if self._ctx is None:
+            return
+        with self._ctx:
+            for resource in [*self._buffers, *self._programs.values(), self._fbo, self._colour, self._depth]:
+                resource.release()
+        self._buffers, self._programs, self._draws = [], {}, {}
+        self._ctx.release()
+        self._ctx = None
+
+    def __enter__(self) -> GLPipeline:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def _check_shading(shading: str) -> None:
+    if shading not in SHADINGS:
+        raise ParameterError("shading", f"must be one of {', '.join(SHADINGS)}", value=repr(shading))
+
+
+def open_pipeline(scene: m.Scene, *, interp: str = "screen", shadings=SHADINGS) -> tuple[GLPipeline | None,
+                                                                                         str | None]:
+    """``(pipeline, None)`` with ``scene`` uploaded for ``shadings`` (others are uploaded when first drawn), or
+    ``(None, reason)`` where OpenGL is not available here.
+
+    Raises
+    ------
+    harness.errors.ParameterError
+        For a scene the baseline cannot draw as the rasterizer does (:func:`light_uniforms`) or a bad ``interp``.
+    """
+    if interp not in INTERPOLATIONS:
+        raise ParameterError("interp", f"must be one of {', '.join(INTERPOLATIONS)}", value=repr(interp))
+    for shading in shadings:
+        _check_shading(shading)
+    light_uniforms(scene.lights)  # refuse before creating a context
+    ctx, reason = _create_context()
+    if ctx is None:
+        return None, reason
+    try:
+        return GLPipeline(ctx, scene, interp, shadings), None
+    except BaseException:
+        ctx.release()
+        raise
+
+
+def time_frames(scene: m.Scene, shadings=SHADINGS, *, repeats: int = 5, warmup: int = 2,
+                interp: str = "screen") -> tuple[dict[str, dict] | None, str | None]:
+    """``({shading: GLPipeline.time(...)}, None)`` for each of ``shadings``, or ``(None, reason)`` where OpenGL
+    is not available here."""
+    pipeline, reason = open_pipeline(scene, interp=interp, shadings=shadings)
+    if pipeline is None:
+        return None, reason
+    with pipeline:
+        return {shading: pipeline.time(shading, repeats, warmup) for shading in shadings}, None
+
+
+def render_image(scene: m.Scene, shading: str = "phong", *, interp: str = "screen") -> tuple[np.ndarray | None,
+                                                                                            str | None]:
+    """``(image, None)``: one OpenGL frame of ``scene`` ((H, W, 3) float32, row 0 at the top), or
+    ``(None, reason)`` where OpenGL is not available here."""
+    pipeline, reason = open_pipeline(scene, interp=interp, shadings=(shading,))
+    if pipeline is None:
+        return None, reason
+    with pipeline:
+        return pipeline.render(shading), None
+
+
+__all__ = ["GLPipeline", "INSTALL_HINT", "MAX_LIGHTS", "gl_world_to_clip", "light_uniforms", "open_pipeline",
+           "render_image", "renderer", "time_frames", "unavailable"]
