@@ -7,6 +7,8 @@ whatever the numbers (a design goal such as :func:`harness.bench.mitsuba.bench_m
 beside them).
 
 Modules: :mod:`~harness.bench.mitsuba` (our plugins against Mitsuba's built-ins), :mod:`~harness.bench.raster`
-(rasterizer frame times beside Mitsuba's on the same mesh), :mod:`~harness.bench.refs` (reference-set build
-speed per worker count), :mod:`~harness.bench.plans` (the time minimal render plans save).
+(rasterizer frame times beside a real OpenGL pipeline's and Mitsuba's on the same mesh),
+:mod:`~harness.bench.opengl` (that OpenGL baseline: moderngl on Mesa's llvmpipe, the rasterizer's triangles and
+shading), :mod:`~harness.bench.refs` (reference-set build speed per worker count), :mod:`~harness.bench.plans`
+(the time minimal render plans save).
 """

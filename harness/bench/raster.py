@@ -1,5 +1,7 @@
-"""``harness bench raster``: rasterizer frame times on a tessellated sphere, beside Mitsuba's render of the
-same mesh (numba uses ``NUMBA_NUM_THREADS`` threads, one per core)."""
+"""``harness bench raster``: rasterizer frame times on a tessellated sphere, beside a real OpenGL pipeline
+(:mod:`harness.bench.opengl`: Mesa's llvmpipe through EGL, the same triangles and shading) measured in the
+same run, frame for frame, and beside Mitsuba's render of the same mesh (numba uses ``NUMBA_NUM_THREADS``
+threads, llvmpipe ``LP_NUM_THREADS``; both default to one per core)."""
 
 from __future__ import annotations
 
@@ -7,6 +9,8 @@ import math
 import statistics
 import time
 
+from harness.bench import opengl
+from harness.errors import ParameterError
 from harness.raster.render import compile, render
 from harness.scene import loads
 
@@ -14,9 +18,9 @@ _SCENE = """
 [camera]
 origin = [0.0, 0.0, 3.2]
 target = [0.0, 0.0, 0.0]
-fov = 45.0
-width = {size}
-height = {size}
+fov = {fov!r}
+width = {width}
+height = {height}
 [ambient]
 intensity = 0.1
 [materials.m]
@@ -42,50 +46,139 @@ def sphere_segments(triangles: int) -> int:
     return max(4, round(math.sqrt(triangles)))
 
 
-def bench_scene(triangles: int, size: int):
-    """The benchmark's scene: a specular sphere of about ``triangles`` triangles filling a size² image."""
-    return loads(_SCENE.format(size=size, segments=sphere_segments(triangles)))
+#: The vertical field of view of a landscape image (and the horizontal one of a square or portrait image).
+FIELD_OF_VIEW = 45.0
+#: Untimed frames of each renderer before the timed ones (numba's cache is loaded by compile(); these warm
+#: the triangulation cache, llvmpipe's shader JIT and both renderers' buffers).
+WARMUP = 2
 
 
-def bench_case(triangles: int, size: int, shading: str, repeats: int = 5) -> dict:
-    """Median frame time of a Phong/Gouraud/flat-shaded sphere of about ``triangles`` triangles.
+def image_size(size) -> tuple[int, int]:
+    """(width, height) of ``size``: a side (a square image) or a (width, height) pair.
+
+    Raises
+    ------
+    harness.errors.ParameterError
+        Naming ``size`` unless it is a positive integer or a pair of them.
+    """
+    pair = (size, size) if isinstance(size, int) else tuple(size)
+    if len(pair) != 2 or not all(isinstance(v, int) and not isinstance(v, bool) and v >= 1 for v in pair):
+        raise ParameterError("size", f"expected a side or (width, height) of positive integers, got {size!r}")
+    return pair
+
+
+def bench_scene(triangles: int, size):
+    """The benchmark's scene: a specular sphere of about ``triangles`` triangles, one point light, no shadows.
+
+    ``size`` is the image's side or (width, height). The sphere fills the same share of the image's shorter
+    side whatever the aspect: the field of view along the shorter side is :data:`FIELD_OF_VIEW` (the camera's
+    ``fov`` is along the width, so a landscape image widens it).
+    """
+    width, height = image_size(size)
+    half = math.radians(FIELD_OF_VIEW) / 2
+    fov = math.degrees(2 * math.atan(math.tan(half) * max(1.0, width / height)))
+    return loads(_SCENE.format(width=width, height=height, fov=fov, segments=sphere_segments(triangles)))
+
+
+def _median_ms(times: list[float]) -> float:
+    return 1000 * statistics.median(times)
+
+
+def bench_case(triangles: int, size, shading: str, repeats: int = 5, *, gl=True) -> dict:
+    """Median frame time of a Phong/Gouraud/flat-shaded sphere of about ``triangles`` triangles, beside the
+    OpenGL baseline's.
+
+    ``size`` is the image's side or (width, height). ``gl``: True measures the OpenGL baseline
+    (:mod:`harness.bench.opengl`) in the same run, False skips it, an open
+    :class:`harness.bench.opengl.GLPipeline` of this case's scene (:func:`bench_scene`) is used as it is.
+    After :data:`WARMUP` untimed frames of each, the two renderers' timed frames alternate (ours, then
+    OpenGL's, ``repeats`` times), so that a change in the machine's load falls on both alike. Our frames are
+    RGB-only renders (``aovs=()``), as OpenGL's frame is the RGB image only.
 
     Returns dict(triangles (actual count), width, height, shading, ms_per_frame (median of ``repeats``),
-    compile_s (time of :func:`harness.raster.compile`: compilation, or loading numba's cache)).
+    ms_min, triangles_per_s, compile_s (time of :func:`harness.raster.compile`: compilation, or loading
+    numba's cache), repeats, gl_ms (OpenGL's median frame: clear, draw, read the RGB float image back),
+    gl_ms_min, gl_ratio (ours / OpenGL), gl_renderer (``GL_RENDERER``), gl_unavailable (why there is no
+    OpenGL figure: a reason such as "not installed: …", "skipped" for ``gl=False``; None when measured)).
+    gl_ms, gl_ms_min, gl_ratio and gl_renderer are None where OpenGL was not measured.
     """
+    if repeats < 1:
+        raise ParameterError("repeats", f"must be >= 1, got {repeats}")
     compile_s = compile()
     scene = bench_scene(triangles, size)
+    width, height = image_size(size)
     n_faces = len(scene.objects[0].triangulate().faces)
-    render(scene, shading=shading)  # triangulation is cached after this
-    times = []
+    pipeline, reason, own = None, "skipped", False
+    if gl is True:
+        pipeline, reason = opengl.open_pipeline(scene, shadings=(shading,))
+        own = pipeline is not None
+    elif gl is not False:
+        pipeline, reason = gl, None
+        if (pipeline.width, pipeline.height, pipeline.triangles) != (width, height, n_faces):
+            raise ParameterError("gl", f"the pipeline holds {pipeline.triangles} triangles at "
+                                       f"{pipeline.width}x{pipeline.height}, not this case's scene")
+    try:
+        times, gl_times = _alternate(scene, shading, repeats, pipeline)
+    finally:
+        if own:
+            pipeline.close()
+    ms = _median_ms(times)
+    gl_ms = _median_ms(gl_times) if gl_times else None
+    return dict(triangles=n_faces, width=width, height=height, shading=shading, ms_per_frame=ms,
+                ms_min=1000 * min(times), triangles_per_s=n_faces / (ms / 1000), compile_s=compile_s,
+                repeats=repeats, gl_ms=gl_ms, gl_ms_min=1000 * min(gl_times) if gl_times else None,
+                gl_ratio=ms / gl_ms if gl_ms else None,
+                gl_renderer=pipeline.renderer if pipeline is not None else None,
+                gl_unavailable=None if pipeline is not None else reason)
+
+
+def _alternate(scene, shading: str, repeats: int, pipeline) -> tuple[list[float], list[float]]:
+    """Warm-up frames, then ``repeats`` timed frames of ours and of ``pipeline`` (if any), alternating."""
+    for _ in range(WARMUP):
+        render(scene, shading=shading, aovs=())  # triangulation is cached after this
+        if pipeline is not None:
+            pipeline.frame(shading)  # compiles and uploads on the first call
+    times, gl_times = [], []
     for _ in range(repeats):
         start = time.perf_counter()
-        render(scene, shading=shading)
+        render(scene, shading=shading, aovs=())
         times.append(time.perf_counter() - start)
-    ms = 1000 * statistics.median(times)
-    return dict(triangles=n_faces, width=size, height=size, shading=shading, ms_per_frame=ms,
-                ms_min=1000 * min(times), triangles_per_s=n_faces / (ms / 1000), compile_s=compile_s,
-                repeats=repeats)
+        if pipeline is not None:
+            start = time.perf_counter()
+            pipeline.frame(shading)
+            gl_times.append(time.perf_counter() - start)
+    return times, gl_times
 
 
 def bench_raster(triangles=(1_000, 10_000, 100_000, 1_000_000), sizes=(512, 1024),
                  shadings=("flat", "gouraud", "phong"), *, repeats: int = 5, mitsuba: bool = True,
-                 variant: str = "auto") -> list[dict]:
-    """Rasterizer frame times, each beside Mitsuba's render of the same mesh (``geometry="mesh"``).
+                 gl: bool = True, variant: str = "auto") -> list[dict]:
+    """Rasterizer frame times, each beside the OpenGL baseline's (:func:`bench_case`) and Mitsuba's render of
+    the same mesh (``geometry="mesh"``).
 
-    One record per (triangles, size, shading): :func:`bench_case`'s fields plus
-    ``mitsuba_ms`` (median phong-mode render of the same scene, AOVs included, as a reference build pays)
-    and ``ratio`` = raster / Mitsuba.
+    ``sizes``: image sides or (width, height) pairs. One record per (triangles, size, shading):
+    :func:`bench_case`'s fields plus ``mitsuba_ms`` (median phong-mode render of the same scene, AOVs
+    included, as a reference build pays) and ``ratio`` = raster / Mitsuba. One OpenGL pipeline per (triangles,
+    size) draws every shading (the mesh uploaded once, outside the timing).
     """
+    sizes = [image_size(size) for size in sizes]
     records = []
     for n in triangles:
         for size in sizes:
-            mitsuba_ms = _mitsuba_ms(bench_scene(n, size), repeats, variant) if mitsuba else None
-            for shading in shadings:
-                rec = bench_case(n, size, shading, repeats)
-                rec["mitsuba_ms"] = mitsuba_ms
-                rec["ratio"] = rec["ms_per_frame"] / mitsuba_ms if mitsuba_ms else None
-                records.append(rec)
+            scene = bench_scene(n, size)
+            mitsuba_ms = _mitsuba_ms(scene, repeats, variant) if mitsuba else None
+            pipeline, reason = opengl.open_pipeline(scene, shadings=shadings) if gl else (None, "skipped")
+            try:
+                for shading in shadings:
+                    rec = bench_case(n, size, shading, repeats, gl=pipeline if pipeline is not None else False)
+                    if pipeline is None:
+                        rec["gl_unavailable"] = reason
+                    rec["mitsuba_ms"] = mitsuba_ms
+                    rec["ratio"] = rec["ms_per_frame"] / mitsuba_ms if mitsuba_ms else None
+                    records.append(rec)
+            finally:
+                if pipeline is not None:
+                    pipeline.close()
     return records
 
 

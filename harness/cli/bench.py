@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 from harness.cli.console import EXIT_OK, int_option, parse_size, print_json, scene_args, table
 from harness.errors import UserError
 from harness.text import fmt
@@ -29,16 +31,44 @@ def cmd_bench_raster(args) -> int:
 
     records = bench_raster(args.triangles or (1_000, 10_000, 100_000, 1_000_000), args.size or (512, 1024),
                            args.shading or ("flat", "gouraud", "phong"), repeats=args.repeats,
-                           mitsuba=not args.no_mitsuba)
+                           mitsuba=not args.no_mitsuba, gl=not args.no_gl)
     if args.json:
         print_json(records)
         return EXIT_OK
-    rows = [[r["triangles"], f"{r['width']}²", r["shading"], f"{r['ms_per_frame']:.1f}", f"{r['triangles_per_s']:.3g}",
+    rows = [[r["triangles"], _size_label(r["width"], r["height"]), r["shading"], f"{r['ms_per_frame']:.1f}",
+             f"{r['triangles_per_s']:.3g}", _number(r["gl_ms"], ".1f"), _number(r["gl_ratio"], ".2f"),
              fmt(r["mitsuba_ms"]), fmt(r["ratio"])] for r in records]
+    renderers = sorted({r["gl_renderer"] for r in records if r["gl_renderer"]})
     table(f"rasterizer, median of {args.repeats} after compilation (compile/cache load "
-           f"{records[0]['compile_s']:.2f} s)", ["triangles", "size", "shading", "ms/frame", "triangles/s",
-                                                   "Mitsuba ms (same mesh)", "raster / Mitsuba"], rows)
+          f"{records[0]['compile_s']:.2f} s)", ["triangles", "size", "shading", "ms/frame", "triangles/s",
+                                                  "OpenGL ms", "ours / OpenGL", "Mitsuba ms (same mesh)",
+                                                  "raster / Mitsuba"], rows)
+    if renderers:
+        print(f"OpenGL baseline: {', '.join(renderers)} (same triangles and shading, same run, frames "
+              "alternating with ours; a frame is clear, draw, read back)")
+    elif not args.no_gl:
+        reasons = sorted({r["gl_unavailable"] for r in records if r["gl_unavailable"]})
+        print(f"OpenGL baseline: {'; '.join(reasons)}")
     return EXIT_OK
+
+
+def _number(value, spec: str) -> str:
+    return fmt(None) if value is None else format(value, spec)
+
+
+def _size_label(width: int, height: int) -> str:
+    return f"{width}²" if width == height else f"{width}x{height}"
+
+
+def bench_size(text: str) -> tuple[int, int]:
+    """An argparse ``type`` for ``bench raster --size``: a side (``1024``: a square image) or WIDTHxHEIGHT
+    (``1920x1080``); (width, height)."""
+    if re.fullmatch(r"\s*[+-]?\d+\s*", text):
+        side = int_option("--size", 1, MAX_SQUARE_SIDE)(text)
+        return side, side
+    if not re.search(r"[xX×]", text):
+        raise UserError(f"--size: expected a side (e.g. 1024) or WIDTHxHEIGHT (e.g. 1920x1080), got {text!r}")
+    return parse_size(text, "--size")
 
 
 def cmd_bench_plans(args) -> int:
@@ -93,14 +123,17 @@ def add_commands(sub, Parser) -> None:
     bm.add_argument("--variant", default="auto")
     bm.add_argument("--json", action="store_true")
     bm.set_defaults(func=cmd_bench_mitsuba)
-    bra = bench.add_parser("raster", help="rasterizer ms/frame and triangles/s beside Mitsuba on the same mesh")
+    bra = bench.add_parser("raster", help="rasterizer ms/frame and triangles/s beside OpenGL (Mesa llvmpipe) and "
+                                          "Mitsuba on the same mesh")
     bra.add_argument("--triangles", type=int_option("--triangles", 1, MAX_TRIANGLES, integral_float=True),
                      action="append", help="(repeatable; default 1e3, 1e4, 1e5, 1e6)")
-    bra.add_argument("--size", type=int_option("--size", 1, MAX_SQUARE_SIDE), action="append",
-                     help="image side (repeatable; default 512, 1024)")
+    bra.add_argument("--size", type=bench_size, action="append",
+                     help="image side or WIDTHxHEIGHT, e.g. 1024 or 1920x1080 (repeatable; default 512, 1024)")
     bra.add_argument("--shading", action="append", choices=("flat", "gouraud", "phong"))
     bra.add_argument("--repeats", type=int_option("--repeats", 1), default=5)
     bra.add_argument("--no-mitsuba", action="store_true", help="skip the Mitsuba column")
+    bra.add_argument("--no-gl", action="store_true",
+                     help="skip the OpenGL column (moderngl on Mesa's llvmpipe through EGL, when installed)")
     bra.add_argument("--json", action="store_true")
     bra.set_defaults(func=cmd_bench_raster)
     bp = bench.add_parser("plans", help="time saved by each scene's minimal render plan against modelling everything")
