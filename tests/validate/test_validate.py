@@ -251,6 +251,19 @@ def test_reference_set_folder_supplies_the_references(small_scene_file, tmp_path
     assert "another version" in capsys.readouterr().err
 
 
+def test_reference_set_built_at_a_size_supplies_the_references_at_that_size(small_scene_file, tmp_path, capsys):
+    ref_set = tmp_path / "refs"
+    assert main(["refs", "build", str(small_scene_file), "--geometry", "both", "--size", "32x24", "--out",
+                 str(ref_set)]) == 0
+    argv = ["validate", "--cmd", NUMPY_RENDERER, "--output-format", "npy", "--scenes", str(small_scene_file),
+            "--shading", "phong", "--refs", str(ref_set), "--out", str(tmp_path / "out"), "--json"]
+    capsys.readouterr()
+    assert main([*argv, "--size", "32x24"]) == 0
+    assert json.loads(capsys.readouterr().out)["cases"][0]["passed"]
+    assert main(argv) == 2  # the scene file's own size is not in the set
+    assert "another version" in capsys.readouterr().err
+
+
 def test_references_are_rendered_once_then_read_from_the_cache(tmp_path, monkeypatch):
     from harness.mitsuba import render as mitsuba_render
     from harness.scene.catalog import resolve_scene, with_size
