@@ -247,19 +247,37 @@ def _emit(k, v, i0, i1, i2, half_w, half_h, xy, iw, write):
     return True
 
 
+@nb.njit(cache=True, parallel=True)
+def _project_vertices(p_clip, half_w, half_h, screen, codes):
+    """Every vertex's screen position and 1/W (as :func:`_project` computes them) and its outcode: a face
+    inside every plane is then projected by lookup, once per vertex instead of once per corner."""
+    for i in nb.prange(p_clip.shape[0]):
+        codes[i] = _outcode(p_clip, i)
+        if codes[i] == 0:  # W >= near > 0; the others are only ever projected after clipping
+            screen[i, 0], screen[i, 1], screen[i, 2] = _project(p_clip, i, half_w, half_h)
+
+
 @nb.njit(cache=True, inline="always")
-def _clip_face(f, p_clip, faces, half_w, half_h, poly, scratch, start, bary_start, xy, iw, bary, write):
+def _clip_face(f, p_clip, screen, codes, faces, half_w, half_h, poly, scratch, start, bary_start, xy, iw, bary,
+               write):
     """Clip face ``f``; returns (raster triangle count, whether it was clipped).
 
     With ``write`` the triangles go to rows ``start…`` of ``xy`` and ``iw`` and, when clipped, their
     vertices' barycentric coordinates to rows ``bary_start…`` of ``bary``.
     """
     a, b, c = faces[f, 0], faces[f, 1], faces[f, 2]
-    ca, cb, cc = _outcode(p_clip, a), _outcode(p_clip, b), _outcode(p_clip, c)
+    ca, cb, cc = codes[a], codes[b], codes[c]
     if (ca | cb | cc) & 64 or ca & cb & cc:
         return 0, False
     if (ca | cb | cc) == 0:
-        return (1 if _emit(start, p_clip, a, b, c, half_w, half_h, xy, iw, write) else 0), False
+        x0, y0, x1, y1, x2, y2 = screen[a, 0], screen[a, 1], screen[b, 0], screen[b, 1], screen[c, 0], screen[c, 1]
+        if not _usable(_area2(x0, y0, x1, y1, x2, y2)):
+            return 0, False
+        if write:
+            xy[start, 0, 0], xy[start, 0, 1], iw[start, 0] = x0, y0, screen[a, 2]
+            xy[start, 1, 0], xy[start, 1, 1], iw[start, 1] = x1, y1, screen[b, 2]
+            xy[start, 2, 0], xy[start, 2, 1], iw[start, 2] = x2, y2, screen[c, 2]
+        return 1, False
     for k in range(3):
         poly[k, :4] = p_clip[faces[f, k]]
         poly[k, 4:] = 0.0
@@ -279,7 +297,7 @@ def _clip_face(f, p_clip, faces, half_w, half_h, poly, scratch, start, bary_star
 
 
 @nb.njit(cache=True, parallel=True)
-def _clip_count(p_clip, faces, half_w, half_h):
+def _clip_count(p_clip, screen, codes, faces, half_w, half_h):
     n_faces = faces.shape[0]
     counts = np.zeros(n_faces, np.int64)
     clipped = np.zeros(n_faces, np.bool_)
@@ -288,13 +306,14 @@ def _clip_count(p_clip, faces, half_w, half_h):
         scratch = np.empty((_MAX_POLY, _POLY_FIELDS))
         no_xy, no_iw, no_bary = np.empty((0, 3, 2)), np.empty((0, 3)), np.empty((0, 3, 3))
         for f in range(chunk * _CHUNK, min(n_faces, (chunk + 1) * _CHUNK)):
-            counts[f], clipped[f] = _clip_face(f, p_clip, faces, half_w, half_h, poly, scratch, 0, 0, no_xy, no_iw,
-                                               no_bary, False)
+            counts[f], clipped[f] = _clip_face(f, p_clip, screen, codes, faces, half_w, half_h, poly, scratch, 0, 0,
+                                               no_xy, no_iw, no_bary, False)
     return counts, clipped
 
 
 @nb.njit(cache=True, parallel=True)
-def _clip_fill(p_clip, faces, half_w, half_h, offsets, bary_offsets, clipped, face_out, xy, iw, bary_index, bary):
+def _clip_fill(p_clip, screen, codes, faces, half_w, half_h, offsets, bary_offsets, clipped, face_out, xy, iw,
+               bary_index, bary):
     n_faces = faces.shape[0]
     for chunk in nb.prange((n_faces + _CHUNK - 1) // _CHUNK):
         poly = np.empty((_MAX_POLY, _POLY_FIELDS))
@@ -303,7 +322,8 @@ def _clip_fill(p_clip, faces, half_w, half_h, offsets, bary_offsets, clipped, fa
             start, stop = offsets[f], offsets[f + 1]
             if stop == start:
                 continue
-            _clip_face(f, p_clip, faces, half_w, half_h, poly, scratch, start, bary_offsets[f], xy, iw, bary, True)
+            _clip_face(f, p_clip, screen, codes, faces, half_w, half_h, poly, scratch, start, bary_offsets[f], xy, iw,
+                       bary, True)
             for k in range(start, stop):
                 face_out[k] = f
                 bary_index[k] = bary_offsets[f] + k - start if clipped[f] else -1
@@ -316,7 +336,10 @@ def clip_triangles(p_clip: np.ndarray, faces: np.ndarray, width: int, height: in
     """
     faces = np.ascontiguousarray(faces, dtype=np.int64)
     half_w, half_h = 0.5 * width, 0.5 * height
-    counts, clipped = _clip_count(p_clip, faces, half_w, half_h)
+    screen = np.empty((len(p_clip), 3))
+    codes = np.empty(len(p_clip), np.int64)
+    _project_vertices(p_clip, half_w, half_h, screen, codes)
+    counts, clipped = _clip_count(p_clip, screen, codes, faces, half_w, half_h)
     offsets = np.zeros(len(faces) + 1, np.int64)
     np.cumsum(counts, out=offsets[1:])
     bary_offsets = np.zeros(len(faces) + 1, np.int64)
@@ -327,7 +350,8 @@ def clip_triangles(p_clip: np.ndarray, faces: np.ndarray, width: int, height: in
     iw = np.empty((n_raster, 3))
     bary_index = np.empty(n_raster, np.int64)
     bary = np.empty((int(bary_offsets[-1]), 3, 3))
-    _clip_fill(p_clip, faces, half_w, half_h, offsets, bary_offsets, clipped, face_out, xy, iw, bary_index, bary)
+    _clip_fill(p_clip, screen, codes, faces, half_w, half_h, offsets, bary_offsets, clipped, face_out, xy, iw,
+               bary_index, bary)
     return RasterTriangles(face_out, xy, iw, bary_index, bary)
 
 
@@ -400,36 +424,52 @@ def _sample_bbox(xy, r, ssaa, n_cols, n_rows):
     return c0, c1, r0, r1
 
 
-@nb.njit(cache=True)
-def _bin(xy, ssaa, n_cols, n_rows, tiles_x, n_tiles):
-    # Serial (a few ns per triangle): entries stay in triangle order within each tile.
-    ranges = np.empty((xy.shape[0], 4), np.int64)  # tile column and row ranges; empty when off screen
-    counts = np.zeros(n_tiles + 1, np.int64)
-    for r in range(xy.shape[0]):
+@nb.njit(cache=True, parallel=True)
+def _tile_ranges(xy, ssaa, n_cols, n_rows):
+    """Tile column and row ranges (R, 4) of each raster triangle's samples; empty (1, 0, 1, 0) when it has none."""
+    ranges = np.empty((xy.shape[0], 4), np.int64)
+    for r in nb.prange(xy.shape[0]):
         c0, c1, r0, r1 = _sample_bbox(xy, r, ssaa, n_cols, n_rows)
         if c0 > c1 or r0 > r1:
             ranges[r, 0], ranges[r, 1], ranges[r, 2], ranges[r, 3] = 1, 0, 1, 0
-            continue
-        ranges[r, 0], ranges[r, 1], ranges[r, 2], ranges[r, 3] = c0 // TILE, c1 // TILE, r0 // TILE, r1 // TILE
-        for ty in range(ranges[r, 2], ranges[r, 3] + 1):
-            for tx in range(ranges[r, 0], ranges[r, 1] + 1):
-                counts[ty * tiles_x + tx + 1] += 1
+        else:
+            ranges[r, 0], ranges[r, 1], ranges[r, 2], ranges[r, 3] = c0 // TILE, c1 // TILE, r0 // TILE, r1 // TILE
+    return ranges
+
+
+@nb.njit(cache=True, parallel=True)
+def _bin(ranges, tiles_x, tiles_y, bands):
+    # Each band of tile rows is filled by one thread walking every triangle in order, so that the entries
+    # stay in triangle order within each tile (the depth test breaks ties by it) and no two threads write
+    # the same tile.
+    n_tiles = tiles_x * tiles_y
+    counts = np.zeros(n_tiles + 1, np.int64)
+    band_rows = (tiles_y + bands - 1) // bands
+    for band in nb.prange(bands):
+        lo, hi = band * band_rows, min(tiles_y, (band + 1) * band_rows)
+        for r in range(ranges.shape[0]):
+            for ty in range(max(ranges[r, 2], lo), min(ranges[r, 3] + 1, hi)):
+                for tx in range(ranges[r, 0], ranges[r, 1] + 1):
+                    counts[ty * tiles_x + tx + 1] += 1
     offsets = np.cumsum(counts)
     fill = offsets[:-1].copy()
     entries = np.empty(offsets[-1], np.int64)
-    for r in range(ranges.shape[0]):
-        for ty in range(ranges[r, 2], ranges[r, 3] + 1):
-            for tx in range(ranges[r, 0], ranges[r, 1] + 1):
-                t = ty * tiles_x + tx
-                entries[fill[t]] = r
-                fill[t] += 1
+    for band in nb.prange(bands):
+        lo, hi = band * band_rows, min(tiles_y, (band + 1) * band_rows)
+        for r in range(ranges.shape[0]):
+            for ty in range(max(ranges[r, 2], lo), min(ranges[r, 3] + 1, hi)):
+                for tx in range(ranges[r, 0], ranges[r, 1] + 1):
+                    t = ty * tiles_x + tx
+                    entries[fill[t]] = r
+                    fill[t] += 1
     return offsets, entries
 
 
 def bin_triangles(raster: RasterTriangles, n_cols: int, n_rows: int, ssaa: int) -> tuple[np.ndarray, np.ndarray]:
     """Per-tile lists of raster triangles: (offsets (T+1,), entries), tiles row-major, ``TILE`` samples wide."""
     tiles_x, tiles_y = -(-n_cols // TILE), -(-n_rows // TILE)
-    return _bin(raster.p_screen, ssaa, n_cols, n_rows, tiles_x, tiles_x * tiles_y)
+    ranges = _tile_ranges(raster.p_screen, ssaa, n_cols, n_rows)
+    return _bin(ranges, tiles_x, tiles_y, min(nb.get_num_threads(), tiles_y))
 
 
 @nb.njit(cache=True)
