@@ -93,8 +93,8 @@ def test_compile_leaves_nothing_for_render_to_compile(make_scene):
 
 
 def test_bench_case_reports_a_frame_time_for_about_the_requested_triangles():
-    result = bench_case(2000, 64, "gouraud", repeats=2)
-    assert set(result) == {"triangles", "width", "height", "shading", "ms_per_frame", "ms_min", "triangles_per_s",
+    result = bench_case(2000, 64, "gouraud", repeats=2, gl=False)
+    assert set(result) >= {"triangles", "width", "height", "shading", "ms_per_frame", "ms_min", "triangles_per_s",
                            "compile_s", "repeats"}
     assert result["triangles_per_s"] == pytest.approx(result["triangles"] / (result["ms_per_frame"] / 1000))
     assert 1500 <= result["triangles"] <= 2500
