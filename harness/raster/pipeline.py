@@ -36,7 +36,7 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 
-from harness.raster.shaders import FLAT, PHONG, ShaderProgram, fragment
+from harness.raster.shaders import FLAT, PHONG, ShaderProgram, bind, fragment
 from harness.raster.shadows import STACK_DEPTH
 from harness.vocabulary import RASTER_AOVS
 
@@ -650,6 +650,7 @@ def _shade_pixels(raster_id, xy, iw, face_of, bary_index, bary, faces, p_world, 
         acc = np.empty(12, vertex_vary.dtype)
         labels = np.empty(kk, np.int64)
         stack = np.empty(STACK_DEPTH, np.int64)
+        g0, g1, g2, g3, g4, g5, g6 = bind(uniforms)  # the shader's uniforms, unpacked once per thread
         last = -1
         e0, e1, e2 = _setup(xy, 0)
         for px in range(width):
@@ -666,7 +667,8 @@ def _shade_pixels(raster_id, xy, iw, face_of, bary_index, bary, faces, p_world, 
                     rep = _representative(labels, order)
             elif raster_id[prow, px] < 0:
                 continue
-            acc[:n_out] = 0.0
+            for q in range(n_out):  # a loop, not a slice: a slice is a view, reference-counted
+                acc[q] = 0.0
             covered = 0
             for s in range(kk):
                 srow, scol = prow * ssaa + s // ssaa, px * ssaa + s % ssaa
@@ -707,7 +709,8 @@ def _shade_pixels(raster_id, xy, iw, face_of, bary_index, bary, faces, p_world, 
                     for q in range(n_vary):
                         vary[q] = weights[0] * vertex_vary[a, q] + weights[1] * vertex_vary[bb, q] + \
                             weights[2] * vertex_vary[c, q]
-                fragment(shader, vary, face_vary, f, p, face_object[f], uniforms, stack, out, nrm, w_terms, w_normal)
+                fragment(shader, vary, face_vary, f, p, face_object[f], g0, g1, g2, g3, g4, g5, g6, stack, out, nrm,
+                         w_terms, w_normal)
                 if kk == 1:
                     for q in range(n_out):
                         acc[q] = out[q]

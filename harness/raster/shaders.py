@@ -115,9 +115,9 @@ def shading_inputs(scene: m.Scene, dtype, bvh: BVH | None) -> ShadingInputs:
 
 
 @nb.njit(cache=True)
-def _visible(lights, k, p, ngx, ngy, ngz, lx, ly, lz, bvh, stack):
+def _visible(lights, k, px, py, pz, ngx, ngy, ngz, lx, ly, lz, bvh, stack):
     """Mitsuba's shadow ray from p (offset along the geometric normal ng) towards light k."""
-    px, py, pz = float(p[0]), float(p[1]), float(p[2])
+    px, py, pz = float(px), float(py), float(pz)
     ngx, ngy, ngz, lx, ly, lz = float(ngx), float(ngy), float(ngz), float(lx), float(ly), float(lz)
     mag = (1.0 + max(abs(px), abs(py), abs(pz))) * RAY_EPSILON
     if ngx * lx + ngy * ly + ngz * lz < 0:
@@ -144,21 +144,24 @@ def _length(x, y, z, zero, one):
 
 
 @nb.njit(cache=True, inline="always")
-def _illuminate(p, n, ngx, ngy, ngz, materials, obj, lights, ambient, eye, consts, bvh, use_bvh, stack, out):
-    """The seed's model at point p with normal n (unnormalised) into out (9,): ambient, diffuse, specular.
+def _illuminate(px, py, pz, n0, n1, n2, ngx, ngy, ngz, materials, obj, lights, ambient, eye, consts, bvh, use_bvh,
+                stack, out, at):
+    """The seed's model at point p with normal n (unnormalised) into out[at:at + 9]: ambient, diffuse,
+    specular.
 
-    (ngx, ngy, ngz) is the geometric normal (shadow-ray offset); ``materials[obj]`` the material row.
+    (ngx, ngy, ngz) is the geometric normal (shadow-ray offset); ``materials[obj]`` the material row. Scalars
+    and an offset, not array rows: a row view per call costs reference counting on arrays the threads share.
     """
     zero, half, one, two = consts[0], consts[1], consts[2], consts[3]
     for q in range(3):
-        out[q] = materials[obj, q] * ambient[q]
-        out[3 + q] = zero
-        out[6 + q] = zero
-    n_len = _length(n[0], n[1], n[2], zero, one)
+        out[at + q] = materials[obj, q] * ambient[q]
+        out[at + 3 + q] = zero
+        out[at + 6 + q] = zero
+    n_len = _length(n0, n1, n2, zero, one)
     if not n_len > zero:
         return
-    nx, ny, nz = n[0] / n_len, n[1] / n_len, n[2] / n_len
-    vx, vy, vz = eye[0] - p[0], eye[1] - p[1], eye[2] - p[2]
+    nx, ny, nz = n0 / n_len, n1 / n_len, n2 / n_len
+    vx, vy, vz = eye[0] - px, eye[1] - py, eye[2] - pz
     v_len = _length(vx, vy, vz, zero, one)
     vx, vy, vz = vx / v_len, vy / v_len, vz / v_len
     shininess = materials[obj, 9]
@@ -169,7 +172,7 @@ def _illuminate(p, n, ngx, ngy, ngz, materials, obj, lights, ambient, eye, const
             lx, ly, lz = lights[k, 5], lights[k, 6], lights[k, 7]
             scale = one
         else:
-            lx, ly, lz = lights[k, 2] - p[0], lights[k, 3] - p[1], lights[k, 4] - p[2]
+            lx, ly, lz = lights[k, 2] - px, lights[k, 3] - py, lights[k, 4] - pz
             dist = _length(lx, ly, lz, zero, one)
             if not dist > zero:
                 continue  # the point is at the light: no direction to it
@@ -187,7 +190,8 @@ def _illuminate(p, n, ngx, ngy, ngz, materials, obj, lights, ambient, eye, const
         cos_theta = nx * lx + ny * ly + nz * lz
         if not cos_theta > zero:
             continue
-        if use_bvh and lights[k, 1] > zero and not _visible(lights, k, p, ngx, ngy, ngz, lx, ly, lz, bvh, stack):
+        if use_bvh and lights[k, 1] > zero and not _visible(lights, k, px, py, pz, ngx, ngy, ngz, lx, ly, lz, bvh,
+                                                                   stack):
             continue
         if blinn:
             # H = unit(L + V); |N − H|²/2 = 1 − cosβ without cancellation; no half vector where L = −V.
@@ -214,10 +218,10 @@ def _illuminate(p, n, ngx, ngy, ngz, materials, obj, lights, ambient, eye, const
                 continue
             diffuse = materials[obj, 3 + q] * cos_theta
             if diffuse > zero:
-                out[3 + q] += diffuse * intensity * scale
+                out[at + 3 + q] += diffuse * intensity * scale
             specular = materials[obj, 6 + q] * spec
             if specular > zero:
-                out[6 + q] += specular * intensity * scale
+                out[at + 6 + q] += specular * intensity * scale
 
 
 @nb.njit(cache=True, parallel=True)
@@ -226,8 +230,8 @@ def _shade_points(p, n, ng, obj, materials, lights, ambient, eye, consts, bvh, u
     for chunk in nb.prange((count + _CHUNK - 1) // _CHUNK):
         stack = np.empty(STACK_DEPTH, np.int64)
         for i in range(chunk * _CHUNK, min(count, (chunk + 1) * _CHUNK)):
-            _illuminate(p[i], n[i], ng[i, 0], ng[i, 1], ng[i, 2], materials, obj[i], lights, ambient, eye, consts, bvh,
-                        use_bvh, stack, out[i])
+            _illuminate(p[i, 0], p[i, 1], p[i, 2], n[i, 0], n[i, 1], n[i, 2], ng[i, 0], ng[i, 1], ng[i, 2], materials,
+                        obj[i], lights, ambient, eye, consts, bvh, use_bvh, stack, out, 9 * i)
 
 
 def shade_points(p_world: np.ndarray, n_world: np.ndarray, n_geometric: np.ndarray, object_index: np.ndarray,
@@ -240,11 +244,11 @@ def shade_points(p_world: np.ndarray, n_world: np.ndarray, n_geometric: np.ndarr
     p = np.ascontiguousarray(p_world, dtype=dtype)
     n = np.ascontiguousarray(n_world, dtype=dtype)
     ng = np.ascontiguousarray(n_geometric, dtype=dtype)
-    out = np.empty((len(p), 9), dtype)
+    out = np.empty(9 * len(p), dtype)
     if len(p):
         _shade_points(p, n, ng, np.ascontiguousarray(object_index, dtype=np.int64), inputs.materials, inputs.lights,
                       inputs.ambient, inputs.eye, inputs.consts, _bvh_arrays(inputs.bvh), inputs.bvh is not None, out)
-    return out
+    return out.reshape(-1, 9)
 
 
 _NO_BVH = (np.zeros((1, 3)), np.zeros((1, 3)), np.zeros(1, np.int64), np.zeros(1, np.int64), np.zeros((1, 3)),
@@ -343,13 +347,22 @@ def _unit_into(x, y, z, out):
 
 
 @nb.njit(cache=True, inline="always")
-def fragment(shader, vary, face_vary, face, p, obj, uniforms, stack, out, normal, terms, normals):
+def bind(uniforms):
+    """The uniforms as :func:`fragment` takes them (``*bind(uniforms)``), unpacked by the pipeline once per
+    thread: taken out of the tuple per sample they would cost reference counting on arrays every thread
+    shares."""
+    bvh = (uniforms[5], uniforms[6], uniforms[7], uniforms[8], uniforms[9], uniforms[10], uniforms[11])
+    return uniforms[0], uniforms[1], uniforms[2], uniforms[3], uniforms[4], bvh, uniforms[12][0]
+
+
+@nb.njit(cache=True, inline="always")
+def fragment(shader, vary, face_vary, face, p, obj, u0, u1, u2, u3, u4, u5, u6, stack, out, normal, terms, normals):
     """The fragment stage of ``shader`` (FLAT, GOURAUD or PHONG) for one sample.
 
     ``vary``: its interpolated vertex varyings (flat: none; Gouraud: as many columns as the pipeline
     interpolated, the colour always); ``face_vary[face]``: its face's varyings; ``p``: world position;
-    ``obj``: object index. Writes the colour to ``out[0:3]``, with ``terms`` the 9 terms to ``out[3:12]``, and
-    with ``normals`` the unit shading normal to ``normal``.
+    ``obj``: object index; ``u0 … u6``: :func:`bind`'s values. Writes the colour to ``out[0:3]``, with
+    ``terms`` the 9 terms to ``out[3:12]``, and with ``normals`` the unit shading normal to ``normal``.
     """
     if shader == FLAT:
         for q in range(12 if terms else 3):
@@ -366,9 +379,8 @@ def fragment(shader, vary, face_vary, face, p, obj, uniforms, stack, out, normal
             _unit_into(vary[at], vary[at + 1], vary[at + 2], normal)
     else:
         _unit_into(vary[0], vary[1], vary[2], normal)
-        bvh = (uniforms[5], uniforms[6], uniforms[7], uniforms[8], uniforms[9], uniforms[10], uniforms[11])
-        _illuminate(p, normal, face_vary[face, 0], face_vary[face, 1], face_vary[face, 2], uniforms[0], obj,
-                    uniforms[1], uniforms[2], uniforms[3], uniforms[4], bvh, uniforms[12][0], stack, out[3:12])
+        _illuminate(p[0], p[1], p[2], normal[0], normal[1], normal[2], face_vary[face, 0], face_vary[face, 1],
+                    face_vary[face, 2], u0, obj, u1, u2, u3, u4, u5, u6, stack, out, 3)
         for q in range(3):
             out[q] = out[3 + q] + out[6 + q] + out[9 + q]
 

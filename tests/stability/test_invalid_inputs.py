@@ -31,7 +31,7 @@ def test_a_scene_number_without_meaning_is_an_error_naming_its_key(body, key, fr
 
 
 @pytest.mark.parametrize(("obj", "fragment"), [
-    ("v 0 0 0\nv 1 0 nan\nv 0 1 0\nf 1 2 3\n", "vertex 1 has a NaN or infinite coordinate"),
+    ("v 0 0 0\nv 1 0 nan\nv 0 1 0\nf 1 2 3\n", "bad.obj:2: v: must be finite, got nan"),
     ("v 0 0 0\nv 1 0 0\nv 0 1 0\nvn 0 0 1\nvn 0 0 0\nvn 0 0 1\nf 1//1 2//2 3//3\n", "vertex normal 1 is zero"),
     ("v 0 0 0\nv 1 0 0\nv 2 0 0\nf 1 2 3\n", "every triangle is degenerate"),
 ])
