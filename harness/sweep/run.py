@@ -159,8 +159,9 @@ def _time_renders(render: Callable[[], object], repeats: int) -> dict:
 def measure_config(scene: m.Scene, config: Config, references: References, repeats: int) -> dict:
     """Time ``config`` on ``scene`` and measure its error; the record without scene or run fields.
 
-    Raster: the whole :func:`harness.raster.render` call (it caches triangulation and shadow BVH across
-    calls). Path: ``mi.render`` and the copy of its image, the Mitsuba scene loaded once beforehand.
+    Raster: the whole :func:`harness.raster.render` call of the colour only (``aovs=()``: a timed frame
+    computes no AOV nobody reads; it caches triangulation and shadow BVH across calls). Path: ``mi.render``
+    and the copy of its image, the Mitsuba scene loaded once beforehand.
     """
     truth, masks = references.truth(config.scale)
     if config.backend == "raster":
@@ -170,7 +171,7 @@ def measure_config(scene: m.Scene, config: Config, references: References, repea
 
         def once():
             return render(scaled, shading=config.shading, interp=config.interp, ssaa=config.ssaa,
-                          dtype=config.dtype, tessellation=config.tessellation).rgb
+                          dtype=config.dtype, tessellation=config.tessellation, aovs=()).rgb
 
         family = "truth"
         triangles = sum(len(obj.triangulate(config.tessellation).faces) for obj in scaled.objects)
