@@ -120,6 +120,15 @@ def _lines(path: Path) -> Iterator[tuple[int, str, list[str]]]:
             yield start, words[0], words[1:]
 
 
+def _statements(path: Path, kind: str) -> list[tuple[int, str, list[str]]]:
+    """Every statement of the ``kind`` ("OBJ", "MTL") file ``path`` (:func:`_lines`), read before any is
+    interpreted, so that an unreadable file is one located error."""
+    try:
+        return list(_lines(path))
+    except (OSError, UnicodeDecodeError) as exc:
+        raise SceneError(path, "", f"cannot read the {kind} file: {getattr(exc, 'strerror', None) or exc}") from None
+
+
 def _number(where: str, keyword: str, text: str) -> float:
     try:
         value = float(text)
@@ -166,11 +175,7 @@ def read_mtl(path: Path) -> dict[str, MtlMaterial]:
     blocks: dict[str, tuple[int, dict]] = {}
     illum: dict[str, int] = {}
     current = None
-    try:
-        statements = list(_lines(path))
-    except (OSError, UnicodeDecodeError) as exc:
-        raise SceneError(path, "", f"cannot read the MTL file: {getattr(exc, 'strerror', None) or exc}") from None
-    for line, keyword, args in statements:
+    for line, keyword, args in _statements(path, "MTL"):
         where = f"{path}:{line}"
         if keyword == "newmtl":
             if not args:
@@ -257,11 +262,7 @@ def _read_obj(path: Path, mtime_ns: int, size: int) -> ObjMesh:
     group_lines: list[int] = []
     mtllibs = []
     group, group_line = None, 0
-    try:
-        statements = list(_lines(path))
-    except (OSError, UnicodeDecodeError) as exc:
-        raise SceneError(path, "", f"cannot read the OBJ file: {getattr(exc, 'strerror', None) or exc}") from None
-    for line, keyword, args in statements:
+    for line, keyword, args in _statements(path, "OBJ"):
         where = f"{path}:{line}"
         if keyword == "v":
             # x y z, optionally w (rational curves) or r g b (vertex colours, which the model has no place for)
