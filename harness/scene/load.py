@@ -249,12 +249,12 @@ def _material_name(t: _Table, materials: dict[str, m.Material], key: str = "mate
     return material
 
 
-def _object(t: _Table, index: int, materials: dict[str, m.Material], base_dir: Path) -> list[m.Object]:
-    """The objects of one ``[[objects]]`` table from ``index`` on: one, or one per material of an OBJ mesh
-    that takes its materials from the file (which adds them to ``materials``)."""
+def _object(t: _Table, entry: int, index: int, materials: dict[str, m.Material], base_dir: Path) -> list[m.Object]:
+    """The objects of ``objects[entry]`` from ``index`` on: one, or one per material of an OBJ mesh that
+    takes its materials from the file (which adds them to ``materials``)."""
     shape = t.get("shape", choice(*m.OBJECT_TYPES))
     if shape == "mesh":
-        return _mesh(t, index, materials, base_dir)
+        return _mesh(t, entry, index, materials, base_dir)
     common = dict(
         name=t.get("name", string, f"{shape}{index}"),
         material=_material_name(t, materials),
@@ -298,8 +298,7 @@ def _object(t: _Table, index: int, materials: dict[str, m.Material], base_dir: P
 _MATERIAL_FORMATS = (".obj",)
 
 
-def _mesh(t: _Table, index: int, materials: dict[str, m.Material], base_dir: Path) -> list[m.Mesh]:
-    entry = int(t.path.rsplit("[", 1)[1].rstrip("]"))
+def _mesh(t: _Table, entry: int, index: int, materials: dict[str, m.Material], base_dir: Path) -> list[m.Mesh]:
     rel = t.get("file", string)
     path = (base_dir / rel).resolve()
     if not path.is_file():
@@ -421,8 +420,8 @@ def loads(text: str, file: str | Path = "<string>", *, base_dir: Path | None = N
         return [_Table(file, f"{key}[{i}]", item) for i, item in enumerate(items)]
 
     objects: list[m.Object] = []
-    for t in array_of_tables("objects"):
-        objects += _object(t, len(objects), materials, base_dir)
+    for entry, t in enumerate(array_of_tables("objects")):
+        objects += _object(t, entry, len(objects), materials, base_dir)
     objects = tuple(objects)
     if not objects:
         raise SceneError(file, "objects", "the scene has no objects; add at least one [[objects]] table")
