@@ -48,13 +48,6 @@ def _vector(v) -> str:
     return "[" + ", ".join(_number(x) for x in v) + "]"
 
 
-def _bounding_sphere(points: np.ndarray) -> tuple[np.ndarray, float]:
-    lo, hi = points.min(axis=0), points.max(axis=0)
-    center = (lo + hi) / 2
-    radius = float(np.linalg.norm(points - center, axis=1).max())
-    return center, radius if radius > 0 else 1.0
-
-
 def import_scene(model: str | os.PathLike, out: str | os.PathLike, *, view=DEFAULT_VIEW, fov: float = DEFAULT_FOV,
                  size: tuple[int, int] = DEFAULT_SIZE, fill: bool = False) -> str:
     """The TOML text of a scene at ``out`` that renders the mesh file ``model``.
@@ -98,7 +91,8 @@ def import_scene(model: str | os.PathLike, out: str | os.PathLike, *, view=DEFAU
     if model.suffix.lower() == ".obj":
         obj = read_obj(model)
         groups = obj_materials(obj, obj.groups)
-    center, radius = _bounding_sphere(points)
+    center, radius = m.enclosing_sphere(points)
+    radius = radius or 1.0  # a single point: frame a unit sphere around it
 
     forward = _unit(view)
     up_hint = np.array([0.0, 1.0, 0.0]) if abs(forward[1]) < 0.99 else np.array([0.0, 0.0, -1.0])

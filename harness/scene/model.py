@@ -19,6 +19,13 @@ Vec3 = tuple[float, float, float]
 RGB = tuple[float, float, float]
 
 
+def enclosing_sphere(points: np.ndarray) -> tuple[np.ndarray, float]:
+    """A sphere around ``points`` (N, 3): centred on their bounding box, through the farthest of them."""
+    lo, hi = points.min(axis=0), points.max(axis=0)
+    center = (lo + hi) / 2
+    return center, float(np.linalg.norm(points - center, axis=1).max())
+
+
 def _unit(v) -> np.ndarray:
     v = np.asarray(v, dtype=np.float64)
     return v / np.linalg.norm(v)
@@ -366,10 +373,8 @@ class Scene:
         points = [np.asarray(self.camera.origin, dtype=np.float64)[None]]
         for obj in self.objects:
             points.append(obj.triangulate().p_world)
-        pts = np.concatenate(points)
-        lo, hi = pts.min(axis=0), pts.max(axis=0)
-        center = (lo + hi) / 2
-        return center, float(np.linalg.norm(pts - center, axis=1).max()) * 1.01 + 1e-6
+        center, radius = enclosing_sphere(np.concatenate(points))
+        return center, radius * 1.01 + 1e-6
 
     def to_dict(self) -> dict:
         """A JSON-serialisable description (types and every parameter), the input of :meth:`content_hash`."""
