@@ -577,9 +577,11 @@ def rasterize(raster: RasterTriangles, width: int, height: int, ssaa: int = 1, *
 @nb.njit(cache=True, parallel=True)
 def _mark_visible(raster_id, face_of, faces, face_seen, vertex_seen):
     for row in nb.prange(raster_id.shape[0]):
+        last = -1
         for col in range(raster_id.shape[1]):
             r = raster_id[row, col]
-            if r >= 0:
+            if r >= 0 and r != last:  # a triangle covers runs of samples: mark it once per run
+                last = r
                 f = face_of[r]
                 face_seen[f] = True  # threads may write the same True: no race on the value
                 vertex_seen[faces[f, 0]] = True
@@ -624,6 +626,92 @@ def _representative(labels, order):
     return best if labels[best] > 0 else -1
 
 
+@nb.njit(cache=True, inline="always")
+def _face_weights(e0, e1, e2, sx, sy, iw, r, bary_index, bary, need_perspective):
+    """Barycentric weights of sample (sx, sy) in the original face of raster triangle r (edges e0, e1, e2):
+    (s0, s1, s2) linear in screen space, (p0, p1, p2) perspective-correct and the depth z = W, the latter
+    two only with ``need_perspective`` (else the screen-space weights and 0)."""
+    v0, v1, v2 = _edge_value(e0, sx, sy), _edge_value(e1, sx, sy), _edge_value(e2, sx, sy)
+    inv_total = 1.0 / (v0 + v1 + v2)
+    s0, s1, s2 = v1 * inv_total, v2 * inv_total, v0 * inv_total
+    p0, p1, p2, z = s0, s1, s2, 0.0
+    if need_perspective:
+        h0, h1, h2 = s0 * iw[r, 0], s1 * iw[r, 1], s2 * iw[r, 2]
+        z = 1.0 / (h0 + h1 + h2)
+        p0, p1, p2 = h0 * z, h1 * z, h2 * z
+    b = bary_index[r]
+    if b >= 0:  # a clipped piece: to barycentrics in the original face
+        t0 = s0 * bary[b, 0, 0] + s1 * bary[b, 1, 0] + s2 * bary[b, 2, 0]
+        t1 = s0 * bary[b, 0, 1] + s1 * bary[b, 1, 1] + s2 * bary[b, 2, 1]
+        t2 = s0 * bary[b, 0, 2] + s1 * bary[b, 1, 2] + s2 * bary[b, 2, 2]
+        if need_perspective:
+            u0 = p0 * bary[b, 0, 0] + p1 * bary[b, 1, 0] + p2 * bary[b, 2, 0]
+            u1 = p0 * bary[b, 0, 1] + p1 * bary[b, 1, 1] + p2 * bary[b, 2, 1]
+            u2 = p0 * bary[b, 0, 2] + p1 * bary[b, 1, 2] + p2 * bary[b, 2, 2]
+            p0, p1, p2 = u0, u1, u2
+        else:
+            p0, p1, p2 = t0, t1, t2
+        s0, s1, s2 = t0, t1, t2
+    return s0, s1, s2, p0, p1, p2, z
+
+
+@nb.njit(cache=True, parallel=True)
+def _shade_colours(raster_id, xy, iw, face_of, bary_index, bary, faces, vertex_vary, face_vary, ssaa, perspective,
+                   shader, rgb):
+    """The colour alone, for the shaders whose fragment stage is a lookup (flat) or an interpolation of one
+    colour (Gouraud): :func:`_shade_pixels` without the AOVs, the model and their bookkeeping, whose code
+    (compiled in, if never run) costs that kernel registers at every sample. The same operations in the same
+    order, so the same bits."""
+    height, width = rgb.shape[0], rgb.shape[1]
+    inv_k = 1.0 / ssaa
+    inv_kk = 1.0 / (ssaa * ssaa)
+    for prow in nb.prange(height):
+        weights = np.empty(3, vertex_vary.dtype)
+        acc = np.empty(3, vertex_vary.dtype)
+        out = np.empty(3, vertex_vary.dtype)
+        last = -1
+        e0, e1, e2 = _setup(xy, 0)
+        for px in range(width):
+            first = True
+            for srow in range(prow * ssaa, prow * ssaa + ssaa):
+                for scol in range(px * ssaa, px * ssaa + ssaa):
+                    r = raster_id[srow, scol]
+                    if r < 0:
+                        continue
+                    f = face_of[r]
+                    if shader == FLAT:
+                        for q in range(3):
+                            out[q] = face_vary[f, q]
+                    else:
+                        if r != last:
+                            e0, e1, e2 = _setup(xy, r)
+                            last = r
+                        s0, s1, s2, p0, p1, p2, _ = _face_weights(e0, e1, e2, (scol + 0.5) * inv_k,
+                                                                  (srow + 0.5) * inv_k, iw, r, bary_index, bary,
+                                                                  perspective)
+                        if perspective:
+                            weights[0], weights[1], weights[2] = p0, p1, p2
+                        else:
+                            weights[0], weights[1], weights[2] = s0, s1, s2
+                        a, b, c = faces[f, 0], faces[f, 1], faces[f, 2]
+                        for q in range(3):
+                            out[q] = weights[0] * vertex_vary[a, q] + weights[1] * vertex_vary[b, q] + \
+                                weights[2] * vertex_vary[c, q]
+                    if ssaa == 1:
+                        for q in range(3):
+                            acc[q] = out[q]
+                    else:
+                        if first:
+                            for q in range(3):
+                                acc[q] = 0.0
+                        for q in range(3):
+                            acc[q] += out[q]
+                    first = False
+            if not first:
+                for q in range(3):
+                    rgb[prow, px, q] = acc[q] * inv_kk
+
+
 @nb.njit(cache=True, parallel=True)
 def _shade_pixels(raster_id, xy, iw, face_of, bary_index, bary, faces, p_world, face_object, vertex_vary,
                   face_vary, ssaa, perspective, order, shader, uniforms, wants, rgb, ambient, diffuse, specular, depth,
@@ -640,6 +728,8 @@ def _shade_pixels(raster_id, xy, iw, face_of, bary_index, bary, faces, p_world, 
     w_sample = w_normal or w_depth or w_position or w_object
     need_weights = shader != FLAT or w_depth or w_position
     need_position = shader == PHONG or w_position
+    # Perspective-correct weights (and the depth, a by-product) only where they are read.
+    need_perspective = perspective or need_position or w_depth
     n_out = 12 if (w_terms or shader == PHONG) else 3
     for prow in nb.prange(height):
         weights = np.empty(3, vertex_vary.dtype)
@@ -657,10 +747,13 @@ def _shade_pixels(raster_id, xy, iw, face_of, bary_index, bary, faces, p_world, 
             rep = 0
             if kk > 1:
                 covered = 0
-                for s in range(kk):
-                    r = raster_id[prow * ssaa + s // ssaa, px * ssaa + s % ssaa]
-                    labels[s] = face_object[face_of[r]] + 1 if r >= 0 else 0
-                    covered += r >= 0
+                s = 0
+                for srow in range(prow * ssaa, prow * ssaa + ssaa):
+                    for scol in range(px * ssaa, px * ssaa + ssaa):
+                        r = raster_id[srow, scol]
+                        labels[s] = face_object[face_of[r]] + 1 if r >= 0 else 0
+                        covered += r >= 0
+                        s += 1
                 if covered == 0:
                     continue  # the outputs are zero-initialised: background pages are never touched
                 if w_sample:
@@ -670,64 +763,54 @@ def _shade_pixels(raster_id, xy, iw, face_of, bary_index, bary, faces, p_world, 
             for q in range(n_out):  # a loop, not a slice: a slice is a view, reference-counted
                 acc[q] = 0.0
             covered = 0
-            for s in range(kk):
-                srow, scol = prow * ssaa + s // ssaa, px * ssaa + s % ssaa
-                r = raster_id[srow, scol]
-                if r < 0:
-                    continue
-                covered += 1
-                f = face_of[r]
-                z = 0.0
-                if need_weights:
-                    if r != last:
-                        e0, e1, e2 = _setup(xy, r)
-                        last = r
-                    sx, sy = (scol + 0.5) * inv_k, (srow + 0.5) * inv_k
-                    v0, v1, v2 = _edge_value(e0, sx, sy), _edge_value(e1, sx, sy), _edge_value(e2, sx, sy)
-                    inv_total = 1.0 / (v0 + v1 + v2)
-                    s0, s1, s2 = v1 * inv_total, v2 * inv_total, v0 * inv_total  # screen-space barycentrics
-                    h0, h1, h2 = s0 * iw[r, 0], s1 * iw[r, 1], s2 * iw[r, 2]
-                    z = 1.0 / (h0 + h1 + h2)
-                    p0, p1, p2 = h0 * z, h1 * z, h2 * z  # perspective-correct
-                    b = bary_index[r]
-                    if b >= 0:  # a clipped piece: to barycentrics in the original face
-                        t0 = s0 * bary[b, 0, 0] + s1 * bary[b, 1, 0] + s2 * bary[b, 2, 0]
-                        t1 = s0 * bary[b, 0, 1] + s1 * bary[b, 1, 1] + s2 * bary[b, 2, 1]
-                        t2 = s0 * bary[b, 0, 2] + s1 * bary[b, 1, 2] + s2 * bary[b, 2, 2]
-                        u0 = p0 * bary[b, 0, 0] + p1 * bary[b, 1, 0] + p2 * bary[b, 2, 0]
-                        u1 = p0 * bary[b, 0, 1] + p1 * bary[b, 1, 1] + p2 * bary[b, 2, 1]
-                        u2 = p0 * bary[b, 0, 2] + p1 * bary[b, 1, 2] + p2 * bary[b, 2, 2]
-                        s0, s1, s2, p0, p1, p2 = t0, t1, t2, u0, u1, u2
-                    if perspective:
-                        weights[0], weights[1], weights[2] = p0, p1, p2
+            s = -1
+            # Sample rows and columns, not s // K and s % K: an integer division costs tens of cycles.
+            for srow in range(prow * ssaa, prow * ssaa + ssaa):
+                for scol in range(px * ssaa, px * ssaa + ssaa):
+                    s += 1
+                    r = raster_id[srow, scol]
+                    if r < 0:
+                        continue
+                    covered += 1
+                    f = face_of[r]
+                    z = 0.0
+                    if need_weights:
+                        if r != last:
+                            e0, e1, e2 = _setup(xy, r)
+                            last = r
+                        sx, sy = (scol + 0.5) * inv_k, (srow + 0.5) * inv_k
+                        s0, s1, s2, p0, p1, p2, z = _face_weights(e0, e1, e2, sx, sy, iw, r, bary_index, bary,
+                                                                  need_perspective)
+                        if perspective:
+                            weights[0], weights[1], weights[2] = p0, p1, p2
+                        else:
+                            weights[0], weights[1], weights[2] = s0, s1, s2
+                        a, bb, c = faces[f, 0], faces[f, 1], faces[f, 2]
+                        if need_position:
+                            for q in range(3):
+                                p[q] = p0 * p_world[a, q] + p1 * p_world[bb, q] + p2 * p_world[c, q]
+                        for q in range(n_vary):
+                            vary[q] = weights[0] * vertex_vary[a, q] + weights[1] * vertex_vary[bb, q] + \
+                                weights[2] * vertex_vary[c, q]
+                    fragment(shader, vary, face_vary, f, p, face_object[f], g0, g1, g2, g3, g4, g5, g6, stack, out, nrm,
+                             w_terms, w_normal)
+                    if kk == 1:
+                        for q in range(n_out):
+                            acc[q] = out[q]
                     else:
-                        weights[0], weights[1], weights[2] = s0, s1, s2
-                    a, bb, c = faces[f, 0], faces[f, 1], faces[f, 2]
-                    if need_position:
-                        for q in range(3):
-                            p[q] = p0 * p_world[a, q] + p1 * p_world[bb, q] + p2 * p_world[c, q]
-                    for q in range(n_vary):
-                        vary[q] = weights[0] * vertex_vary[a, q] + weights[1] * vertex_vary[bb, q] + \
-                            weights[2] * vertex_vary[c, q]
-                fragment(shader, vary, face_vary, f, p, face_object[f], g0, g1, g2, g3, g4, g5, g6, stack, out, nrm,
-                         w_terms, w_normal)
-                if kk == 1:
-                    for q in range(n_out):
-                        acc[q] = out[q]
-                else:
-                    for q in range(n_out):
-                        acc[q] += out[q]
-                if s == rep and w_sample:
-                    if w_depth:
-                        depth[prow, px] = z
-                    if w_object:
-                        object_id[prow, px] = face_object[f] + 1
-                    if w_position:
-                        for q in range(3):
-                            position[prow, px, q] = p[q]
-                    if w_normal:
-                        for q in range(3):
-                            normal[prow, px, q] = nrm[q]
+                        for q in range(n_out):
+                            acc[q] += out[q]
+                    if s == rep and w_sample:
+                        if w_depth:
+                            depth[prow, px] = z
+                        if w_object:
+                            object_id[prow, px] = face_object[f] + 1
+                        if w_position:
+                            for q in range(3):
+                                position[prow, px, q] = p[q]
+                        if w_normal:
+                            for q in range(3):
+                                normal[prow, px, q] = nrm[q]
             for q in range(3):
                 rgb[prow, px, q] = acc[q] * inv_kk
             if w_terms:
@@ -750,7 +833,8 @@ def shade_pixels(visibility: Visibility, raster: RasterTriangles, faces: np.ndar
     shader (:func:`harness.raster.shaders.fragment`) returns the colour, the ambient, diffuse and specular
     terms and the shading normal. They are averaged over the K × K samples (uncovered ones count as 0). What
     no output needs is not computed: the terms only for their AOVs, the weights of flat shading only for
-    ``depth`` and ``position``, the position only for Phong shading and its AOV; the colour is the same bits
+    ``depth`` and ``position``, the position only for Phong shading and its AOV, the perspective-correct
+    weights only for perspective interpolation, the position and the depth; the colour is the same bits
     whichever AOVs are asked for.
 
     The AOVs ``depth``, ``position``, ``normal`` and ``object_id`` come from the pixel's representative
@@ -776,7 +860,11 @@ def shade_pixels(visibility: Visibility, raster: RasterTriangles, faces: np.ndar
     out.update({name: image(name, 1) for name in ("depth", "object_id", "coverage")})
     wants = np.array([terms, "normal" in wanted, "depth" in wanted, "position" in wanted, "object_id" in wanted,
                       "coverage" in wanted])
-    if len(raster):
+    if len(raster) and program.shader != PHONG and not wanted:
+        _shade_colours(visibility.raster_id, raster.p_screen, raster.inv_w, raster.face, raster.bary_index,
+                       raster.bary, faces, program.vertex_varyings, program.face_varyings, visibility.ssaa,
+                       interp == "perspective", program.shader, out["rgb"])
+    elif len(raster):
         _shade_pixels(visibility.raster_id, raster.p_screen, raster.inv_w, raster.face, raster.bary_index,
                       raster.bary, faces, p_world, face_object, program.vertex_varyings, program.face_varyings,
                       visibility.ssaa, interp == "perspective", centre_order(visibility.ssaa), program.shader,

@@ -29,6 +29,7 @@ Ip·att overflowed to inf (which is then the correctly rounded result of an over
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -225,13 +226,36 @@ def _illuminate(px, py, pz, n0, n1, n2, ngx, ngy, ngz, materials, obj, lights, a
 
 
 @nb.njit(cache=True, parallel=True)
-def _shade_points(p, n, ng, obj, materials, lights, ambient, eye, consts, bvh, use_bvh, out):
-    count = p.shape[0]
+def _shade_rows(p, n, ng, obj, rows, materials, lights, ambient, eye, consts, bvh, use_bvh, out, at_colour, at_terms):
+    """The model at the points ``rows`` selects, into those rows of ``out``: the colour (ambient + diffuse +
+    specular) at column ``at_colour`` and the 9 terms at ``at_terms`` (-1: not written)."""
+    count = rows.shape[0]
     for chunk in nb.prange((count + _CHUNK - 1) // _CHUNK):
         stack = np.empty(STACK_DEPTH, np.int64)
-        for i in range(chunk * _CHUNK, min(count, (chunk + 1) * _CHUNK)):
-            _illuminate(p[i, 0], p[i, 1], p[i, 2], n[i, 0], n[i, 1], n[i, 2], ng[i, 0], ng[i, 1], ng[i, 2], materials,
-                        obj[i], lights, ambient, eye, consts, bvh, use_bvh, stack, out, 9 * i)
+        point = np.empty(9, out.dtype)  # p, n, ng cast to the model's dtype (rounded as astype rounds)
+        terms = np.empty(9, out.dtype)
+        for k in range(chunk * _CHUNK, min(count, (chunk + 1) * _CHUNK)):
+            i = rows[k]
+            for q in range(3):
+                point[q], point[3 + q], point[6 + q] = p[i, q], n[i, q], ng[i, q]
+            _illuminate(point[0], point[1], point[2], point[3], point[4], point[5], point[6], point[7], point[8],
+                        materials, obj[i], lights, ambient, eye, consts, bvh, use_bvh, stack, terms, 0)
+            if at_colour >= 0:
+                for q in range(3):
+                    out[i, at_colour + q] = terms[q] + terms[3 + q] + terms[6 + q]
+            if at_terms >= 0:
+                for q in range(9):
+                    out[i, at_terms + q] = terms[q]
+
+
+def _shade_into(out: np.ndarray, p_world, n_world, n_geometric, object_index, inputs: ShadingInputs, rows, *,
+                at_colour: int, at_terms: int) -> None:
+    as_float64 = functools.partial(np.ascontiguousarray, dtype=np.float64)
+    if len(rows):
+        _shade_rows(as_float64(p_world), as_float64(n_world), as_float64(n_geometric),
+                    np.ascontiguousarray(object_index, dtype=np.int64), rows, inputs.materials, inputs.lights,
+                    inputs.ambient, inputs.eye, inputs.consts, _bvh_arrays(inputs.bvh), inputs.bvh is not None, out,
+                    at_colour, at_terms)
 
 
 def shade_points(p_world: np.ndarray, n_world: np.ndarray, n_geometric: np.ndarray, object_index: np.ndarray,
@@ -240,15 +264,10 @@ def shade_points(p_world: np.ndarray, n_world: np.ndarray, n_geometric: np.ndarr
 
     ``n_geometric`` (N, 3) orients the shadow rays' offset off the surface.
     """
-    dtype = inputs.consts.dtype
-    p = np.ascontiguousarray(p_world, dtype=dtype)
-    n = np.ascontiguousarray(n_world, dtype=dtype)
-    ng = np.ascontiguousarray(n_geometric, dtype=dtype)
-    out = np.empty(9 * len(p), dtype)
-    if len(p):
-        _shade_points(p, n, ng, np.ascontiguousarray(object_index, dtype=np.int64), inputs.materials, inputs.lights,
-                      inputs.ambient, inputs.eye, inputs.consts, _bvh_arrays(inputs.bvh), inputs.bvh is not None, out)
-    return out.reshape(-1, 9)
+    out = np.empty((len(p_world), 9), inputs.consts.dtype)
+    _shade_into(out, p_world, n_world, n_geometric, object_index, inputs, np.arange(len(p_world)), at_colour=-1,
+                at_terms=0)
+    return out
 
 
 _NO_BVH = (np.zeros((1, 3)), np.zeros((1, 3)), np.zeros(1, np.int64), np.zeros(1, np.int64), np.zeros((1, 3)),
@@ -288,14 +307,10 @@ def _varyings(points, normals, objects, inputs: ShadingInputs, with_terms: bool,
     """The model at ``points`` with ``normals`` as varyings: the colour (the terms summed as :func:`fragment`
     sums Phong's, ambient + diffuse + specular), then the 9 terms and the normal where asked for, in the
     inputs' dtype. Only the rows ``shade`` selects (all if None) are shaded; the others stay 0."""
-    dtype = inputs.consts.dtype
     columns = 3 + 9 * with_terms + 3 * with_normals
-    out = np.zeros((len(points), columns), dtype)
-    rows = np.flatnonzero(shade) if shade is not None else slice(None)
-    terms = shade_points(points[rows], normals[rows], normals[rows], objects[rows], inputs)
-    out[rows, 0:3] = terms[:, 0:3] + terms[:, 3:6] + terms[:, 6:9]
-    if with_terms:
-        out[rows, 3:12] = terms
+    out = np.zeros((len(points), columns), inputs.consts.dtype)
+    rows = np.flatnonzero(shade) if shade is not None else np.arange(len(points))
+    _shade_into(out, points, normals, normals, objects, inputs, rows, at_colour=0, at_terms=3 if with_terms else -1)
     if with_normals:
         out[:, columns - 3:] = normals
     return out

@@ -6,7 +6,9 @@ import numpy as np
 import pytest
 
 from harness.bench.raster import bench_case
-from harness.raster import compile, render
+from harness.raster import compile, pipeline, render
+from harness.raster.camera import projection
+from harness.raster.render import SceneGeometry
 
 BALL = '[[objects]]\nshape = "sphere"\nmaterial = "m"\nradius = 1.0\ntessellation = 12\n' \
     '[[lights]]\ntype = "point"\nposition = [2.0, 2.0, 4.0]\nintensity = 10.0\n'
@@ -46,17 +48,29 @@ def test_result_has_every_aov_as_float32_images(make_scene, shading):
 
 
 SCENES_WITH_EVERYTHING = ("spot_floor", "directional_scene", "teapot", "blinn_sphere")
+#: spot_floor with the near plane moved up to cut the floor in view: the clipped triangles' barycentric remap.
+NEAR_CUT = "near_cut_floor"
 
 
-@pytest.mark.parametrize("name", SCENES_WITH_EVERYTHING)
+@pytest.mark.parametrize("name", (*SCENES_WITH_EVERYTHING, NEAR_CUT))
 @pytest.mark.parametrize("shading", ["flat", "gouraud", "phong"])
 @pytest.mark.parametrize(("interp", "ssaa", "dtype"), [("screen", 1, "float32"), ("perspective", 2, "float64")])
 def test_rgb_is_bit_identical_with_and_without_aovs(scenes_dir, name, shading, interp, ssaa, dtype):
     from harness.scene import loads
     from harness.vocabulary import RASTER_AOVS
 
-    text = (scenes_dir / f"{name}.toml").read_text().replace("width = 160", "width = 48")
-    scene = loads(text.replace("height = 120", "height = 36"), scenes_dir / f"{name}.toml")
+    path = scenes_dir / f"{'spot_floor' if name == NEAR_CUT else name}.toml"
+    text = path.read_text().replace("width = 160", "width = 48").replace("height = 120", "height = 36")
+    if name == NEAR_CUT:
+        text = text.replace("[camera]\n", "[camera]\nnear = 5.0\n", 1)
+    scene = loads(text, path)
+    if name == NEAR_CUT:
+        camera = scene.camera
+        geometry = SceneGeometry.from_scene(scene)
+        clipped = pipeline.clip_triangles(pipeline.transform_vertices(geometry.p_world,
+                                                                      projection(camera).world_to_clip),
+                                          geometry.faces, camera.width, camera.height)
+        assert len(clipped.bary) > 0  # the case this scene is here for
     full = render(scene, shading=shading, interp=interp, ssaa=ssaa, dtype=dtype)
     assert set(full.aovs) == set(RASTER_AOVS)
     for aovs in [(), ("specular",), ("normal", "object_id"), ("depth", "coverage"), ("position",)]:
