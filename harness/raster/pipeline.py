@@ -18,7 +18,8 @@ parallel over chunks of triangles, tiles and rows):
    barycentric weights in its original face (screen-space-linear or perspective-correct), its
    perspective-correct world position and the shader's interpolated varyings go to the fragment shader
    (:func:`harness.raster.shaders.fragment`, opaque to the pipeline); the results are box-filtered to
-   pixels, and the per-pixel AOVs are taken from a representative sample.
+   pixels, and the per-pixel AOVs are taken from a representative sample. A colour-only frame of flat or
+   Gouraud shading runs :func:`_shade_colours`, the same arithmetic without the AOVs and the model.
 
 Watertightness: an edge function is always evaluated from the edge's lexicographically smaller end point
 (x, then y) and negated as needed, so two triangles sharing an edge compute bit-identical values of

@@ -39,23 +39,24 @@ def test_the_readmes_speed_accuracy_sentences_name_what_those_configs_measure(mo
     assert_near(float(phong), error("specular sphere", Config(tessellation=96, interp="perspective"), "rmse"))
     assert_near(float(gouraud), error("specular sphere", Config(shading="gouraud", tessellation=256,
                                                                   interp="perspective"), "rmse"))
-    phong, gouraud = stated(r"Phong at tessellation 24 \(rmse ([\d.]+)\) matches Gouraud at tessellation 32 "
-                            r"\(Gouraud's best, ([\d.]+)\)")
-    assert_near(float(phong), error("teapot", Config(tessellation=24), "rmse"))
+    phong, gouraud = stated(r"Phong at tessellation 24, perspective interpolation \(rmse ([\d.]+)\) matches Gouraud at "
+                            r"tessellation 32 \(Gouraud's best, ([\d.]+)\)")
+    assert_near(float(phong), error("teapot", Config(tessellation=24, interp="perspective"), "rmse"))
     assert_near(float(gouraud), error("teapot", Config(shading="gouraud", tessellation=32), "rmse"))
 
 
 BUDGET_ROWS = [
-    ("flip ≤ 0.05", "specular sphere", "analytic truth", "Gouraud at tessellation 32", "flip",
-     Config(shading="gouraud", tessellation=32)),
+    ("flip ≤ 0.05", "specular sphere", "analytic truth", "Gouraud at tessellation 32, perspective", "flip",
+     Config(shading="gouraud", tessellation=32, interp="perspective")),
     ("flip ≤ 0.05", "specular sphere", r"path \(4096 spp\)", "path 2 spp", "flip", Config(backend="path", spp=2)),
-    ("flip ≤ 0.05", "teapot", r"mesh \(t = 32\)", "Gouraud at tessellation 6, float64", "flip",
-     Config(shading="gouraud", tessellation=6, dtype="float64")),
+    ("flip ≤ 0.05", "teapot", r"mesh \(t = 32\)", "Flat at tessellation 6", "flip",
+     Config(shading="flat", tessellation=6)),
     ("flip ≤ 0.05", "teapot", r"path \(4096 spp\)", "path 2 spp", "flip", Config(backend="path", spp=2)),
-    ("rmse ≤ 0.005", "specular sphere", "analytic truth", "Phong at tessellation 96, perspective", "rmse",
-     Config(tessellation=96, interp="perspective")),
+    ("rmse ≤ 0.005", "specular sphere", "analytic truth", "Gouraud at tessellation 128", "rmse",
+     Config(shading="gouraud", tessellation=128)),
     ("rmse ≤ 0.005", "specular sphere", r"path \(4096 spp\)", "path 32 spp", "rmse", Config(backend="path", spp=32)),
-    ("rmse ≤ 0.005", "teapot", r"mesh \(t = 32\)", "Phong at tessellation 24", "rmse", Config(tessellation=24)),
+    ("rmse ≤ 0.005", "teapot", r"mesh \(t = 32\)", "Phong at tessellation 24, perspective", "rmse",
+     Config(tessellation=24, interp="perspective")),
     ("rmse ≤ 0.005", "teapot", r"path \(4096 spp\)", "path 128 spp", "rmse", Config(backend="path", spp=128)),
 ]
 
