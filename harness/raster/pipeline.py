@@ -628,10 +628,11 @@ def _representative(labels, order):
 
 
 @nb.njit(cache=True, inline="always")
-def _face_weights(e0, e1, e2, sx, sy, iw, r, bary_index, bary, need_perspective):
+def _face_weights(e0, e1, e2, sx, sy, iw, r, bary_index, bary, perspective, need_perspective):
     """Barycentric weights of sample (sx, sy) in the original face of raster triangle r (edges e0, e1, e2):
-    (s0, s1, s2) linear in screen space, (p0, p1, p2) perspective-correct and the depth z = W, the latter
-    two only with ``need_perspective`` (else the screen-space weights and 0)."""
+    (w0, w1, w2) to interpolate the varyings with (perspective-correct with ``perspective``, else linear in
+    screen space), (p0, p1, p2) perspective-correct and the depth z = W, the latter two only with
+    ``need_perspective`` (else the screen-space weights and 0; ``perspective`` implies it)."""
     v0, v1, v2 = _edge_value(e0, sx, sy), _edge_value(e1, sx, sy), _edge_value(e2, sx, sy)
     inv_total = 1.0 / (v0 + v1 + v2)
     s0, s1, s2 = v1 * inv_total, v2 * inv_total, v0 * inv_total
@@ -653,7 +654,16 @@ def _face_weights(e0, e1, e2, sx, sy, iw, r, bary_index, bary, need_perspective)
         else:
             p0, p1, p2 = t0, t1, t2
         s0, s1, s2 = t0, t1, t2
+    if perspective:
+        return p0, p1, p2, p0, p1, p2, z
     return s0, s1, s2, p0, p1, p2, z
+
+
+@nb.njit(cache=True, inline="always")
+def _interpolate_into(out, weights, vertex_vary, a, b, c, n):
+    """out[:n] = the first n vertex varyings of vertices a, b, c, weighted in the varyings' dtype."""
+    for q in range(n):
+        out[q] = weights[0] * vertex_vary[a, q] + weights[1] * vertex_vary[b, q] + weights[2] * vertex_vary[c, q]
 
 
 @nb.njit(cache=True, parallel=True)
@@ -667,7 +677,7 @@ def _shade_colours(raster_id, xy, iw, face_of, bary_index, bary, faces, vertex_v
     inv_k = 1.0 / ssaa
     inv_kk = 1.0 / (ssaa * ssaa)
     for prow in nb.prange(height):
-        weights = np.empty(3, vertex_vary.dtype)
+        weights = np.empty(3, vertex_vary.dtype)  # rounded to the varyings' dtype, as _shade_pixels rounds them
         acc = np.empty(3, vertex_vary.dtype)
         out = np.empty(3, vertex_vary.dtype)
         last = -1
@@ -687,17 +697,10 @@ def _shade_colours(raster_id, xy, iw, face_of, bary_index, bary, faces, vertex_v
                         if r != last:
                             e0, e1, e2 = _setup(xy, r)
                             last = r
-                        s0, s1, s2, p0, p1, p2, _ = _face_weights(e0, e1, e2, (scol + 0.5) * inv_k,
-                                                                  (srow + 0.5) * inv_k, iw, r, bary_index, bary,
-                                                                  perspective)
-                        if perspective:
-                            weights[0], weights[1], weights[2] = p0, p1, p2
-                        else:
-                            weights[0], weights[1], weights[2] = s0, s1, s2
-                        a, b, c = faces[f, 0], faces[f, 1], faces[f, 2]
-                        for q in range(3):
-                            out[q] = weights[0] * vertex_vary[a, q] + weights[1] * vertex_vary[b, q] + \
-                                weights[2] * vertex_vary[c, q]
+                        weights[0], weights[1], weights[2], _, _, _, _ = _face_weights(
+                            e0, e1, e2, (scol + 0.5) * inv_k, (srow + 0.5) * inv_k, iw, r, bary_index, bary,
+                            perspective, perspective)
+                        _interpolate_into(out, weights, vertex_vary, faces[f, 0], faces[f, 1], faces[f, 2], 3)
                     if ssaa == 1:
                         for q in range(3):
                             acc[q] = out[q]
@@ -780,19 +783,13 @@ def _shade_pixels(raster_id, xy, iw, face_of, bary_index, bary, faces, p_world, 
                             e0, e1, e2 = _setup(xy, r)
                             last = r
                         sx, sy = (scol + 0.5) * inv_k, (srow + 0.5) * inv_k
-                        s0, s1, s2, p0, p1, p2, z = _face_weights(e0, e1, e2, sx, sy, iw, r, bary_index, bary,
-                                                                  need_perspective)
-                        if perspective:
-                            weights[0], weights[1], weights[2] = p0, p1, p2
-                        else:
-                            weights[0], weights[1], weights[2] = s0, s1, s2
+                        weights[0], weights[1], weights[2], p0, p1, p2, z = _face_weights(
+                            e0, e1, e2, sx, sy, iw, r, bary_index, bary, perspective, need_perspective)
                         a, bb, c = faces[f, 0], faces[f, 1], faces[f, 2]
                         if need_position:
                             for q in range(3):
                                 p[q] = p0 * p_world[a, q] + p1 * p_world[bb, q] + p2 * p_world[c, q]
-                        for q in range(n_vary):
-                            vary[q] = weights[0] * vertex_vary[a, q] + weights[1] * vertex_vary[bb, q] + \
-                                weights[2] * vertex_vary[c, q]
+                        _interpolate_into(vary, weights, vertex_vary, a, bb, c, n_vary)
                     fragment(shader, vary, face_vary, f, p, face_object[f], g0, g1, g2, g3, g4, g5, g6, stack, out, nrm,
                              w_terms, w_normal)
                     if kk == 1:
