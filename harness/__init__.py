@@ -31,6 +31,9 @@ Core, in the order data flows through it:
 - :mod:`harness.imageio`      EXR images with AOVs, sRGB PNG previews
 - :mod:`harness.metrics`      image comparison: metrics, masks, error maps, thresholds
 
+The model, at the bottom, importable by ``plugins/`` too: :mod:`harness.registry` (specular models, shading
+methods, terms, integrator modes, masks and metrics: one descriptor each).
+
 Shared leaves, importable from anywhere: :mod:`harness.vocabulary` (the harness's words, defined once),
 :mod:`harness.errors` (errors and warnings a user can act on), :mod:`harness.jsonio` (the one JSON writer),
 :mod:`harness.figures` (the one way to draw a PNG plot), :mod:`harness.text` (numbers in tables),

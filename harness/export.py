@@ -31,6 +31,7 @@ import numpy as np
 
 from harness.jsonio import dumps
 from harness.paths import safe_name
+from harness.registry import SHADING_METHODS, specular_model, specular_models
 from harness.scene import model as m
 from harness.vocabulary import MESH_FORMATS
 
@@ -42,33 +43,26 @@ EXPORT_VERSION = 1
 #: Enough decimal digits to read a float64 back exactly.
 _DIGITS = 17
 
-#: The shading rules as the harness's rasterizer applies them (also written to ``scene.json``).
-SHADING_RULES = {
-    "model": "I = ka*Ia + sum over lights of Ip*att*(kd*cos_theta + ks*spec), per RGB channel; "
-             "cos_theta = N.L, V = unit(eye - p), L = unit(light - p) (directional: L = -direction); "
-             "spec depends on the material's 'model' (see 'specular'); a light with N.L <= 0 adds nothing "
-             "(no diffuse, no specular); lights with shadows = true add nothing where the segment "
-             "from p to the light (a directional light: the ray along L) hits any triangle",
-    "specular": {
-        "phong": "spec = cos_alpha^n, cos_alpha = R.V, R = 2(N.L)N - L; 0 where R.V <= 0 (n = 0: 1 where R.V > 0)",
-        "blinn-phong": "spec = cos_beta^n, cos_beta = N.H, H = unit(L + V); 0 where N.H <= 0 and where "
-                       "L + V = 0 (no half vector); n = 0: 1 where N.H > 0",
-    },
-    "attenuation": "att = 1/(c0 + c1*d + c2*d^2) for point and spot lights (d: distance to the light), "
-                   "1 for directional lights",
-    "spot": "att is multiplied by cos_psi^exponent where psi <= cutoff_deg and by 0 outside; "
-            "cos_psi = dot(unit(p - position), unit(direction))",
-    "flat": "one value per triangle: the model at its centroid with its unit geometric normal "
-            "(cross(b - a, c - a), negated where it points against the sum of its vertex normals)",
-    "gouraud": "the model at every vertex with its vertex normal; the three values are interpolated "
-               "linearly in screen space across the triangle",
-    "phong": "the vertex normals are interpolated linearly in screen space and renormalised; the model runs "
-             "per pixel at the pixel's perspective-correct world position",
-    "pixels": "one sample per pixel at its centre, no anti-aliasing; background (0, 0, 0); linear radiance, "
-              "no tone mapping, no clamping, no sRGB encoding (a PNG is read as sRGB-encoded)",
-    "visibility": "nearest surface wins (depth test), no back-face culling; triangles are counter-clockwise "
-                  "seen from the side their normals point to",
-}
+def shading_rules() -> dict:
+    """The shading rules as the harness's rasterizer applies them (written to ``scene.json``): the model, each
+    registered specular model's formula and each shading method's rule, from :mod:`harness.registry`."""
+    return {
+        "model": "I = ka*Ia + sum over lights of Ip*att*(kd*cos_theta + ks*spec), per RGB channel; "
+                 "cos_theta = N.L, V = unit(eye - p), L = unit(light - p) (directional: L = -direction); "
+                 "spec depends on the material's 'model' (see 'specular'); a light with N.L <= 0 adds nothing "
+                 "(no diffuse, no specular); lights with shadows = true add nothing where the segment "
+                 "from p to the light (a directional light: the ray along L) hits any triangle",
+        "specular": {name: specular_model(name).formula for name in specular_models()},
+        "attenuation": "att = 1/(c0 + c1*d + c2*d^2) for point and spot lights (d: distance to the light), "
+                       "1 for directional lights",
+        "spot": "att is multiplied by cos_psi^exponent where psi <= cutoff_deg and by 0 outside; "
+                "cos_psi = dot(unit(p - position), unit(direction))",
+        **{name: method.rule for name, method in SHADING_METHODS.items()},
+        "pixels": "one sample per pixel at its centre, no anti-aliasing; background (0, 0, 0); linear radiance, "
+                  "no tone mapping, no clamping, no sRGB encoding (a PNG is read as sRGB-encoded)",
+        "visibility": "nearest surface wins (depth test), no back-face culling; triangles are counter-clockwise "
+                      "seen from the side their normals point to",
+    }
 
 
 # -- scenes by name or path, and resolution overrides --------------------------------------------------------
@@ -247,7 +241,7 @@ def export_scene(scene: m.Scene, out_dir: str | Path, *, formats=MESH_FORMATS) -
         "materials": {name: material_record(mat) for name, mat in scene.materials.items()},
         "lights": [light_record(light) for light in scene.lights],
         "objects": objects,
-        "shading": SHADING_RULES,
+        "shading": shading_rules(),
     }
     path = out / SCENE_FILE
     write_json(path, record)

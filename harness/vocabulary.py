@@ -1,19 +1,25 @@
 """The harness's words, each defined once and in one order; every other module imports them from here.
 
-The seed's model and the Mitsuba integrator share the terms and the integrator's modes, which the plugins
-define (:mod:`plugins.common`, importable without Mitsuba).
+The model's own words (shading methods, specular models, terms, integrator modes, masks, metrics) are
+descriptors in :mod:`harness.registry`, re-exported here by name; this module adds the harness's other words.
+Specular models are listed by :func:`harness.registry.specular_models` at the time of use (a model may be
+registered after import).
 """
 
 from __future__ import annotations
 
-from plugins.common import INTEGRATOR_MODES, SPECULAR_MODELS, TERMS
+from harness.registry import (
+    HIGHER_IS_BETTER,
+    INTEGRATOR_MODES,
+    INTERPOLATIONS,
+    MASK_NAMES,
+    REPORT_MASKS,
+    SHADINGS,
+    SWEEP_MASKS,
+    TERMS,
+    specular_models,
+)
 
-#: How a rasterizer shades a polygon, in the seed's order: one value per polygon; the model at the vertices,
-#: interpolated; the normals interpolated and the model at every pixel.
-SHADINGS = ("flat", "gouraud", "phong")
-#: How the rasterizer interpolates across a triangle: linearly in screen space (the seed's scanline
-#: formulas) or perspective-correctly (linearly on the surface, as Mitsuba does).
-INTERPOLATIONS = ("screen", "perspective")
 #: The arithmetic the rasterizer computes in.
 PRECISIONS = ("float32", "float64")
 #: What Mitsuba renders: the exact analytic shapes (the truth) or the rasterizer's triangles.
@@ -30,9 +36,10 @@ IMAGE_FORMATS = ("exr", "png", "npy")
 MESH_FORMATS = ("obj", "ply", "json")
 #: The rasterizer's outputs besides RGB, each computed only when asked for: the model's terms, the coverage
 #: of the K × K samples, and the representative sample's object id, camera depth, position and normal.
-RASTER_AOVS = ("ambient", "diffuse", "specular", "depth", "position", "normal", "object_id", "coverage")
+RASTER_AOVS = (*TERMS, "depth", "position", "normal", "object_id", "coverage")
 #: The render plans :func:`harness.plan.resolve_plan` knows by name.
 PLAN_NAMES = ("minimal", "full")
 
-__all__ = ["BACKENDS", "ENERGY_POLICIES", "GEOMETRIES", "IMAGE_FORMATS", "INTERPOLATIONS", "MESH_FORMATS", "MODES",
-           "PLAN_NAMES", "PRECISIONS", "RASTER_AOVS", "SHADINGS", "SPECULAR_MODELS", "TERMS"]
+__all__ = ["BACKENDS", "ENERGY_POLICIES", "GEOMETRIES", "HIGHER_IS_BETTER", "IMAGE_FORMATS", "INTERPOLATIONS",
+           "MASK_NAMES", "MESH_FORMATS", "MODES", "PLAN_NAMES", "PRECISIONS", "RASTER_AOVS", "REPORT_MASKS", "SHADINGS",
+           "SWEEP_MASKS", "TERMS", "specular_models"]

@@ -1,7 +1,7 @@
 """What the plugins share: loading with readable errors, property validation, parameter storage that
-``mi.traverse`` can update in every variant, the numerics of ``cos^n`` and the spot cone's edge, and the
-integrator's vocabulary. Pure Python at import time (Mitsuba and Dr.Jit are imported inside the functions), so
-that the harness can use the vocabulary and the cone's edge without loading Mitsuba.
+``mi.traverse`` can update in every variant, the numerics of ``cos^n`` and the spot cone's edge (the vocabulary
+is :mod:`harness.registry`'s). Pure Python at import time (Mitsuba and Dr.Jit are imported inside the
+functions), so that the harness can use the cone's edge without loading Mitsuba.
 """
 
 from __future__ import annotations
@@ -9,16 +9,6 @@ from __future__ import annotations
 import math
 import re
 from collections.abc import Callable, Iterable, Sequence
-
-#: The phong-mode terms of the seed's model, in the integrator's AOV order.
-TERMS = ("ambient", "diffuse", "specular")
-#: ``phong_integrator``'s modes: the local model, or path tracing with the same BSDFs and lights.
-INTEGRATOR_MODES = ("phong", "path")
-#: ``phong``'s modes: the seed's model, or the energy-conserving modified Phong BRDF.
-BSDF_MODES = ("classic", "normalized")
-#: The specular term: the seed's Phong (R·V)ⁿ, R = 2(N·L)N − L, or Blinn-Phong's (N·H)ⁿ, H = unit(L + V)
-#: (OpenGL's fixed-function pipeline and most real-time renderers).
-SPECULAR_MODELS = ("phong", "blinn-phong")
 
 _PLUGIN_ERROR = re.compile(r"^ValueError: (phong\w*: .*)$", re.MULTILINE)
 # The last line of the traceback text of a constructor that Ctrl-C (or the CLI's SIGTERM handler) stopped.

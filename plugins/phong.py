@@ -105,9 +105,9 @@ from __future__ import annotations
 import drjit as dr
 import mitsuba as mi
 
+from harness.registry import BSDF_MODES, specular_models
+
 from .common import (
-    BSDF_MODES,
-    SPECULAR_MODELS,
     PropertyReader,
     as_color3,
     check_color,
@@ -124,7 +124,6 @@ from .common import (
 
 NAME = "phong"
 MODES = BSDF_MODES
-MODELS = SPECULAR_MODELS
 PARAMETERS = ("ka", "kd", "ks", "n", "mode", "model", "object_id")
 _SPECTRAL_ATTRIBUTES = ("ka", "kd", "ks")
 _FLOAT_ATTRIBUTES = ("n", "object_id")
@@ -208,7 +207,7 @@ def _define_class() -> type:
             mi.BSDF.__init__(self, props)
             reader = PropertyReader(NAME, props, PARAMETERS)
             self.mode = reader.choice("mode", "classic", MODES)
-            self.model = reader.choice("model", "phong", MODELS)
+            self.model = reader.choice("model", "phong", specular_models())
             rgb = {"ka": reader.color("ka", (0, 0, 0)), "kd": reader.color("kd", (0.5,) * 3),
                    "ks": reader.color("ks", (0, 0, 0))}
             exponent = reader.number("n", 10.0, low=0.0)

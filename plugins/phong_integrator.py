@@ -88,9 +88,9 @@ from __future__ import annotations
 import drjit as dr
 import mitsuba as mi
 
+from harness.registry import INTEGRATOR_MODES, TERMS
+
 from .common import (
-    INTEGRATOR_MODES,
-    TERMS,
     PropertyReader,
     check_color,
     make_opaque,

@@ -101,8 +101,8 @@ def test_no_module_outside_the_cli_package_imports_the_cli():
     assert {k: v for k, v in offenders.items() if v} == {}
 
 
-def test_plugins_import_nothing_from_the_harness():
-    offenders = {name: sorted(d for d in deps if d.startswith("harness"))
+def test_plugins_import_nothing_from_the_harness_but_the_registry():
+    offenders = {name: sorted(d for d in deps if d.startswith("harness") and d not in ("harness", "harness.registry"))
                  for name, deps in graph().items() if name.startswith("plugins")}
     assert {k: v for k, v in offenders.items() if v} == {}
 

@@ -89,10 +89,10 @@ def test_demo_report_loads_in_chromium_with_every_image_and_link(demo, tmp_path)
 
 def test_the_report_names_each_materials_specular_model():
     from harness.demo import SPECULAR_TERMS, _materials_line
+    from harness.registry import specular_models
     from harness.scene.catalog import resolve_scene
-    from harness.vocabulary import SPECULAR_MODELS
 
-    assert set(SPECULAR_TERMS) == set(SPECULAR_MODELS)
+    assert set(SPECULAR_TERMS) == set(specular_models())
     assert _materials_line(resolve_scene("blinn_sphere")) == "Materials: plastic (Blinn-Phong (N·H)ⁿ, n = 240)."
     assert _materials_line(resolve_scene("specular_sphere")) == "Materials: plastic (Phong (R·V)ⁿ, n = 60)."
 

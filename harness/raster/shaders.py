@@ -37,9 +37,9 @@ import numba as nb
 import numpy as np
 
 from harness.raster.shadows import BVH, STACK_DEPTH, occluded
+from harness.registry import kernel_for, specular_model
 from harness.scene import model as m
 from harness.shading.visibility import RAY_EPSILON, SHADOW_EPSILON
-from harness.vocabulary import SPECULAR_MODELS
 from plugins.common import cone_edge
 
 _POINT, _SPOT, _DIRECTIONAL = 0, 1, 2
@@ -50,8 +50,9 @@ _LIGHT_FIELDS = 16
 _CHUNK = 1024  # points per parallel chunk (one BVH traversal stack per chunk)
 #: Shader ids of :func:`fragment`.
 FLAT, GOURAUD, PHONG = 0, 1, 2
-#: The specular model's code in the material row: its index in SPECULAR_MODELS.
-PHONG_MODEL, BLINN_PHONG = SPECULAR_MODELS.index("phong"), SPECULAR_MODELS.index("blinn-phong")
+#: The specular models the shaders have a kernel for, by their code in the material row (the registry's).
+PHONG_MODEL, BLINN_PHONG = specular_model("phong").code, specular_model("blinn-phong").code
+_MODEL_CODES = {"phong": PHONG_MODEL, "blinn-phong": BLINN_PHONG}
 _MATERIAL_FIELDS = 11
 
 
@@ -60,7 +61,7 @@ class ShadingInputs:
     """The scene's lighting in kernel form, in one dtype.
 
     ``materials`` (O, 11): ka, kd, ks (RGB each), n and the specular model (:data:`BLINN_PHONG` or
-    :data:`PHONG_MODEL`, the index in :data:`harness.vocabulary.SPECULAR_MODELS`) of each object's material;
+    :data:`PHONG_MODEL`, the model's code in :mod:`harness.registry`) of each object's material;
     ``lights`` (L, 16);
     ``ambient`` (3,); ``eye`` (3,); ``consts`` = (0, ½, 1, 2); ``bvh`` for lights with shadows (None when
     no light casts shadows).
@@ -108,7 +109,7 @@ def pack_lights(lights: tuple[m.Light, ...], dtype) -> np.ndarray:
 
 def shading_inputs(scene: m.Scene, dtype, bvh: BVH | None) -> ShadingInputs:
     """Materials (per object, in ``scene.objects`` order), lights, ambient and eye of ``scene`` in ``dtype``."""
-    materials = np.array([[*mat.ka, *mat.kd, *mat.ks, mat.n, SPECULAR_MODELS.index(mat.model)]
+    materials = np.array([[*mat.ka, *mat.kd, *mat.ks, mat.n, kernel_for("the rasterizer", _MODEL_CODES, mat.model)]
                           for mat in map(scene.material_of, scene.objects)], dtype=dtype).reshape(-1, _MATERIAL_FIELDS)
     return ShadingInputs(materials, pack_lights(scene.lights, dtype), np.asarray(scene.ambient, dtype=dtype),
                          np.asarray(scene.camera.origin, dtype=dtype), np.array([0.0, 0.5, 1.0, 2.0], dtype=dtype),

@@ -15,8 +15,8 @@ from typing import Any
 import numpy as np
 
 from harness.errors import SceneError
+from harness.registry import DEFAULT_SPECULAR_MODEL, specular_models
 from harness.scene import model as m
-from harness.vocabulary import SPECULAR_MODELS
 
 _MISSING = object()
 
@@ -227,7 +227,7 @@ def _material(t: _Table, name: str) -> m.Material:
         kd=t.get("kd", rgb, (0.5, 0.5, 0.5)),
         ks=t.get("ks", rgb, (0.0, 0.0, 0.0)),
         n=t.get("n", number(0.0), 10.0),
-        model=t.get("model", choice(*SPECULAR_MODELS), "phong"),
+        model=t.get("model", choice(*specular_models()), DEFAULT_SPECULAR_MODEL),
     )
     t.finish()
     return mat

@@ -69,7 +69,7 @@ class Camera:
 class Material:
     """The seed's reflection coefficients: ambient ``ka``, diffuse ``kd``, specular ``ks``, exponent ``n``.
 
-    ``model`` (:data:`harness.vocabulary.SPECULAR_MODELS`) names the specular term: the seed's ``"phong"``,
+    ``model`` (:func:`harness.registry.specular_models`) names the specular term: the seed's ``"phong"``,
     cosⁿα with cosα = R·V, or ``"blinn-phong"``, cosⁿβ with cosβ = N·H, H = unit(L + V).
     """
 
@@ -365,7 +365,7 @@ class Scene:
         return self.materials[obj.material]
 
     def with_specular_model(self, model: str) -> Scene:
-        """This scene with every material's specular term ``model`` (:data:`harness.vocabulary.SPECULAR_MODELS`)."""
+        """This scene with every material's specular term ``model`` (:func:`harness.registry.specular_models`)."""
         return replace(self, materials={k: replace(v, model=model) for k, v in self.materials.items()})
 
     def bounding_sphere(self) -> tuple[np.ndarray, float]:

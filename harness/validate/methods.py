@@ -10,9 +10,9 @@ reference does not say so; comparing with each candidate method does. The candid
 - ``gouraud, screen`` and ``gouraud, perspective``: the model at the vertices, interpolated linearly on the
   screen (the seed's scanlines) or on the surface (perspective-correct, as GPUs do by default);
 - ``phong, screen`` and ``phong, perspective``: interpolated normals, the model per pixel;
-- each again with the other specular model (Blinn-Phong for a Phong scene, Phong for a Blinn-Phong one),
-  named e.g. ``phong, perspective, blinn-phong`` (most visible per pixel, but a Gouraud or flat image made with
-  the other term matches it too).
+- each again with every other specular model of :mod:`harness.registry` (Blinn-Phong for a Phong scene, Phong
+  for a Blinn-Phong one), named e.g. ``phong, perspective, blinn-phong`` (most visible per pixel, but a Gouraud
+  or flat image made with the other term matches it too).
 
 Distances are RMS differences over the reference's interior (silhouettes left out: every rasterizer decides
 edge pixels its own way), after the image's display transform, leaving out the :data:`TRIM_SHARE` of pixels
@@ -36,9 +36,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from harness.registry import SHADING_METHODS, SHADINGS, specular_model, specular_models
 from harness.scene import model as m
 from harness.scene.geometry import TriangleMesh
-from harness.vocabulary import INTERPOLATIONS, SHADINGS, SPECULAR_MODELS
 
 #: The nearest candidate contradicts the asked method when at most this share of the asked method's distance.
 CLEARLY_BETTER = 0.5
@@ -69,10 +69,9 @@ def scene_model(scene: m.Scene) -> str:
 def candidates(scene: m.Scene) -> list[Candidate]:
     """Every candidate method for ``scene`` (module docstring), the scene's own specular model first."""
     own = scene_model(scene)
-    other = next(x for x in SPECULAR_MODELS if x != own)
-    base = [Candidate(s, i, own) for s in ("phong", "gouraud") for i in INTERPOLATIONS]
-    base += [Candidate("flat", "per pixel", own), Candidate("flat", "centroid", own)]
-    return base + [dataclasses.replace(c, model=other) for c in base]
+    # The most per-pixel methods first: ties go to them (module docstring).
+    base = [Candidate(name, variant, own) for name in reversed(SHADINGS) for variant in SHADING_METHODS[name].variants]
+    return base + [dataclasses.replace(c, model=other) for other in specular_models() if other != own for c in base]
 
 
 def trimmed_rms(image: np.ndarray, candidate: np.ndarray, mask: np.ndarray) -> float:
@@ -123,6 +122,9 @@ class Identification:
     distances: dict[str, float] = field(default_factory=dict)
     contradicts: bool = False
     matches: bool = False
+    #: The nearest candidate itself, and the scene's specular model its name is relative to.
+    best_candidate: Candidate | None = None
+    own: str = "phong"
 
     @property
     def sentence(self) -> str:
@@ -132,26 +134,22 @@ class Identification:
         if not self.contradicts:
             return f"matches {self.best} (rmse {d[self.best]:.2g})"
         return (f"asked for {self.asked}; matches {self.best} (rmse {d[self.best]:.2g}) far better than "
-                f"{self.asked_best} ({d[self.asked_best]:.2g}): {_meaning(self.asked, self.best)}")
+                f"{self.asked_best} ({d[self.asked_best]:.2g}): {_meaning(self.asked, self.best_candidate, self.own)}")
 
     def to_json(self) -> dict:
         return {"asked": self.asked, "nearest": self.best, "matches": self.matches, "asked_best": self.asked_best,
                 "contradicts": self.contradicts, "distances": self.distances}
 
 
-def _meaning(asked: str, best: str) -> str:
-    shading = best.split(",")[0]
-    blinn = "blinn-phong" in best
-    if blinn and shading == asked:
-        return "its specular term is Blinn-Phong's (N·H)ⁿ, not the scene's (R·V)ⁿ"
-    if best.endswith(", phong") and shading == asked:
-        return "its specular term is Phong's (R·V)ⁿ, not the scene's Blinn-Phong (N·H)ⁿ"
-    what = {"flat": "one value per triangle", "gouraud": "lights the vertices and interpolates",
-            "phong": "lights per pixel"}[shading]
-    if best.startswith("flat, per pixel"):
+def _meaning(asked: str, best: Candidate, own: str) -> str:
+    other_model = best.model != own
+    if other_model and best.shading == asked:
+        return f"its specular term is {specular_model(best.model).lobe}, not the scene's {specular_model(own).label}"
+    what = SHADING_METHODS[best.shading].does
+    if (best.shading, best.variant) == ("flat", "per pixel"):
         what = "lights every pixel with the face normal"
-    return f"this renderer {what} in its {asked.capitalize()} mode" + (", with Blinn-Phong's specular" if blinn
-                                                                        else "")
+    return (f"this renderer {what} in its {SHADING_METHODS[asked].label} mode"
+            + (f", with {specular_model(best.model).lobe} specular" if other_model else ""))
 
 
 def identify(image: np.ndarray, scene: m.Scene, shading: str, mask: np.ndarray, *, transform=None,
@@ -168,6 +166,7 @@ def identify(image: np.ndarray, scene: m.Scene, shading: str, mask: np.ndarray, 
     image = np.asarray(image, dtype=np.float64)
     distances: dict[str, float] = {}
     asked_names = []
+    by_name: dict[str, Candidate] = {}
     renders = {} if renders is None else renders
     for candidate in candidates(scene):
         if candidate not in renders:
@@ -176,6 +175,7 @@ def identify(image: np.ndarray, scene: m.Scene, shading: str, mask: np.ndarray, 
         if transform is not None:
             rgb = transform(rgb)
         name = candidate.name(own)
+        by_name[name] = candidate
         distances[name] = trimmed_rms(image, rgb, mask)
         if candidate.shading == shading and candidate.model == own:
             asked_names.append(name)
@@ -187,4 +187,5 @@ def identify(image: np.ndarray, scene: m.Scene, shading: str, mask: np.ndarray, 
                    and distances[asked_best] - distances[best] > floor)
     if not contradicts and distances[asked_best] - distances[best] <= floor:
         best = asked_best  # candidates that render alike here: the asked one is as good a name
-    return Identification(shading, best, asked_best, distances, contradicts, matches=distances[best] <= floor)
+    return Identification(shading, best, asked_best, distances, contradicts, matches=distances[best] <= floor,
+                          best_candidate=by_name[best], own=own)

@@ -12,10 +12,10 @@ import pytest
 from raster_support import PLACEHOLDER
 
 from harness.raster import projection, ray_directions, render
+from harness.registry import specular_models
 from harness.scene import loads
 from harness.shading import error_model as E
 from harness.shading.visibility import uncertain_visibility
-from harness.vocabulary import SPECULAR_MODELS
 
 LIGHTS = """
 [[lights]]
@@ -216,7 +216,7 @@ def small(scenes_dir, name, width=64, height=48):
                  scenes_dir / f"{name}.toml")
 
 
-@pytest.mark.parametrize("specular_model", SPECULAR_MODELS)
+@pytest.mark.parametrize("specular_model", specular_models())
 @pytest.mark.parametrize("interp", ["screen", "perspective"])
 @pytest.mark.parametrize("dtype", PRECISIONS)
 @pytest.mark.parametrize("name", ["example", "spot_floor", "specular_sphere", "lowpoly_sphere"])

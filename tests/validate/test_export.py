@@ -17,9 +17,9 @@ from validate_support import EXAMPLES, SIZE
 from harness.cli import main
 from harness.export import export_scene, pixel_centre_ndc
 from harness.raster import projection
+from harness.registry import specular_models
 from harness.scene import model as m
 from harness.scene.catalog import resolve_scene, with_size
-from harness.vocabulary import SPECULAR_MODELS
 
 #: Mitsuba computes in float32: a pixel position of order 10² px carries a rounding error of order 1e-5 px.
 MITSUBA_PIXEL_TOLERANCE = 1e-4
@@ -161,7 +161,7 @@ def test_meshes_read_back_exactly_from_obj_ply_and_json(tmp_path):
 def test_specular_model_is_exported_in_words_and_formula(tmp_path):
     scene, record = exported("blinn_sphere", tmp_path)
     assert {m["model"] for m in record["materials"].values()} == {"blinn-phong"}
-    assert set(record["shading"]["specular"]) == set(SPECULAR_MODELS)
+    assert set(record["shading"]["specular"]) == set(specular_models())
     assert "H = unit(L + V)" in record["shading"]["specular"]["blinn-phong"]
     assert "R = 2(N.L)N - L" in record["shading"]["specular"]["phong"]
 

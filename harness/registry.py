@@ -1,0 +1,221 @@
+"""The model, each part once: specular models, shading methods, terms, integrator modes, masks and metrics.
+
+Pure Python (no NumPy, Mitsuba or numba) at the bottom of the stack: ``plugins/`` and every layer of ``harness``
+read it, it imports neither. Each entry is a descriptor carrying what the layers above need to list, label,
+validate, export and pack it; what a backend computes for it is that backend's kernel, looked up by name with
+:func:`kernel_for` so that a model without one is refused in words, not shaded as another.
+
+Adding a specular model is one :class:`SpecularModel` passed to :func:`register_specular_model`, then one
+kernel per independent backend (the float64 oracle and its error model, the Dr.Jit BSDF, the numba shader, the
+GLSL baseline), each with its equality test. ``tests/test_registry.py`` registers a toy model and checks that
+every place that lists models lists it.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class Parameter:
+    """A material parameter of a model: its default and valid range ``[low, high]``."""
+
+    name: str
+    default: float
+    low: float = -math.inf
+    high: float = math.inf
+    description: str = ""
+
+
+@dataclass(frozen=True)
+class SpecularModel:
+    """A specular term ``ks·cosⁿ(angle)``: which angle, and what the layers above say and store of it.
+
+    ``code`` is the model's value in the material rows of the kernel layouts (numba, GLSL): dense from 0, in
+    registration order, so that a kernel dispatches on an integer.
+    """
+
+    name: str
+    #: The report's name, e.g. ``Phong (R·V)ⁿ``.
+    label: str
+    #: The lobe in words, for sentences like "its specular term is Blinn-Phong's (N·H)ⁿ".
+    lobe: str
+    #: The exported rule (``scene.json``'s ``shading_rules.specular``), for another renderer's author.
+    formula: str
+    code: int
+    parameters: tuple[Parameter, ...] = (
+        Parameter("n", 10.0, 0.0, description="the exponent: the larger, the smaller and sharper the highlight"),)
+
+
+@dataclass(frozen=True)
+class ShadingMethod:
+    """How a rasterizer applies the model across a polygon (the seed's flat, Gouraud and Phong shading)."""
+
+    name: str
+    label: str
+    #: The exported rule (``scene.json``'s ``shading_rules``).
+    rule: str
+    #: What a renderer's image shows it did, for validate's sentences: "this renderer <does> in its … mode".
+    does: str
+    #: The ways validate renders it as a candidate, the most per-pixel first: flat per pixel with the face
+    #: normal or at the centroid; Gouraud and Phong with either interpolation.
+    variants: tuple[str, ...]
+
+
+@dataclass(frozen=True)
+class Term:
+    """One term of the illumination model, an AOV of every backend."""
+
+    name: str
+    label: str
+
+
+@dataclass(frozen=True)
+class IntegratorMode:
+    """What Mitsuba's integrator computes."""
+
+    name: str
+    description: str
+
+
+@dataclass(frozen=True)
+class Mask:
+    """A pixel mask of the comparisons; ``pattern`` masks stand for a family (``object_<id>``)."""
+
+    name: str
+    description: str
+
+
+@dataclass(frozen=True)
+class Metric:
+    """An image comparison metric: its label and which way is better."""
+
+    name: str
+    label: str
+    higher_is_better: bool
+    description: str
+
+
+_SPECULAR: dict[str, SpecularModel] = {}
+
+
+def register_specular_model(model: SpecularModel) -> SpecularModel:
+    """Add ``model``; its ``code`` must be the next free one and its name new."""
+    if model.name in _SPECULAR:
+        raise ValueError(f"specular model {model.name!r} is registered already")
+    if model.code != len(_SPECULAR):
+        raise ValueError(f"specular model {model.name!r}: code must be {len(_SPECULAR)}, got {model.code}")
+    _SPECULAR[model.name] = model
+    return model
+
+
+def unregister_specular_model(name: str) -> None:
+    """Remove the last registered model (a test's toy model); the built-in ones stay."""
+    if name in _BUILTIN_SPECULAR or name not in _SPECULAR or next(reversed(_SPECULAR)) != name:
+        raise ValueError(f"specular model {name!r}: only the last registered, not built-in model can be removed")
+    del _SPECULAR[name]
+
+
+def specular_models() -> tuple[str, ...]:
+    """The registered specular models' names, in code order (the seed's Phong first: the default)."""
+    return tuple(_SPECULAR)
+
+
+def specular_model(name: str) -> SpecularModel:
+    """The descriptor of specular model ``name``."""
+    try:
+        return _SPECULAR[name]
+    except KeyError:
+        raise ValueError(f"model: must be one of {', '.join(_SPECULAR)}, got {name!r}") from None
+
+
+def kernel_for(backend: str, kernels: Mapping[str, object], name: str):
+    """``kernels[name]``, the kernel of specular model ``name`` in ``backend``; a registered model that the
+    backend has no kernel for is refused with a sentence that says so."""
+    specular_model(name)
+    if name not in kernels:
+        raise ValueError(f"model: {backend} has no kernel for the specular model {name!r} "
+                         f"(it has {', '.join(kernels)})")
+    return kernels[name]
+
+
+register_specular_model(SpecularModel(
+    "phong", "Phong (R·V)ⁿ", "Phong's (R·V)ⁿ",
+    "spec = cos_alpha^n, cos_alpha = R.V, R = 2(N.L)N - L; 0 where R.V <= 0 (n = 0: 1 where R.V > 0)", 0))
+register_specular_model(SpecularModel(
+    "blinn-phong", "Blinn-Phong (N·H)ⁿ", "Blinn-Phong's (N·H)ⁿ",
+    "spec = cos_beta^n, cos_beta = N.H, H = unit(L + V); 0 where N.H <= 0 and where L + V = 0 (no half vector); "
+    "n = 0: 1 where N.H > 0", 1))
+_BUILTIN_SPECULAR = frozenset(_SPECULAR)
+#: The seed's specular model, the default of a material.
+DEFAULT_SPECULAR_MODEL = "phong"
+
+#: How the rasterizer interpolates across a triangle: linearly in screen space (the seed's scanline
+#: formulas) or perspective-correctly (linearly on the surface, as Mitsuba does).
+INTERPOLATIONS = ("screen", "perspective")
+
+SHADING_METHODS: dict[str, ShadingMethod] = {method.name: method for method in (
+    ShadingMethod("flat", "Flat",
+                  "one value per triangle: the model at its centroid with its unit geometric normal "
+                  "(cross(b - a, c - a), negated where it points against the sum of its vertex normals)",
+                  "one value per triangle", ("per pixel", "centroid")),
+    ShadingMethod("gouraud", "Gouraud",
+                  "the model at every vertex with its vertex normal; the three values are interpolated "
+                  "linearly in screen space across the triangle",
+                  "lights the vertices and interpolates", INTERPOLATIONS),
+    ShadingMethod("phong", "Phong",
+                  "the vertex normals are interpolated linearly in screen space and renormalised; the model runs "
+                  "per pixel at the pixel's perspective-correct world position",
+                  "lights per pixel", INTERPOLATIONS),
+)}
+#: The shading methods in the seed's order: one value per polygon; the model at the vertices, interpolated;
+#: the normals interpolated and the model at every pixel.
+SHADINGS = tuple(SHADING_METHODS)
+
+TERM_INFO: dict[str, Term] = {term.name: term for term in (
+    Term("ambient", "ka·Ia"), Term("diffuse", "kd·cosθ"), Term("specular", "ks·cosⁿα"))}
+#: The local model's terms, in the integrator's AOV order.
+TERMS = tuple(TERM_INFO)
+
+INTEGRATOR_MODE_INFO: dict[str, IntegratorMode] = {mode.name: mode for mode in (
+    IntegratorMode("phong", "the seed's local model, deterministic at each pixel centre"),
+    IntegratorMode("path", "path tracing with the same BSDFs and lights"),
+)}
+#: Mitsuba's integrator modes.
+INTEGRATOR_MODES = tuple(INTEGRATOR_MODE_INFO)
+#: The Phong BSDF's flavours: the seed's model, or the energy-conserving modified Phong BRDF (path mode).
+BSDF_MODES = ("classic", "normalized")
+
+MASK_INFO: dict[str, Mask] = {mask.name: mask for mask in (
+    Mask("all", "the whole image"),
+    Mask("covered", "pixels the reference covers"),
+    Mask("background", "pixels the reference leaves empty"),
+    Mask("silhouette_band", "pixels within the band around an object's outline"),
+    Mask("interior", "covered pixels off the silhouette band"),
+    Mask("object_<id>", "the pixels of one object"),
+    Mask("highlight", "where the specular term is a large share of the light"),
+    Mask("shadowed", "covered pixels some light does not reach"),
+    Mask("shadow", "pixels in shadow of any light (per-light shadow AOVs)"),
+    Mask("shadow_<k>", "pixels in shadow of light k"),
+    Mask("lit", "covered pixels every light reaches"),
+    Mask("clipped", "pixels a display-referred image clipped"),
+)}
+#: Every mask name (``object_<id>`` and ``shadow_<k>`` stand for their families).
+MASK_NAMES = tuple(MASK_INFO)
+#: The masks the demo's report shows per scene (every mask is in metrics.json).
+REPORT_MASKS = ("all", "interior", "silhouette_band", "highlight", "shadowed")
+#: The masks the sweep measures each configuration's error over.
+SWEEP_MASKS = ("all", "interior", "silhouette_band", "highlight")
+
+METRIC_INFO: dict[str, Metric] = {metric.name: metric for metric in (
+    Metric("rmse", "RMSE", False, "Root mean square difference of linear RGB."),
+    Metric("max_abs", "max |Δ|", False, "Largest absolute difference of any channel."),
+    Metric("psnr", "PSNR dB", True, "Peak signal-to-noise ratio against the reference's maximum."),
+    Metric("ssim", "SSIM", True, "Structural similarity (scikit-image)."),
+    Metric("flip", "FLIP", False, "NVIDIA FLIP on the sRGB previews at 67 pixels per degree (0 = identical)."),
+    Metric("delta_e", "ΔE00", False, "Mean CIEDE2000 colour difference."),
+)}
+#: The metrics for which a larger value is better (a threshold on them is a minimum).
+HIGHER_IS_BETTER = frozenset(name for name, metric in METRIC_INFO.items() if metric.higher_is_better)
