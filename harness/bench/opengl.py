@@ -51,16 +51,18 @@ import numpy as np
 from harness.errors import ParameterError
 from harness.raster.camera import projection
 from harness.raster.render import SceneGeometry
+from harness.registry import INTERPOLATIONS, SHADINGS, kernel_for, specular_model
 from harness.scene import model as m
 from plugins.common import cone_edge
 
 #: How to get the baseline where it is missing.
 INSTALL_HINT = "pip install moderngl; apt install libegl1 libgl1-mesa-dri"
-SHADINGS = ("flat", "gouraud", "phong")
-INTERPOLATIONS = ("screen", "perspective")
 MAX_LIGHTS = 8
 GL_VERSION = 450
 _POINT, _SPOT, _DIRECTIONAL = 0, 1, 2
+#: The specular models the GLSL has a kernel for, by their registry code (the ``specular_model`` uniform).
+_PHONG, _BLINN_PHONG = specular_model("phong").code, specular_model("blinn-phong").code
+_MODEL_CODES = {"phong": _PHONG, "blinn-phong": _BLINN_PHONG}
 
 # -- GLSL ------------------------------------------------------------------------------------------------------
 
@@ -74,7 +76,7 @@ uniform vec3 ka;
 uniform vec3 kd;
 uniform vec3 ks;
 uniform float shininess;
-uniform int blinn;                           // 1: Blinn-Phong cos^n(beta), 0: Phong cos^n(alpha)
+uniform int specular_model;                  // {_BLINN_PHONG}: Blinn-Phong cos^n(beta), {_PHONG}: Phong cos^n(alpha)
 uniform int n_lights;
 uniform int light_type[MAX_LIGHTS];          // 0 point, 1 spot, 2 directional
 uniform vec3 light_position[MAX_LIGHTS];
@@ -128,7 +130,7 @@ vec3 shade(vec3 p, vec3 n_in) {{
         float cos_theta = dot(N, L);
         if (!(cos_theta > 0.0)) continue;     // N.L <= 0: neither diffuse nor specular
         vec3 gap;
-        if (blinn == 1) {{
+        if (specular_model == {_BLINN_PHONG}) {{
             vec3 H = L + V;
             float h_len = length(H);
             gap = h_len > 0.0 ? N - H / h_len : vec3(2.0, 0.0, 0.0);  // |N - H|^2 / 2 = 1 - cos(beta)
@@ -417,7 +419,7 @@ class GLPipeline:
             for name in ("ka", "kd", "ks"):
                 _set(program, name, tuple(map(float, getattr(material, name))))
             _set(program, "shininess", float(material.n))
-            _set(program, "blinn", int(material.model == "blinn-phong"))
+            _set(program, "specular_model", kernel_for("the OpenGL baseline", _MODEL_CODES, material.model))
             draw.vao.render(mode=ctx.TRIANGLES, vertices=draw.count, first=draw.first)
 
     def _read(self) -> np.ndarray:

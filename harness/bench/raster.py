@@ -13,6 +13,7 @@ from harness.bench import opengl
 from harness.errors import ParameterError
 from harness.raster.render import compile, render
 from harness.scene import loads
+from harness.vocabulary import SHADINGS
 
 _SCENE = """
 [camera]
@@ -151,7 +152,7 @@ def _alternate(scene, shading: str, repeats: int, pipeline) -> tuple[list[float]
 
 
 def bench_raster(triangles=(1_000, 10_000, 100_000, 1_000_000), sizes=(512, 1024),
-                 shadings=("flat", "gouraud", "phong"), *, repeats: int = 5, mitsuba: bool = True,
+                 shadings=SHADINGS, *, repeats: int = 5, mitsuba: bool = True,
                  gl: bool = True, variant: str = "auto") -> list[dict]:
     """Rasterizer frame times, each beside the OpenGL baseline's (:func:`bench_case`) and Mitsuba's render of
     the same mesh (``geometry="mesh"``).

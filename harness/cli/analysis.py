@@ -17,6 +17,7 @@ from harness.cli.console import (
 )
 from harness.errors import UserError
 from harness.text import fmt
+from harness.vocabulary import SHADINGS
 
 
 def cmd_artefacts(args) -> int:
@@ -33,7 +34,7 @@ def cmd_artefacts(args) -> int:
         if getattr(args, name) is not None:
             kwargs[name] = getattr(args, name)
     try:
-        result = run_artefacts(scene, args.out, shadings=args.shading or ("flat", "gouraud", "phong"),
+        result = run_artefacts(scene, args.out, shadings=args.shading or SHADINGS,
                                progress=None if args.json else (lambda msg: print(msg, file=sys.stderr)),
                                study=not args.no_study, **kwargs)
     except ValueError as exc:
@@ -57,7 +58,7 @@ def add_commands(sub, Parser) -> None:
     a = sub.add_parser("artefacts", help="Mach bands, highlights and flat-shading errors of a scene")
     a.add_argument("scene", help="scene file or bundled scene name")
     a.add_argument("--out", required=True, help="folder for artefacts.json and the figures")
-    a.add_argument("--shading", action="append", choices=("flat", "gouraud", "phong"))
+    a.add_argument("--shading", action="append", choices=SHADINGS)
     a.add_argument("--orientations", type=int_option("--orientations", 1), default=None,
                    help="sphere rotations averaged in the highlight sweep")
     a.add_argument("--tessellation", dest="tessellations", type=int_option("--tessellation", 3, 4096),

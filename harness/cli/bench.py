@@ -7,6 +7,7 @@ import re
 from harness.cli.console import EXIT_OK, int_option, parse_size, print_json, scene_args, table
 from harness.errors import UserError
 from harness.text import fmt
+from harness.vocabulary import SHADINGS
 
 
 def cmd_bench_mitsuba(args) -> int:
@@ -30,7 +31,7 @@ def cmd_bench_raster(args) -> int:
     from harness.bench.raster import bench_raster
 
     records = bench_raster(args.triangles or (1_000, 10_000, 100_000, 1_000_000), args.size or (512, 1024),
-                           args.shading or ("flat", "gouraud", "phong"), repeats=args.repeats,
+                           args.shading or SHADINGS, repeats=args.repeats,
                            mitsuba=not args.no_mitsuba, gl=not args.no_gl)
     if args.json:
         print_json(records)
@@ -129,7 +130,7 @@ def add_commands(sub, Parser) -> None:
                      action="append", help="(repeatable; default 1e3, 1e4, 1e5, 1e6)")
     bra.add_argument("--size", type=bench_size, action="append",
                      help="image side or WIDTHxHEIGHT, e.g. 1024 or 1920x1080 (repeatable; default 512, 1024)")
-    bra.add_argument("--shading", action="append", choices=("flat", "gouraud", "phong"))
+    bra.add_argument("--shading", action="append", choices=SHADINGS)
     bra.add_argument("--repeats", type=int_option("--repeats", 1), default=5)
     bra.add_argument("--no-mitsuba", action="store_true", help="skip the Mitsuba column")
     bra.add_argument("--no-gl", action="store_true",

@@ -16,7 +16,7 @@ from harness.cli.console import (
     table,
 )
 from harness.errors import UserError
-from harness.vocabulary import ENERGY_POLICIES
+from harness.vocabulary import ENERGY_POLICIES, INTERPOLATIONS, MODES, SHADINGS
 
 
 def cmd_doctor(args) -> int:
@@ -194,14 +194,14 @@ def add_commands(sub, Parser) -> None:
     r.add_argument("--out", required=True)
     r.add_argument("--geometry", choices=("analytic", "mesh"),
                    help="mitsuba: exact analytic shapes (truth, the default) or the rasterizer's triangulation")
-    r.add_argument("--mode", choices=("phong", "path"), help="mitsuba: the local model (default) or path tracing")
+    r.add_argument("--mode", choices=MODES, help="mitsuba: the local model (default) or path tracing")
     r.add_argument("--spp", type=int_option("--spp", 1), help="mitsuba, path mode: samples per pixel (default 1)")
     r.add_argument("--variant", help="mitsuba: a Mitsuba RGB or mono variant (default auto)")
     r.add_argument("--energy", choices=ENERGY_POLICIES,
                    help="mitsuba, path mode: a material with kd + ks > 1 is scaled down to 1 (scale, the "
                         "default; said on stderr) or refused (error)")
-    r.add_argument("--shading", choices=("flat", "gouraud", "phong"), help="raster (default phong)")
-    r.add_argument("--interp", choices=("screen", "perspective"),
+    r.add_argument("--shading", choices=SHADINGS, help="raster (default phong)")
+    r.add_argument("--interp", choices=INTERPOLATIONS,
                    help="raster: screen-space (the seed's scanline formulas, the default) or perspective-correct "
                         "interpolation")
     r.add_argument("--ssaa", type=int_option("--ssaa", 1, MAX_SSAA),

@@ -16,6 +16,7 @@ from scipy import ndimage
 
 from harness.imageio import aov
 from harness.metrics._core import luminance
+from harness.registry import MASK_NAMES, TERMS
 
 #: Default relative drop of direct light below which a pixel counts as unshadowed; it absorbs float32
 #: rounding of two renders that differ only in shadow rays.
@@ -138,12 +139,9 @@ def _has(aovs: Mapping[str, np.ndarray], *names: str) -> bool:
     return True
 
 
-#: The names :func:`standard_masks` may return (``object_<id>`` for each object id), and ``all``, the whole
-#: image, which :func:`harness.metrics.compare` always reports.
-#: ``shadow``, ``shadow_<k>`` and ``lit`` come from per-light shadow AOVs (:mod:`harness.validate.shadows`),
-#: ``clipped`` from a display-referred judge (:mod:`harness.validate.display`).
-MASK_NAMES = ("all", "covered", "background", "silhouette_band", "interior", "object_<id>", "highlight", "shadowed",
-              "shadow", "shadow_<k>", "lit", "clipped")
+# MASK_NAMES (harness.registry): the names standard_masks may return (object_<id> for each object id), and
+# all, the whole image, which harness.metrics.compare always reports; shadow, shadow_<k> and lit come from
+# per-light shadow AOVs (harness.validate.shadows), clipped from a display-referred judge (validate.display).
 
 
 def is_mask_name(name: str) -> bool:
@@ -199,7 +197,7 @@ def standard_masks(
         masks["interior"] = interior(ids)
         for identifier in np.unique(ids[ids > 0]):
             masks[f"object_{identifier}"] = ids == identifier
-    if _has(aovs, "ambient", "diffuse", "specular"):
+    if _has(aovs, *TERMS):
         masks["highlight"] = highlight(aov(aovs, "specular"), aov(aovs, "diffuse"), aov(aovs, "ambient"))
     lights = shadow_lights(aovs)
     if lights and "object_id" in aovs:

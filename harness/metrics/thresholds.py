@@ -12,7 +12,8 @@ from collections.abc import Iterable
 
 from harness.errors import ParameterError
 from harness.metrics.compare import DEFAULT_METRICS
-from harness.metrics.masks import MASK_NAMES, is_mask_name
+from harness.metrics.masks import is_mask_name
+from harness.registry import MASK_NAMES
 
 #: Metrics where larger is better: a threshold on them fails when the value is *below* it.
 HIGHER_IS_BETTER = frozenset({"psnr", "ssim"})

@@ -15,6 +15,8 @@ from typing import ClassVar
 
 import numpy as np
 
+from harness.registry import DEFAULT_SPECULAR_MODEL
+
 Vec3 = tuple[float, float, float]
 RGB = tuple[float, float, float]
 
@@ -69,8 +71,8 @@ class Camera:
 class Material:
     """The seed's reflection coefficients: ambient ``ka``, diffuse ``kd``, specular ``ks``, exponent ``n``.
 
-    ``model`` (:func:`harness.registry.specular_models`) names the specular term: the seed's ``"phong"``,
-    cosⁿα with cosα = R·V, or ``"blinn-phong"``, cosⁿβ with cosβ = N·H, H = unit(L + V).
+    ``model`` names the specular term, one of :func:`harness.registry.specular_models` (the seed's ``"phong"``
+    by default).
     """
 
     name: str
@@ -78,13 +80,13 @@ class Material:
     kd: RGB = (0.5, 0.5, 0.5)
     ks: RGB = (0.0, 0.0, 0.0)
     n: float = 10.0
-    model: str = "phong"
+    model: str = DEFAULT_SPECULAR_MODEL
 
     def describe(self) -> dict:
         """The material's fields as the canonical description hashes them: ``model`` only where it is not the
         seed's default, so that scenes written before the key existed keep their hash (and references)."""
         d = asdict(self)
-        if d["model"] == "phong":
+        if d["model"] == DEFAULT_SPECULAR_MODEL:
             del d["model"]
         return d
 

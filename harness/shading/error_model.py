@@ -67,6 +67,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from harness.registry import kernel_for
 from harness.scene import model as m
 from harness.shading.phong import ShadingTerms, light_at, shade
 from plugins.common import cone_edge
@@ -329,6 +330,43 @@ def arriving(light: m.Light, p_world: np.ndarray, precision: Precision = MITSUBA
                     np.broadcast_to(light_error, (count,)), d_error, threshold)
 
 
+def _mirror_gap(normal, to_light, view, cos_theta, cos_error, normal_error, light_error, view_error, u):
+    """Phong's h = 1 − cosα = |R − V|²/2, R = 2(N·L)N − L, and the error of R − V (module docstring, step 3)."""
+    mirror = 2.0 * cos_theta[:, None] * normal - to_light
+    r_error = (2 * cos_error + 2 * np.abs(cos_theta) * normal_error + light_error + view_error
+               + COMBINE_ULPS * u * (2 * np.abs(cos_theta) + 2))
+    with np.errstate(invalid="ignore"):
+        h = 0.5 * np.einsum("ij,ij->i", mirror - view, mirror - view)
+    return h, r_error, np.zeros(len(h), dtype=bool)
+
+
+def _half_vector_gap(normal, to_light, view, cos_theta, cos_error, normal_error, light_error, view_error, u):
+    """Blinn-Phong's h = 1 − cosβ = |N − H|²/2 (:func:`_half_vector_h`)."""
+    return _half_vector_h(normal, to_light, view, normal_error, light_error, view_error, u)
+
+
+#: Each specular model's h = 1 − cos(angle) with its error and where it is undetermined, per point:
+#: ``gap(N, L, V, cosθ, Δc, ΔN, ΔL, ΔV, u) -> (h, Δ, undefined)``.
+SPECULAR_GAPS: dict[str, Callable] = {"phong": _mirror_gap, "blinn-phong": _half_vector_gap}
+
+
+def _local_mirror_gap(wi, wo, u):
+    mirror = wo * [-1.0, -1.0, 1.0]
+    h = 0.5 * np.einsum("ij,ij->i", mirror - wi, mirror - wi)
+    return h, COMBINE_ULPS * u * (_norm(wo) + _norm(wi)), np.zeros(len(wi), dtype=bool)
+
+
+def _local_half_vector_gap(wi, wo, u):
+    # The same H = unit(wi + wo) for the oracle and the BSDF from the same (exact) inputs: only the BSDF's sum,
+    # normalisation and N − H count.
+    exact = np.zeros(len(wi))
+    return _half_vector_h(np.tile([0.0, 0.0, 1.0], (len(wi), 1)), wo, wi, exact, exact, exact, u)
+
+
+#: :data:`SPECULAR_GAPS` in a BSDF's local frame (N = +z) for exact directions: ``gap(wi, wo, u)``.
+LOCAL_SPECULAR_GAPS: dict[str, Callable] = {"phong": _local_mirror_gap, "blinn-phong": _local_half_vector_gap}
+
+
 def _light_bounds(light: m.Light, p: np.ndarray, normal: np.ndarray, view: np.ndarray, view_error: np.ndarray,
                   normal_error: np.ndarray, material: m.Material, precision: Precision, position_error: np.ndarray):
     """Per point (N, 3): (diffuse low, diffuse high, specular low, specular high) of one light, ignoring shadows,
@@ -342,15 +380,9 @@ def _light_bounds(light: m.Light, p: np.ndarray, normal: np.ndarray, view: np.nd
     cos_theta = np.einsum("ij,ij->i", normal, to_light)
     cos_error = normal_error + light_error + DOT_ULPS * u
     c_low, c_high = cos_theta - cos_error, cos_theta + cos_error
-    if material.model == "blinn-phong":
-        h, r_error, undefined = _half_vector_h(normal, to_light, view, normal_error, light_error, view_error, u)
-        threshold |= undefined
-    else:
-        mirror = 2.0 * cos_theta[:, None] * normal - to_light
-        r_error = (2 * cos_error + 2 * np.abs(cos_theta) * normal_error + light_error + view_error
-                   + COMBINE_ULPS * u * (2 * np.abs(cos_theta) + 2))
-        with np.errstate(invalid="ignore"):
-            h = 0.5 * np.einsum("ij,ij->i", mirror - view, mirror - view)
+    gap = kernel_for("the error model", SPECULAR_GAPS, material.model)
+    h, r_error, undefined = gap(normal, to_light, view, cos_theta, cos_error, normal_error, light_error, view_error, u)
+    threshold |= undefined
     h_low, h_high = _square_half_interval(h, r_error, u)
     spec_low, spec_high = power_interval(h_low, h_high, material.n, u, tiny=tiny)
     threshold |= (c_low <= 0) & (c_high > 0)
@@ -541,16 +573,7 @@ def local_specular_bounds(wi: np.ndarray, wo: np.ndarray, exponent: float, preci
     wi, wo = np.asarray(wi, dtype=np.float64), np.asarray(wo, dtype=np.float64)
     u = precision.u
     lit = wo[:, 2] > 0  # the horizon test compares an exact input with 0: no rounding
-    if model == "blinn-phong":
-        # The same H = unit(wi + wo) for the oracle and the BSDF from the same (exact) inputs: only the BSDF's
-        # sum, normalisation and N − H count.
-        exact = np.zeros(len(wi))
-        h, error, undefined = _half_vector_h(np.tile([0.0, 0.0, 1.0], (len(wi), 1)), wo, wi, exact, exact, exact,
-                                             u)
-    else:
-        mirror = wo * [-1.0, -1.0, 1.0]
-        h = 0.5 * np.einsum("ij,ij->i", mirror - wi, mirror - wi)
-        error, undefined = COMBINE_ULPS * u * (_norm(wo) + _norm(wi)), np.zeros(len(wi), dtype=bool)
+    h, error, undefined = kernel_for("the error model", LOCAL_SPECULAR_GAPS, model)(wi, wo, u)
     h_low, h_high = _square_half_interval(h, error, u)
     tiny = _tiny(precision)
     low, high = power_interval(h_low, h_high, exponent, u, tiny=tiny)

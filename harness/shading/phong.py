@@ -27,6 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from harness.registry import TERMS, kernel_for
 from harness.scene import model as m
 from plugins.common import cone_edge  # the one definition of the cone's edge, shared with the plugin and the kernels
 
@@ -60,13 +61,24 @@ def half_vector_power(normal: np.ndarray, to_light: np.ndarray, view: np.ndarray
     return np.where(defined, specular_power(np.where(defined[..., None], half, 0.0), normal, n), 0.0)
 
 
+def mirror_power(normal: np.ndarray, to_light: np.ndarray, view: np.ndarray, cos_theta: np.ndarray,
+                 n: float) -> np.ndarray:
+    """Phong's cosⁿα, cosα = R·V, R = 2(N·L)N − L, for unit N, L, V and cosθ = N·L."""
+    mirror = 2.0 * cos_theta[..., None] * normal - to_light
+    return specular_power(mirror, view, n)
+
+
+#: Each specular model's factor: ``factor(N, L, V, cosθ, n)`` for unit N, L, V and cosθ = N·L.
+SPECULAR_FACTORS = {"phong": mirror_power,
+                    "blinn-phong": lambda normal, to_light, view, _cos_theta, n: half_vector_power(normal, to_light,
+                                                                                                   view, n)}
+
+
 def specular_factor(material: m.Material, normal: np.ndarray, to_light: np.ndarray, view: np.ndarray,
                     cos_theta: np.ndarray) -> np.ndarray:
-    """The specular factor of ``material``'s model (cosⁿα or cosⁿβ) for unit N, L, V and cosθ = N·L."""
-    if material.model == "blinn-phong":
-        return half_vector_power(normal, to_light, view, material.n)
-    mirror = 2.0 * cos_theta[..., None] * normal - to_light
-    return specular_power(mirror, view, material.n)
+    """The specular factor of ``material``'s model (:data:`SPECULAR_FACTORS`) for unit N, L, V and cosθ = N·L."""
+    factor = kernel_for("the oracle", SPECULAR_FACTORS, material.model)
+    return factor(normal, to_light, view, cos_theta, material.n)
 
 
 def _cone_power(one_minus_cos: np.ndarray, exponent: float) -> np.ndarray:
@@ -197,7 +209,7 @@ def shade_pixels(scene: m.Scene, p_world: np.ndarray, n_world: np.ndarray, objec
     """
     object_id = np.rint(np.asarray(object_id)).astype(np.int64)
     shape = object_id.shape + (3,)
-    out = {k: np.zeros(shape) for k in ("ambient", "diffuse", "specular")}
+    out = {k: np.zeros(shape) for k in TERMS}
     eye = np.asarray(scene.camera.origin, dtype=np.float64)
     for obj in scene.objects:
         sel = object_id == obj.index + 1

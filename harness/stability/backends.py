@@ -16,6 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 from harness.raster import shaders
+from harness.registry import TERMS
 from harness.scene import model as m
 from harness.shading import shade
 
@@ -71,7 +72,7 @@ def mitsuba_terms(scene: m.Scene, targets: np.ndarray) -> dict[str, np.ndarray]:
     names = mi_scene.integrator().aov_names()
     channels = {name: np.asarray(value, dtype=np.float64) for name, value in zip(names, aovs, strict=True)}
     terms = np.stack([np.stack([channels[f"{t}.{c}"] for c in "RGB"], axis=1)
-                      for t in ("ambient", "diffuse", "specular")], axis=1)
+                      for t in TERMS], axis=1)
     return {"terms": terms,
             "position": np.stack([channels[f"position.{c}"] for c in "XYZ"], axis=1),
             "normal": np.stack([channels[f"normal.{c}"] for c in "XYZ"], axis=1),

@@ -12,9 +12,11 @@ This package itself holds only the names the command line offers, so that buildi
 neither the rasterizer nor matplotlib.
 """
 
+from harness.registry import SWEEP_MASKS
+
 #: Error metrics the sweep records (all: lower is better) and the masks it records them on.
 METRICS = ("rmse", "mean_abs", "max_abs", "flip")
-MASKS = ("all", "interior", "silhouette_band", "highlight")
+MASKS = SWEEP_MASKS
 #: What a record's error is against: the analytic truth (raster configs) or a converged path render.
 FAMILIES = ("truth", "path")
 PRESETS = ("quick", "full")

@@ -167,7 +167,7 @@ def _quick() -> Preset:
 
 def _full() -> Preset:
     configs = _raster_grid((None, 4, 6, 8, 12, 16, 24, 32, 48, 64, 96, 128, 192, 256), ssaas=(1, 2, 4),
-                           interps=("screen", "perspective"))
+                           interps=INTERPOLATIONS)
     configs += _raster_grid((None, 8, 32, 128), dtypes=("float64",))
     configs += _raster_grid((None, 64), scales=(0.5, 2.0))
     configs += [Config(backend="path", spp=n) for n in (2, 4, 8, 16, 32, 64, 128, 256)]
