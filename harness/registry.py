@@ -59,6 +59,8 @@ class ShadingMethod:
     rule: str
     #: What a renderer's image shows it did, for validate's sentences: "this renderer <does> in its … mode".
     does: str
+    #: Whether it interpolates across the triangle (and so has an interpolation: screen or perspective).
+    interpolates: bool
     #: The ways validate renders it as a candidate, the most per-pixel first: flat per pixel with the face
     #: normal or at the centroid; Gouraud and Phong with either interpolation.
     variants: tuple[str, ...]
@@ -160,19 +162,21 @@ SHADING_METHODS: dict[str, ShadingMethod] = {method.name: method for method in (
     ShadingMethod("flat", "Flat",
                   "one value per triangle: the model at its centroid with its unit geometric normal "
                   "(cross(b - a, c - a), negated where it points against the sum of its vertex normals)",
-                  "one value per triangle", ("per pixel", "centroid")),
+                  "one value per triangle", False, ("per pixel", "centroid")),
     ShadingMethod("gouraud", "Gouraud",
                   "the model at every vertex with its vertex normal; the three values are interpolated "
                   "linearly in screen space across the triangle",
-                  "lights the vertices and interpolates", INTERPOLATIONS),
+                  "lights the vertices and interpolates", True, INTERPOLATIONS),
     ShadingMethod("phong", "Phong",
                   "the vertex normals are interpolated linearly in screen space and renormalised; the model runs "
                   "per pixel at the pixel's perspective-correct world position",
-                  "lights per pixel", INTERPOLATIONS),
+                  "lights per pixel", True, INTERPOLATIONS),
 )}
 #: The shading methods in the seed's order: one value per polygon; the model at the vertices, interpolated;
 #: the normals interpolated and the model at every pixel.
 SHADINGS = tuple(SHADING_METHODS)
+#: The shading methods that interpolate across a triangle (Gouraud its colours, Phong its normals).
+INTERPOLATED_SHADINGS = tuple(name for name, method in SHADING_METHODS.items() if method.interpolates)
 
 TERM_INFO: dict[str, Term] = {term.name: term for term in (
     Term("ambient", "ka·Ia"), Term("diffuse", "kd·cosθ"), Term("specular", "ks·cosⁿα"))}
@@ -206,6 +210,10 @@ MASK_INFO: dict[str, Mask] = {mask.name: mask for mask in (
 MASK_NAMES = tuple(MASK_INFO)
 #: The masks the demo's report shows per scene (every mask is in metrics.json).
 REPORT_MASKS = ("all", "interior", "silhouette_band", "highlight", "shadowed")
+#: The masks that validate's default thresholds check: the silhouette band is left out because coverage of the
+#: pixels an edge passes within a rounding error of is decided differently by every rasterizer (GPUs snap
+#: vertices to 1/256 pixel), and a single such pixel outweighs all shading differences.
+CHECK_MASKS = ("interior", "highlight")
 #: The masks the sweep measures each configuration's error over.
 SWEEP_MASKS = ("all", "interior", "silhouette_band", "highlight")
 

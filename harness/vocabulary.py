@@ -11,6 +11,7 @@ from __future__ import annotations
 from harness.registry import (
     HIGHER_IS_BETTER,
     INTEGRATOR_MODES,
+    INTERPOLATED_SHADINGS,
     INTERPOLATIONS,
     MASK_NAMES,
     REPORT_MASKS,
@@ -40,6 +41,6 @@ RASTER_AOVS = (*TERMS, "depth", "position", "normal", "object_id", "coverage")
 #: The render plans :func:`harness.plan.resolve_plan` knows by name.
 PLAN_NAMES = ("minimal", "full")
 
-__all__ = ["BACKENDS", "ENERGY_POLICIES", "GEOMETRIES", "HIGHER_IS_BETTER", "IMAGE_FORMATS", "INTERPOLATIONS",
-           "MASK_NAMES", "MESH_FORMATS", "MODES", "PLAN_NAMES", "PRECISIONS", "RASTER_AOVS", "REPORT_MASKS", "SHADINGS",
-           "SWEEP_MASKS", "TERMS", "specular_models"]
+__all__ = ["BACKENDS", "ENERGY_POLICIES", "GEOMETRIES", "HIGHER_IS_BETTER", "IMAGE_FORMATS", "INTERPOLATED_SHADINGS",
+           "INTERPOLATIONS", "MASK_NAMES", "MESH_FORMATS", "MODES", "PLAN_NAMES", "PRECISIONS", "RASTER_AOVS",
+           "REPORT_MASKS", "SHADINGS", "SWEEP_MASKS", "TERMS", "specular_models"]

@@ -96,6 +96,52 @@ MAY_PRINT = {"harness.interrupts", "harness.errors", "harness.report.screenshot"
 
 
 
+#: The README's picture, bottom up: (layer, its rank within the layers, module prefixes). A module may import its
+#: own rank and below. The core has its data flow's order: each stage reads only those before it; the two
+#: renderers are siblings (neither imports the other), with the plugins and the record of the machine that the
+#: Mitsuba side configures.
+LAYERS = (
+    ("the model", 0, ("harness.registry",)),
+    ("leaves", 1, ("harness", "harness.vocabulary", "harness.errors", "harness.jsonio", "harness.figures",
+                   "harness.text", "harness.paths", "harness.interrupts", "harness.atomic")),
+    ("core: scene", 2, ("harness.scene",)),
+    ("core: plan", 3, ("harness.plan",)),
+    ("core: oracle", 4, ("harness.shading",)),
+    ("core: rasterizer", 5, ("harness.raster",)),
+    ("core: mitsuba", 5, ("harness.mitsuba", "plugins", "harness.environment")),
+    ("core: images", 6, ("harness.imageio",)),
+    ("core: metrics", 7, ("harness.metrics",)),
+    ("applications", 8, ("harness.demo", "harness.report", "harness.analysis", "harness.sweep", "harness.stability",
+                         "harness.inverse", "harness.export", "harness.validate", "harness.testing",
+                         "harness.pytest_plugin", "harness.refs", "harness.executors", "harness.bench")),
+    ("command line", 9, ("harness.cli",)),
+)
+
+
+def layer_of(name: str) -> tuple[str, int]:
+    """The layer of module ``name``: the one with its longest matching prefix."""
+    best = max(((prefix, layer, rank) for layer, rank, prefixes in LAYERS for prefix in prefixes
+                if name == prefix or name.startswith(prefix + ".")), key=lambda t: len(t[0]), default=None)
+    assert best is not None, f"{name} is in no layer of the README's picture"
+    return best[1], best[2]
+
+
+def layer_violations(edges: dict[str, set[str]]) -> list[str]:
+    """Each import of a higher layer, or of a sibling of the same rank: ``"a (layer) -> b (layer)"``."""
+    found = []
+    for name, deps in sorted(edges.items()):
+        layer, rank = layer_of(name)
+        for dep in sorted(deps):
+            dep_layer, dep_rank = layer_of(dep)
+            if dep_rank > rank or (dep_rank == rank and dep_layer != layer):
+                found.append(f"{name} ({layer}) -> {dep} ({dep_layer})")
+    return found
+
+
+def test_every_module_imports_only_its_layer_and_those_below():
+    assert layer_violations(graph()) == []
+
+
 def test_no_module_outside_the_cli_package_imports_the_cli():
     offenders = {name: sorted(d for d in deps if is_cli(d)) for name, deps in graph().items() if not is_cli(name)}
     assert {k: v for k, v in offenders.items() if v} == {}
@@ -131,6 +177,13 @@ def test_libraries_do_not_print():
 def test_a_three_module_cycle_is_found_and_a_two_module_one_is_allowed():
     edges = {"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"e"}, "e": {"d"}, "f": {"a"}}
     assert long_cycles(edges) == [["a", "b", "c"]]
+
+
+def test_an_import_of_a_higher_layer_or_a_sibling_renderer_is_found():
+    edges = {"harness.scene.model": {"harness.plan", "harness.registry"}, "harness.raster.render": {"harness.mitsuba"},
+             "harness.registry": set(), "harness.metrics.compare": {"harness.imageio"}}
+    assert layer_violations(edges) == ["harness.raster.render (core: rasterizer) -> harness.mitsuba (core: mitsuba)",
+                                       "harness.scene.model (core: scene) -> harness.plan (core: plan)"]
 
 
 def test_function_level_and_relative_imports_count(tmp_path):

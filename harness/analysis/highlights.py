@@ -37,6 +37,7 @@ from harness.jsonio import write_json
 from harness.metrics._core import luminance
 from harness.scene import model as m
 from harness.scene.geometry import TriangleMesh
+from harness.vocabulary import INTERPOLATED_SHADINGS
 
 #: The sweep of the project's issue: tessellations (segments around a sphere) and Phong exponents n.
 TESSELLATIONS = (4, 6, 8, 12, 16, 24, 32, 48, 64)
@@ -178,7 +179,7 @@ def _mean_measures(rows: Sequence[dict]) -> dict:
     return out
 
 
-def highlight_sweep(scene: m.Scene, *, shadings: Sequence[str] = ("gouraud", "phong"),
+def highlight_sweep(scene: m.Scene, *, shadings: Sequence[str] = INTERPOLATED_SHADINGS,
                     tessellations: Sequence[int] = TESSELLATIONS, exponents: Sequence[float] = EXPONENTS,
                     orientations: int = ORIENTATIONS, progress: Callable[[str], None] | None = None) -> dict:
     """Highlight numbers over tessellation × exponent for each shading, against the analytic reference.

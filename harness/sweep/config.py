@@ -12,7 +12,7 @@ import math
 from dataclasses import asdict, dataclass, fields
 
 from harness.sweep import PRESETS
-from harness.vocabulary import INTERPOLATIONS, PRECISIONS, SHADINGS
+from harness.vocabulary import INTERPOLATED_SHADINGS, INTERPOLATIONS, PRECISIONS, SHADINGS
 
 #: What a config renders with: our rasterizer, or Mitsuba in path mode.
 CONFIG_BACKENDS = ("raster", "path")
@@ -157,9 +157,9 @@ def _unique(configs) -> tuple[Config, ...]:
 
 def _quick() -> Preset:
     configs = _raster_grid((None, 8, 16, 32, 64, 128, 256))
-    configs += [Config(shading=s, ssaa=k) for s in ("gouraud", "phong") for k in (2, 3)]
-    configs += [Config(shading=s, interp="perspective") for s in ("gouraud", "phong")]
-    configs += [Config(shading=s, dtype="float64") for s in ("gouraud", "phong")]
+    configs += [Config(shading=s, ssaa=k) for s in INTERPOLATED_SHADINGS for k in (2, 3)]
+    configs += [Config(shading=s, interp="perspective") for s in INTERPOLATED_SHADINGS]
+    configs += [Config(shading=s, dtype="float64") for s in INTERPOLATED_SHADINGS]
     configs += [Config(scale=k) for k in (0.5, 2.0)]
     configs += [Config(backend="path", spp=n) for n in (2, 4, 16, 64)]
     return Preset("quick", _unique(configs), repeats=7, path_reference_spp=1024)

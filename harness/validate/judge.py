@@ -8,16 +8,15 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from harness.registry import CHECK_MASKS
 from harness.validate.diagnose import locate, orientation, rms
 from harness.validate.display import Display, display_for
 from harness.validate.methods import Identification
 from harness.validate.references import Reference
 from harness.validate.shadows import ShadowFinding
 
-#: The masks that default thresholds check: the silhouette band is left out because coverage of the
-#: pixels an edge passes within a rounding error of is decided differently by every rasterizer (GPUs
-#: snap vertices to 1/256 pixel), and a single such pixel outweighs all shading differences.
-DEFAULT_CHECK_MASKS = ("interior", "highlight")
+#: The masks that default thresholds check (the registry says why the silhouette band is not one).
+DEFAULT_CHECK_MASKS = CHECK_MASKS
 
 
 #: A correct implementation of a shading method may differ from ours in its free choices (perspective-
