@@ -48,6 +48,9 @@ class SpecularModel:
     parameters: tuple[Parameter, ...] = (
         Parameter("n", 10.0, 0.0, description="the exponent: the larger, the smaller and sharper the highlight"),)
 
+    def parameter(self, name: str) -> Parameter:
+        return next(p for p in self.parameters if p.name == name)
+
 
 @dataclass(frozen=True)
 class ShadingMethod:

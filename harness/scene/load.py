@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from harness.errors import SceneError
-from harness.registry import DEFAULT_SPECULAR_MODEL, specular_models
+from harness.registry import DEFAULT_SPECULAR_MODEL, specular_model, specular_models
 from harness.scene import model as m
 
 _MISSING = object()
@@ -221,14 +221,13 @@ def _camera(t: _Table) -> m.Camera:
 
 
 def _material(t: _Table, name: str) -> m.Material:
-    mat = m.Material(
-        name=name,
-        ka=t.get("ka", rgb, (0.0, 0.0, 0.0)),
-        kd=t.get("kd", rgb, (0.5, 0.5, 0.5)),
-        ks=t.get("ks", rgb, (0.0, 0.0, 0.0)),
-        n=t.get("n", number(0.0), 10.0),
-        model=t.get("model", choice(*specular_models()), DEFAULT_SPECULAR_MODEL),
-    )
+    ka = t.get("ka", rgb, (0.0, 0.0, 0.0))
+    kd = t.get("kd", rgb, (0.5, 0.5, 0.5))
+    ks = t.get("ks", rgb, (0.0, 0.0, 0.0))
+    model = t.get("model", choice(*specular_models()), DEFAULT_SPECULAR_MODEL)
+    exponent = specular_model(model).parameter("n")  # its default and range are the model's
+    n = t.get("n", number(exponent.low), exponent.default)
+    mat = m.Material(name=name, ka=ka, kd=kd, ks=ks, n=n, model=model)
     t.finish()
     return mat
 
