@@ -38,7 +38,7 @@ Shared leaves, importable from anywhere: :mod:`harness.vocabulary` (the harness'
 :mod:`harness.errors` (errors and warnings a user can act on), :mod:`harness.jsonio` (the one JSON writer),
 :mod:`harness.figures` (the one way to draw a PNG plot), :mod:`harness.text` (numbers in tables),
 :mod:`harness.paths` (scene names as file names), :mod:`harness.environment` (versions and machine),
-:mod:`harness.interrupts` (Ctrl-C and SIGTERM).
+:mod:`harness.interrupts` (Ctrl-C and SIGTERM), :mod:`harness.atomic` (atomic file writes, for every writer).
 """
 
 __version__ = "0.1.0"

@@ -11,7 +11,7 @@ from pathlib import Path
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from harness.imageio import atomic_path
+from harness.atomic import atomic_path
 
 #: Pixels per inch of a saved figure unless its caller says otherwise.
 DPI = 110

@@ -35,6 +35,8 @@ import signal
 import sys
 from collections.abc import Iterator
 
+from harness.atomic import discard_in_flight
+
 #: Messages of the CLI after each signal.
 _WORDS = {signal.SIGINT: "interrupted", signal.SIGTERM: "terminated"}
 
@@ -68,9 +70,7 @@ def describe() -> str:
 
 def exit_now(status: int) -> None:
     """End this process at once with ``status``, removing the temporaries of atomic writes in progress
-    first (:func:`harness.imageio.discard_in_flight`); no ``finally`` blocks, no exit handlers."""
-    from harness.imageio import discard_in_flight
-
+    first (:func:`harness.atomic.discard_in_flight`); no ``finally`` blocks, no exit handlers."""
     discard_in_flight()
     os._exit(status)
 

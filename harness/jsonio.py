@@ -3,7 +3,7 @@
 Strict: NaN and ±inf (which JSON has no numbers for) become ``null``, NumPy scalars and arrays Python numbers
 and lists, tuples lists, keys strings. A reader in any language gets valid JSON, and a missing value reads as
 missing. Every file is written to a temporary beside it and moved over it when complete
-(:func:`harness.imageio.atomic_path`), so no reader sees half a file.
+(:func:`harness.atomic.atomic_path`), so no reader sees half a file.
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from harness.imageio import atomic_path
+from harness.atomic import atomic_path
 
 
 def jsonable(value):

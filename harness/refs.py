@@ -382,9 +382,9 @@ def _build_running(out: Path) -> bool:
 
 
 def strays(out: Path) -> list[Path]:
-    """The temporaries of atomic writes (:func:`harness.imageio.is_temporary`) in the set and its records'
+    """The temporaries of atomic writes (:func:`harness.atomic.is_temporary`) in the set and its records'
     folder: left by processes killed while writing, when no build is running."""
-    from harness.imageio import is_temporary
+    from harness.atomic import is_temporary
 
     return sorted(f for folder in (out, out / ITEMS_DIR) if folder.is_dir()
                   for f in folder.iterdir() if is_temporary(f.name) and f.is_file())

@@ -78,7 +78,7 @@ _WRITE_IN_PROGRESS = """
     import os, signal, sys
     from pathlib import Path
     from harness import interrupts
-    from harness.imageio import atomic_path
+    from harness.atomic import atomic_path
 
     def signal_self(signum):
         os.kill(os.getpid(), signum)

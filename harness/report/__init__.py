@@ -94,7 +94,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from harness.imageio import atomic_path
+from harness.atomic import atomic_path
 from harness.report._model import validate_model
 from harness.report._render import format_value, render_html
 

@@ -11,8 +11,8 @@ from pathlib import Path
 
 import numpy as np
 
+from harness.atomic import atomic_path
 from harness.figures import figure, save_figure
-from harness.imageio import atomic_path
 from harness.jsonio import write_json
 from harness.paths import safe_name
 from harness.sweep import CLOCKS, FAMILIES, MASKS, METRICS

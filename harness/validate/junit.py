@@ -11,7 +11,7 @@ from harness.validate.runner import Case
 
 def write_junit(path: str | Path, cases: Sequence[Case], command: str) -> None:
     """JUnit XML: a ``testcase`` per scene and shading mode, with a ``failure`` (the diagnosis) if failed."""
-    from harness.imageio import atomic_path
+    from harness.atomic import atomic_path
     from harness.jsonio import dumps
 
     failures = sum(not c.passed for c in cases)

@@ -19,7 +19,7 @@ import psutil
 import pytest
 
 from harness import executors, refs
-from harness.imageio import is_temporary
+from harness.atomic import is_temporary
 
 ROOT = Path(__file__).resolve().parents[2]
 SCENES = ROOT / "scenes"
