@@ -32,7 +32,8 @@ Core, in the order data flows through it:
 - :mod:`harness.metrics`      image comparison: metrics, masks, error maps, thresholds
 
 The model, at the bottom, importable by ``plugins/`` too: :mod:`harness.registry` (specular models, shading
-methods, terms, integrator modes, masks and metrics: one descriptor each).
+methods, terms, integrator modes, masks and metrics: one descriptor each; the spot cone's edge). Only the Mitsuba
+layer and the applications that load Mitsuba scenes import ``plugins/`` itself.
 
 Shared leaves, importable from anywhere: :mod:`harness.vocabulary` (the harness's words, defined once),
 :mod:`harness.errors` (errors and warnings a user can act on), :mod:`harness.jsonio` (the one JSON writer),

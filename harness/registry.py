@@ -1,4 +1,5 @@
-"""The model, each part once: specular models, shading methods, terms, integrator modes, masks and metrics.
+"""The model, each part once: specular models, shading methods, terms, integrator modes, the spot cone's edge,
+masks and metrics.
 
 Pure Python (no NumPy, Mitsuba or numba) at the bottom of the stack: ``plugins/`` and every layer of ``harness``
 read it, it imports neither. Each entry is a descriptor carrying what the layers above need to list, label,
@@ -187,6 +188,24 @@ INTEGRATOR_MODE_INFO: dict[str, IntegratorMode] = {mode.name: mode for mode in (
 INTEGRATOR_MODES = tuple(INTEGRATOR_MODE_INFO)
 #: The Phong BSDF's flavours: the seed's model, or the energy-conserving modified Phong BRDF (path mode).
 BSDF_MODES = ("classic", "normalized")
+
+
+# Lights: what every backend computes alike for the scene format's spot cone.
+
+
+def cone_edge(cutoff: float) -> float:
+    """``1 - cos(cutoff)`` for a spot's cone half-angle in degrees, exact at 0, 90 and 180 degrees.
+
+    The one definition of the cone's edge, for every backend: a point is inside when ``1 - cos(psi) =
+    |axis + to_light|^2 / 2 <= cone_edge(cutoff)``, so that ``psi = cutoff`` is inside everywhere.
+    ``2 sin^2(cutoff / 2)`` below 90 degrees (no cancellation for narrow cones), ``1 + sin(cutoff - 90)`` from
+    90 on: ``radians(90)`` is below pi/2, so ``2 sin^2(radians(45)) = 1 - 2e-16`` would put points exactly
+    90 degrees off the axis outside a 90-degree cone in float64 (scalar Mitsuba variants run in float64).
+    """
+    if cutoff < 90.0:
+        return 2.0 * math.sin(math.radians(cutoff) / 2) ** 2
+    return 1.0 + math.sin(math.radians(cutoff - 90.0))
+
 
 MASK_INFO: dict[str, Mask] = {mask.name: mask for mask in (
     Mask("all", "the whole image"),

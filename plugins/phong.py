@@ -107,20 +107,10 @@ import mitsuba as mi
 
 from harness.registry import BSDF_MODES, specular_models
 
-from .common import (
-    PropertyReader,
-    as_color3,
-    check_color,
-    check_range,
-    cos_power,
-    expm1,
-    float_parameter,
-    float_value,
-    make_opaque,
-    per_variant,
-    scalars,
-    spectrum,
-)
+from .loading import per_variant
+from .numerics import cos_power, expm1
+from .parameters import as_color3, float_parameter, float_value, make_opaque, scalars, spectrum
+from .properties import PropertyReader, check_color, check_range
 
 NAME = "phong"
 MODES = BSDF_MODES

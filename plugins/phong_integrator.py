@@ -25,8 +25,8 @@ terms       string       see below  Phong mode: the model's terms to evaluate, c
 
 Exposed parameters (``mi.traverse``): ``ambient`` (differentiable); ``max_depth`` (read-only).
 
-Lights: every emitter in the scene must be a delta light (``phong_point``, ``phong_spot``,
-``phong_directional`` or Mitsuba's ``point``, ``spot``, ``directional``); anything else raises
+Lights: every emitter in the scene must be a delta light (``point_light``, ``spot_light``,
+``directional_light`` or Mitsuba's ``point``, ``spot``, ``directional``); anything else raises
 ``ValueError`` when rendering (JIT variants: ``mi.render`` reports it as a ``RuntimeError`` whose
 ``__cause__`` is the ``ValueError``). Our lights cast shadows when their ``shadows`` parameter is
 true; Mitsuba's lights always do. Shadow rays go to the light's position, or, for directional
@@ -90,14 +90,9 @@ import mitsuba as mi
 
 from harness.registry import INTEGRATOR_MODES, TERMS
 
-from .common import (
-    PropertyReader,
-    check_color,
-    make_opaque,
-    per_variant,
-    scalars,
-    spectrum,
-)
+from .loading import per_variant
+from .parameters import make_opaque, scalars, spectrum
+from .properties import PropertyReader, check_color
 
 NAME = "phong_integrator"
 MODES = INTEGRATOR_MODES

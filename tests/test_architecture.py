@@ -107,6 +107,21 @@ def test_plugins_import_nothing_from_the_harness_but_the_registry():
     assert {k: v for k, v in offenders.items() if v} == {}
 
 
+#: The harness modules that may import ``plugins``: the Mitsuba layer, and the applications that load Mitsuba scenes.
+PLUGIN_USERS = ("harness.mitsuba", "harness.inverse.fit", "harness.stability.backends")
+
+
+def test_only_the_mitsuba_layer_and_the_applications_that_load_scenes_import_plugins():
+    offenders = {name: sorted(d for d in deps if d == "plugins" or d.startswith("plugins."))
+                 for name, deps in graph().items()
+                 if name.startswith("harness") and not any(name == u or name.startswith(f"{u}.") for u in PLUGIN_USERS)}
+    assert {k: v for k, v in offenders.items() if v} == {}
+
+
+def test_the_atomic_writes_import_nothing_of_the_harness():
+    assert {d for d in graph()["harness.atomic"] if d.startswith("harness")} == set()
+
+
 def test_the_import_graph_has_no_cycle_longer_than_two_modules():
     assert long_cycles(graph()) == []
 

@@ -42,9 +42,9 @@ def _scale_specular(monkeypatch, factor: float) -> None:
 
 
 def _scale_point_light(monkeypatch, factor: float) -> None:
-    from plugins import phong_point  # as above
+    from plugins import point_light  # as above
 
-    light = phong_point.plugin_class()  # of the variant selected
+    light = point_light.plugin_class()  # of the variant selected
     original = light._radiance_at
     monkeypatch.setattr(light, "_radiance_at", lambda self, d, to_light: original(self, d, to_light) * factor)
 

@@ -32,7 +32,7 @@ def _mitsuba_cases(size: int) -> dict[str, dict]:
     phong = {"type": "phong", "kd": {"type": "rgb", "value": [reflectance / math.pi] * 3},
              "ks": {"type": "rgb", "value": [0.0] * 3}}
     builtin_point = {"type": "point", "position": [-2, 4, 3], "intensity": {"type": "rgb", "value": [30.0] * 3}}
-    our_point = {"type": "phong_point", "position": [-2, 4, 3], "intensity": {"type": "rgb", "value": [30.0] * 3},
+    our_point = {"type": "point_light", "position": [-2, 4, 3], "intensity": {"type": "rgb", "value": [30.0] * 3},
                  "attenuation": [0.0, 0.0, 1.0]}
     # `direct` with emitter sampling only: BSDF samples can never hit a delta light, so they would only
     # add rays that contribute nothing; this is the same computation as the local model.
@@ -41,8 +41,8 @@ def _mitsuba_cases(size: int) -> dict[str, dict]:
     return {
         "direct+diffuse": scene(direct, diffuse, builtin_point),
         "direct+phong": scene(direct, phong, builtin_point),
-        "direct+phong+phong_point": scene(direct, phong, our_point),
-        "phong_integrator+phong+phong_point": scene(ours, phong, our_point),
+        "direct+phong+point_light": scene(direct, phong, our_point),
+        "phong_integrator+phong+point_light": scene(ours, phong, our_point),
         # What a reference build pays: the same plus the 17 AOV channels (terms, geometry, object id).
         "phong_integrator+aovs": scene({"type": "phong_integrator", "aovs": True}, phong, our_point),
     }
@@ -52,7 +52,7 @@ def bench_mitsuba(*, size: int = 512, repeats: int = 5, variant: str = "auto") -
     """Our plugins against Mitsuba's built-ins on one scene, in one process.
 
     Ratios: ``bsdf`` = direct+phong / direct+diffuse (our BSDF vs the built-in ``diffuse``);
-    ``emitter`` = direct+phong+phong_point / direct+phong; ``integrator`` =
+    ``emitter`` = direct+phong+point_light / direct+phong; ``integrator`` =
     phong_integrator / direct (both with our BSDF and light). ``goal_ratio``: the design goal, each within
     1.25×; it is reported beside each ratio, not checked (``harness bench`` exits 0 whatever the ratios, since
     timings on a shared machine vary from run to run).
@@ -80,8 +80,8 @@ def bench_mitsuba(*, size: int = 512, repeats: int = 5, variant: str = "auto") -
     t = {k: v["median_s"] for k, v in cases.items()}
     ratios = {
         "bsdf": t["direct+phong"] / t["direct+diffuse"],
-        "emitter": t["direct+phong+phong_point"] / t["direct+phong"],
-        "integrator": t["phong_integrator+phong+phong_point"] / t["direct+phong+phong_point"],
-        "integrator_with_aovs": t["phong_integrator+aovs"] / t["direct+phong+phong_point"],
+        "emitter": t["direct+phong+point_light"] / t["direct+phong"],
+        "integrator": t["phong_integrator+phong+point_light"] / t["direct+phong+point_light"],
+        "integrator_with_aovs": t["phong_integrator+aovs"] / t["direct+phong+point_light"],
     }
     return {"variant": chosen, "size": size, "cases": cases, "ratios": ratios, "goal_ratio": 1.25}

@@ -51,8 +51,8 @@ import numpy as np
 from harness.errors import ParameterError
 from harness.raster.camera import projection
 from harness.raster.render import SceneGeometry
+from harness.registry import cone_edge
 from harness.scene import model as m
-from plugins.common import cone_edge
 
 #: How to get the baseline where it is missing.
 INSTALL_HINT = "pip install moderngl; apt install libegl1 libgl1-mesa-dri"

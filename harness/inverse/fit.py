@@ -187,7 +187,7 @@ class _Scenes:
         import mitsuba as mi
 
         from harness.mitsuba.scene import scene_dict
-        from plugins.common import load_dict
+        from plugins.loading import load_dict
         from plugins.phong_integrator import channel_names
 
         def build(scene, aovs: bool):

@@ -62,7 +62,7 @@ def mesh_object(name: str, tri, bsdf: dict):
     import drjit as dr
     import mitsuba as mi
 
-    from plugins.common import load_dict
+    from plugins.loading import load_dict
 
     props = mi.Properties()
     props["bsdf"] = load_dict(bsdf)
@@ -98,13 +98,13 @@ def light_dict(light: m.Light, bounding_sphere: tuple[np.ndarray, float]) -> dic
     common = {"intensity": _rgb(light.intensity), "shadows": bool(light.shadows)}
     if isinstance(light, m.DirectionalLight):
         center, radius = bounding_sphere
-        return {"type": "phong_directional", "direction": list(light.direction), **common,
+        return {"type": "directional_light", "direction": list(light.direction), **common,
                 "scene_center": [float(x) for x in center], "scene_radius": float(radius)}
     point = {"position": list(light.position), "attenuation": list(light.attenuation), **common}
     if isinstance(light, m.SpotLight):
-        return {"type": "phong_spot", **point, "direction": list(light.direction), "cutoff": float(light.cutoff),
+        return {"type": "spot_light", **point, "direction": list(light.direction), "cutoff": float(light.cutoff),
                 "exponent": float(light.exponent)}
-    return {"type": "phong_point", **point}
+    return {"type": "point_light", **point}
 
 
 def scene_dict(scene: m.Scene, *, geometry: str = "analytic", mode: str = "phong", spp: int = 1,

@@ -37,10 +37,9 @@ import numba as nb
 import numpy as np
 
 from harness.raster.shadows import BVH, STACK_DEPTH, occluded
-from harness.registry import kernel_for, specular_model
+from harness.registry import cone_edge, kernel_for, specular_model
 from harness.scene import model as m
 from harness.shading.visibility import RAY_EPSILON, SHADOW_EPSILON
-from plugins.common import cone_edge
 
 _POINT, _SPOT, _DIRECTIONAL = 0, 1, 2
 # Light row: kind, shadows, position (3), unit axis (spot) or unit direction to the light (directional) (3),

@@ -67,9 +67,9 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from harness.registry import cone_edge
 from harness.scene import model as m
 from harness.shading.phong import ShadingTerms, light_at, shade
-from plugins.common import cone_edge
 
 #: Unit roundoff of each precision: half the spacing of the numbers just above 1.
 UNIT_ROUNDOFF = {"float32": 2.0**-24, "float64": 2.0**-53}

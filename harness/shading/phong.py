@@ -27,8 +27,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from harness.registry import cone_edge  # the one definition of the cone's edge, shared with the plugin and the kernels
 from harness.scene import model as m
-from plugins.common import cone_edge  # the one definition of the cone's edge, shared with the plugin and the kernels
 
 
 def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:

@@ -21,7 +21,7 @@ from test_phong_bsdf import (
     sample_weights,
 )
 
-import plugins.common
+import plugins.loading
 from harness.shading import error_model as E
 
 #: The BSDF's roundings after cos^n(beta) (the error model's power_interval): classic as for Phong (kd cos(theta),
@@ -293,4 +293,4 @@ def test_model_phong_is_the_default_and_unchanged(variant):
 @pytest.mark.parametrize("value", ["blinn", "Blinn-Phong", 1])
 def test_unknown_model_is_rejected(variant, value):
     with pytest.raises(ValueError, match=r"phong: parameter 'model' must be one of 'phong', 'blinn-phong', got"):
-        plugins.common.load_dict({"type": "phong", "model": value})
+        plugins.loading.load_dict({"type": "phong", "model": value})

@@ -15,7 +15,7 @@ def test_gradient_of_image_wrt_ks_is_nonzero_at_ks_zero(aovs):
     import drjit as dr
     import mitsuba as mi
 
-    from plugins.common import load_dict
+    from plugins.loading import load_dict
 
     scene = load_dict({
         "type": "scene", "integrator": {"type": "phong_integrator", "aovs": aovs},
@@ -25,7 +25,7 @@ def test_gradient_of_image_wrt_ks_is_nonzero_at_ks_zero(aovs):
                    "sampler": {"type": "stratified", "sample_count": 1, "jitter": False}},
         "ball": {"type": "sphere", "bsdf": {"type": "phong", "kd": {"type": "rgb", "value": [0.5] * 3},
                                             "ks": {"type": "rgb", "value": [0.0] * 3}, "n": 20.0}},
-        "sun": {"type": "phong_directional", "direction": [0, 0, -1], "intensity": {"type": "rgb", "value": [1] * 3}},
+        "sun": {"type": "directional_light", "direction": [0, 0, -1], "intensity": {"type": "rgb", "value": [1] * 3}},
     })
     params = mi.traverse(scene)
     dr.enable_grad(params["ball.bsdf.ks"])

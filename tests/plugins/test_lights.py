@@ -1,4 +1,4 @@
-"""``phong_point``, ``phong_spot`` and ``phong_directional``: closed forms and Mitsuba's own emitters."""
+"""``point_light``, ``spot_light`` and ``directional_light``: closed forms and Mitsuba's own emitters."""
 
 from __future__ import annotations
 
@@ -77,7 +77,7 @@ def attenuated(position, intensity, attenuation, points):
 
 def test_point_light_sample_direction_is_intensity_times_attenuation(variant):
     position, intensity, attenuation = (0.5, -1.0, 2.0), (3.0, 2.0, 1.0), (0.5, 0.25, 0.125)
-    light = mi.load_dict({"type": "phong_point", "position": list(position), "intensity": list(intensity),
+    light = mi.load_dict({"type": "point_light", "position": list(position), "intensity": list(intensity),
                           "attenuation": list(attenuation)})
     points = reference_points(1000)
     record = sample_direction(light, points)
@@ -93,7 +93,7 @@ def test_point_light_sample_direction_is_intensity_times_attenuation(variant):
 
 
 def test_point_light_with_inverse_square_attenuation_equals_builtin_point(variant):
-    ours = mi.load_dict({"type": "phong_point", "position": [0.5, -1.0, 2.0], "intensity": [3.0, 2.0, 1.0],
+    ours = mi.load_dict({"type": "point_light", "position": [0.5, -1.0, 2.0], "intensity": [3.0, 2.0, 1.0],
                          "attenuation": [0, 0, 1]})
     theirs = mi.load_dict({"type": "point", "position": [0.5, -1.0, 2.0],
                            "intensity": {"type": "rgb", "value": [3.0, 2.0, 1.0]}})
@@ -114,7 +114,7 @@ def spot_points(angles_degrees, distance: float, position, axis) -> np.ndarray:
 
 def test_spot_is_zero_outside_cutoff_and_cos_power_inside(variant):
     position, axis, cutoff, exponent = np.array([0.0, 0.0, 3.0]), np.array([0.2, -0.1, -1.0]), 20.0, 3.0
-    light = mi.load_dict({"type": "phong_spot", "position": list(position), "direction": list(axis * 7),
+    light = mi.load_dict({"type": "spot_light", "position": list(position), "direction": list(axis * 7),
                           "cutoff": cutoff, "exponent": exponent, "intensity": 2.0})
     angles = np.array([0.0, 1.0, 5.0, 10.0, 19.9, 20.1, 25.0, 60.0, 120.0, 180.0])
     points = spot_points(angles, 2.0, position, axis).astype(np.float32).astype(np.float64)
@@ -132,7 +132,7 @@ def test_spot_is_zero_outside_cutoff_and_cos_power_inside(variant):
 
 @pytest.mark.parametrize(("exponent", "lit_behind"), [(0.0, 1.0), (2.0, 0.0)])
 def test_wide_spot_uses_zero_to_the_zero_equals_one_beyond_ninety_degrees(variant, exponent, lit_behind):
-    light = mi.load_dict({"type": "phong_spot", "direction": [0, 0, 1], "cutoff": 150.0, "exponent": exponent})
+    light = mi.load_dict({"type": "spot_light", "direction": [0, 0, 1], "cutoff": 150.0, "exponent": exponent})
     record = sample_direction(light, spot_points(np.array([30.0, 120.0, 160.0]), 1.0, (0, 0, 0), (0, 0, 1)))
     np.testing.assert_allclose(record["spec"][:, 0], [np.cos(np.radians(30.0)) ** exponent, lit_behind, 0.0],
                                rtol=1e-6)
@@ -146,13 +146,13 @@ def test_wide_spot_uses_zero_to_the_zero_equals_one_beyond_ninety_degrees(varian
 def test_a_point_exactly_on_the_cone_edge_is_inside_in_every_variant(variant, cutoff, axis, point):
     """ψ = cutoff is inside (ψ <= cutoff) in the JIT (float32) and the scalar variant, whose Python plugin code runs
     in float64: with 2·sin²(45°) = 1 − 2e-16 as the edge a 90° cone would leave ψ = 90° out there. The plugin, the
-    oracle and the rasterizer share one edge, :func:`plugins.common.cone_edge` (exact: 1 at 90°, 2 at 180°)."""
+    oracle and the rasterizer share one edge, :func:`harness.registry.cone_edge` (exact: 1 at 90°, 2 at 180°)."""
+    from harness.registry import cone_edge
     from harness.scene import SpotLight
     from harness.shading import light_at
-    from plugins.common import cone_edge
 
     assert (cone_edge(90.0), cone_edge(180.0)) == (1.0, 2.0)
-    light = mi.load_dict({"type": "phong_spot", "direction": list(axis), "cutoff": cutoff, "exponent": 0.0,
+    light = mi.load_dict({"type": "spot_light", "direction": list(axis), "cutoff": cutoff, "exponent": 0.0,
                           "intensity": 3.0})
     record = sample_direction(light, np.array([point]))
     np.testing.assert_array_equal(record["spec"], [[3.0] * 3])  # 0⁰ = 1 with exponent 0: the whole intensity
@@ -162,14 +162,14 @@ def test_a_point_exactly_on_the_cone_edge_is_inside_in_every_variant(variant, cu
 
 
 def test_spot_with_zero_cutoff_lights_nothing_off_axis(variant):
-    light = mi.load_dict({"type": "phong_spot", "direction": [0, 0, -1], "cutoff": 0.0})
+    light = mi.load_dict({"type": "spot_light", "direction": [0, 0, -1], "cutoff": 0.0})
     record = sample_direction(light, spot_points(np.array([1e-3, 0.1, 5.0]), 1.0, (0, 0, 0), (0, 0, -1)))
     np.testing.assert_array_equal(record["spec"], 0.0)
 
 
 def test_directional_light_places_its_source_outside_the_bounding_sphere(variant):
     direction, radius, center = np.array([1.0, -2.0, -2.0]), 5.0, np.array([1.0, 0.0, 0.0])
-    light = mi.load_dict({"type": "phong_directional", "direction": list(direction), "intensity": [1.0, 2.0, 3.0],
+    light = mi.load_dict({"type": "directional_light", "direction": list(direction), "intensity": [1.0, 2.0, 3.0],
                           "scene_center": list(center), "scene_radius": radius})
     points = reference_points(500, seed=2) * 4  # some outside the sphere
     record = sample_direction(light, points)
@@ -189,18 +189,18 @@ def test_light_tracing_rays_start_at_the_light_with_their_weights(jit_variant):
     count = 10000
     rng = mi.PCG32(size=count)
     sample = mi.Point2f(rng.next_float32(), rng.next_float32())
-    point = mi.load_dict({"type": "phong_point", "position": [1.0, 2.0, 3.0], "intensity": 2.0})
+    point = mi.load_dict({"type": "point_light", "position": [1.0, 2.0, 3.0], "intensity": 2.0})
     ray, weight = point.sample_ray(0.0, 0.5, sample, sample)
     np.testing.assert_allclose(rows(ray.o, count), np.broadcast_to([1.0, 2.0, 3.0], (count, 3)))
     np.testing.assert_allclose(np.linalg.norm(rows(ray.d, count), axis=-1), 1.0, rtol=1e-6)
     np.testing.assert_allclose(rows(weight, count), 8 * np.pi, rtol=1e-6)  # 4 pi * intensity
-    spot = mi.load_dict({"type": "phong_spot", "direction": [0, 0, 1], "cutoff": 30.0, "exponent": 2.0})
+    spot = mi.load_dict({"type": "spot_light", "direction": [0, 0, 1], "cutoff": 30.0, "exponent": 2.0})
     ray, weight = spot.sample_ray(0.0, 0.5, sample, sample)
     cos_psi = rows(ray.d, count)[:, 2]
     assert (cos_psi >= np.cos(np.radians(30.0)) - 1e-6).all()
     cone_solid_angle = 2 * np.pi * (1 - np.cos(np.radians(30.0)))
     np.testing.assert_allclose(rows(weight, count)[:, 0], cos_psi**2 * cone_solid_angle, rtol=RTOL)
-    sun = mi.load_dict({"type": "phong_directional", "direction": [0, 0, -1], "scene_radius": 2.0})
+    sun = mi.load_dict({"type": "directional_light", "direction": [0, 0, -1], "scene_radius": 2.0})
     ray, weight = sun.sample_ray(0.0, 0.5, sample, sample)
     np.testing.assert_allclose(rows(ray.d, count), np.broadcast_to([0, 0, -1.0], (count, 3)), atol=1e-7)
     np.testing.assert_allclose(rows(ray.o, count)[:, 2], 2.0, rtol=1e-6)
@@ -208,7 +208,7 @@ def test_light_tracing_rays_start_at_the_light_with_their_weights(jit_variant):
 
 
 def test_traverse_exposes_light_parameters_and_applies_updates(variant):
-    spot = mi.load_dict({"type": "phong_spot", "direction": [0, 0, -1], "cutoff": 30.0})
+    spot = mi.load_dict({"type": "spot_light", "direction": [0, 0, -1], "cutoff": 30.0})
     params = mi.traverse(spot)
     assert set(params.keys()) == {"position", "intensity", "attenuation", "shadows", "direction", "cutoff",
                                   "exponent"}
@@ -221,7 +221,7 @@ def test_traverse_exposes_light_parameters_and_applies_updates(variant):
     with pytest.raises(ValueError, match="direction"):
         params["direction"] = mi.Vector3f(0.0, 0.0, 0.0)
         params.update()
-    sun = mi.load_dict({"type": "phong_directional"})
+    sun = mi.load_dict({"type": "directional_light"})
     params = mi.traverse(sun)
     assert set(params.keys()) == {"direction", "intensity", "shadows", "scene_center", "scene_radius"}
     params["direction"] = mi.Vector3f(0.0, 3.0, 0.0)
@@ -240,10 +240,10 @@ def floor_scene(camera, light: dict) -> dict:
 
 
 BUILTIN_EQUIVALENTS = {
-    "point": ({"type": "phong_point", "position": [1.0, -1.0, 2.0], "intensity": [5.0, 4.0, 3.0],
+    "point": ({"type": "point_light", "position": [1.0, -1.0, 2.0], "intensity": [5.0, 4.0, 3.0],
                "attenuation": [0, 0, 1]},
               {"type": "point", "position": [1.0, -1.0, 2.0], "intensity": {"type": "rgb", "value": [5.0, 4.0, 3.0]}}),
-    "directional": ({"type": "phong_directional", "direction": [-1.0, 1.0, -2.0], "intensity": [2.0, 1.5, 1.0]},
+    "directional": ({"type": "directional_light", "direction": [-1.0, 1.0, -2.0], "intensity": [2.0, 1.5, 1.0]},
                     {"type": "directional", "direction": [-1.0, 1.0, -2.0],
                      "irradiance": {"type": "rgb", "value": [2.0, 1.5, 1.0]}}),
 }
@@ -264,7 +264,7 @@ def test_hard_spot_renders_like_builtin_spot_with_beam_width_equal_to_cutoff(var
     """
     position, target, cutoff = np.array([0.5, -0.5, 2.0]), np.array([-0.2, 0.3, 0.0]), 25.0
     camera.origin, camera.target, camera.up = np.array([0.0, 0.0, 6.0]), np.zeros(3), np.array([0.0, 1.0, 0.0])
-    ours = {"type": "phong_spot", "position": list(position), "direction": list(target - position),
+    ours = {"type": "spot_light", "position": list(position), "direction": list(target - position),
             "cutoff": cutoff, "exponent": 0.0, "intensity": 5.0, "attenuation": [0, 0, 1]}
     theirs = {"type": "spot", "to_world": mi.ScalarTransform4f().look_at(position, target, [0, 0, 1]),
               "cutoff_angle": cutoff, "beam_width": cutoff, "intensity": 5.0}

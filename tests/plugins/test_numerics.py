@@ -6,7 +6,7 @@ import mitsuba as mi
 import numpy as np
 
 from harness.shading import error_model as E
-from plugins.common import cos_power, expm1, log1p
+from plugins.numerics import cos_power, expm1, log1p
 
 U32 = E.UNIT_ROUNDOFF["float32"]
 

@@ -124,7 +124,7 @@ def point_light(position, intensity, attenuation, points):
 
 def test_directional_light_on_sphere_matches_phong_closed_form(variant, camera, render_phong):
     direction, intensity = (-1.0, 2.0, -1.5), (1.5, 1.2, 0.9)
-    lights = {"sun": {"type": "phong_directional", "direction": list(direction), "intensity": list(intensity)}}
+    lights = {"sun": {"type": "directional_light", "direction": list(direction), "intensity": list(intensity)}}
     channels = render_phong(sphere_scene(camera, lights), ambient=list(AMBIENT))
     covered, position, normal, view = hit_geometry(channels, camera)
     expected = phong_oracle(normal, view, [directional_light(direction, intensity, position)])
@@ -137,7 +137,7 @@ def test_directional_light_on_sphere_matches_phong_closed_form(variant, camera, 
 
 def test_point_light_attenuation_matches_closed_form(variant, camera, render_phong):
     position, intensity, attenuation = (1.5, -2.0, 2.0), (4.0, 3.0, 2.0), (0.5, 0.3, 0.1)
-    lights = {"lamp": {"type": "phong_point", "position": list(position), "intensity": list(intensity),
+    lights = {"lamp": {"type": "point_light", "position": list(position), "intensity": list(intensity),
                        "attenuation": list(attenuation)}}
     channels = render_phong(sphere_scene(camera, lights), ambient=list(AMBIENT))
     covered, points, normal, view = hit_geometry(channels, camera)
@@ -149,7 +149,7 @@ def test_point_light_attenuation_matches_closed_form(variant, camera, render_pho
 def test_spot_light_is_zero_outside_cutoff_and_falls_off_inside(variant, camera, render_phong):
     position, target, cutoff, exponent = np.array([0.0, -3.0, 2.0]), np.array([0.3, 0.0, 0.3]), 12.0, 5.0
     intensity, attenuation = (6.0, 5.0, 4.0), (0.0, 0.0, 1.0)
-    lights = {"spot": {"type": "phong_spot", "position": list(position), "direction": list(target - position),
+    lights = {"spot": {"type": "spot_light", "position": list(position), "direction": list(target - position),
                        "cutoff": cutoff, "exponent": exponent, "intensity": list(intensity),
                        "attenuation": list(attenuation)}}
     channels = render_phong(sphere_scene(camera, lights))
@@ -183,14 +183,14 @@ def test_ambient_only_image_is_ka_times_ia_on_covered_pixels(variant, camera, re
 
 
 SHADOW_LIGHTS = {
-    "directional": {"type": "phong_directional", "direction": [0.3, 0.2, -1.0], "intensity": 1.0},
-    "point": {"type": "phong_point", "position": [0.4, -0.3, 2.5], "intensity": 6.0, "attenuation": [0, 0, 1]},
+    "directional": {"type": "directional_light", "direction": [0.3, 0.2, -1.0], "intensity": 1.0},
+    "point": {"type": "point_light", "position": [0.4, -0.3, 2.5], "intensity": 6.0, "attenuation": [0, 0, 1]},
 }
 
 
 def model_light(light: dict, shadows: bool) -> m.Light:
     """A light of SHADOW_LIGHTS in the harness's model."""
-    if light["type"] == "phong_directional":
+    if light["type"] == "directional_light":
         return m.DirectionalLight(intensity=_rgb(light["intensity"]), shadows=shadows, direction=light["direction"])
     return m.PointLight(intensity=_rgb(light["intensity"]), shadows=shadows, position=light["position"],
                         attenuation=light["attenuation"])
@@ -246,8 +246,8 @@ def test_camera_rays_pass_through_pixel_centres(variant, camera, render_phong):
 
 
 def test_image_is_the_sum_of_ambient_diffuse_and_specular_aovs(variant, camera, render_phong):
-    lights = {"sun": {"type": "phong_directional", "direction": [-1.0, 2.0, -1.5], "intensity": 1.5},
-              "lamp": {"type": "phong_point", "position": [1.5, -2.0, 2.0], "intensity": 3.0}}
+    lights = {"sun": {"type": "directional_light", "direction": [-1.0, 2.0, -1.5], "intensity": 1.5},
+              "lamp": {"type": "point_light", "position": [1.5, -2.0, 2.0], "intensity": 3.0}}
     channels = render_phong(sphere_scene(camera, lights), ambient=list(AMBIENT))
     covered, points, normal, view = hit_geometry(channels, camera)
     terms = [stack(channels, term) for term in ("ambient", "diffuse", "specular")]
@@ -287,7 +287,7 @@ def test_geometry_aovs_give_depth_normal_position_and_object_id(variant, camera,
 
 def test_misses_are_zero_in_every_channel(variant, camera, render_phong):
     camera.target = np.array([0.0, -4.0, 10.0])  # looking straight up, away from the sphere
-    channels = render_phong(sphere_scene(camera, {"sun": {"type": "phong_directional"}}), ambient=1.0)
+    channels = render_phong(sphere_scene(camera, {"sun": {"type": "directional_light"}}), ambient=1.0)
     for name, values in channels.items():
         np.testing.assert_array_equal(values, 0.0, err_msg=name)
 
@@ -308,7 +308,7 @@ def test_channel_layout_matches_the_film_and_aov_names(variant, camera):
 
 
 def test_aovs_false_returns_only_the_film_channels(variant, camera, render_phong):
-    lights = {"sun": {"type": "phong_directional", "direction": [-1.0, 2.0, -1.5]}}
+    lights = {"sun": {"type": "directional_light", "direction": [-1.0, 2.0, -1.5]}}
     with_aovs = render_phong(sphere_scene(camera, lights), ambient=list(AMBIENT))
     without = render_phong(sphere_scene(camera, lights), ambient=list(AMBIENT), aovs=False)
     assert list(without) == ["R", "G", "B"]
@@ -321,11 +321,11 @@ def direct_comparison_scene(camera, emitter: dict, bsdf: dict) -> dict:
 
 
 LIGHTS_WITH_SHADOWS = {
-    "point": {"type": "phong_point", "position": [1.0, -1.0, 2.0], "intensity": 5.0, "attenuation": [0, 0, 1],
+    "point": {"type": "point_light", "position": [1.0, -1.0, 2.0], "intensity": 5.0, "attenuation": [0, 0, 1],
               "shadows": True},
-    "spot": {"type": "phong_spot", "position": [1.0, -1.0, 2.0], "direction": [-1.0, 1.0, -2.0], "cutoff": 30.0,
+    "spot": {"type": "spot_light", "position": [1.0, -1.0, 2.0], "direction": [-1.0, 1.0, -2.0], "cutoff": 30.0,
              "exponent": 3.0, "intensity": 5.0, "attenuation": [0, 0, 1], "shadows": True},
-    "directional": {"type": "phong_directional", "direction": [-1.0, 1.0, -2.0], "intensity": 2.0,
+    "directional": {"type": "directional_light", "direction": [-1.0, 1.0, -2.0], "intensity": 2.0,
                     "shadows": True},
 }
 
@@ -380,7 +380,7 @@ def test_path_mode_converges_to_builtin_path_tracer(jit_variant, camera, render_
 
 def test_mono_variant_renders_a_grey_scene_by_the_closed_form(mono_variant, camera, render_phong):
     grey = phong_bsdf(ka=0.2, kd=0.5, ks=0.3)
-    lights = {"lamp": {"type": "phong_point", "position": [1.5, -2.0, 2.0], "intensity": 3.0,
+    lights = {"lamp": {"type": "point_light", "position": [1.5, -2.0, 2.0], "intensity": 3.0,
                        "attenuation": [0.5, 0.3, 0.1]}}
     mono = render_phong(sphere_scene(camera, lights, bsdf=grey), ambient=0.5)
     assert list(mono)[:4] == ["Y", "ambient.Y", "diffuse.Y", "specular.Y"]

@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import mitsuba as mi
 import pytest
 
 import plugins
-from plugins import phong, phong_directional, phong_integrator, phong_point, phong_spot
+from plugins import directional_light, phong, phong_integrator, point_light, spot_light
 
-MODULES = (phong, phong_point, phong_spot, phong_directional, phong_integrator)
+MODULES = (phong, point_light, spot_light, directional_light, phong_integrator)
 
 
 def test_each_module_registers_the_plugin_named_after_it(variant):
@@ -16,6 +18,17 @@ def test_each_module_registers_the_plugin_named_after_it(variant):
         assert module.NAME == module.__name__.rsplit(".", 1)[1]
         obj = mi.load_dict({"type": module.NAME})
         assert isinstance(obj, module.plugin_class())
+
+
+def test_names_lists_every_plugin_module():
+    assert plugins.NAMES == tuple(module.NAME for module in MODULES)
+
+
+def test_no_name_of_ours_is_one_of_mitsubas_plugins():
+    """Mitsuba's own plugins (its lights ``point``, ``spot``, ``directional`` among them) are its shared libraries."""
+    builtin = {library.name.partition(".")[0] for library in (Path(mi.__file__).parent / "plugins").iterdir()}
+    assert {"point", "spot", "directional"} <= builtin
+    assert builtin.isdisjoint(plugins.NAMES)
 
 
 def test_register_twice_is_harmless_and_keeps_the_classes(variant):

@@ -8,7 +8,7 @@ import mitsuba as mi
 import pytest
 
 import plugins
-import plugins.common
+import plugins.loading
 
 INVALID = [
     ({"type": "phong", "roughness": 0.1}, r"phong: unknown parameter 'roughness'; valid parameters are ka, kd"),
@@ -21,20 +21,20 @@ INVALID = [
     ({"type": "phong", "mode": "normalized", "kd": 0.7, "ks": 0.5}, r"phong: mode 'normalized' needs kd \+ ks <= 1"),
     ({"type": "phong", "object_id": -1}, r"phong: parameter 'object_id' must be an integer >= 0"),
     ({"type": "phong", "object_id": 1.5}, r"phong: parameter 'object_id' must be an integer"),
-    ({"type": "phong_point", "intensity": math.nan}, r"phong_point: parameter 'intensity' must have finite"),
-    ({"type": "phong_point", "attenuation": [0, 0, 0]}, r"phong_point: parameter 'attenuation' .* at least one"),
-    ({"type": "phong_point", "attenuation": [1, -1, 0]}, r"phong_point: parameter 'attenuation' must be a finite"),
-    ({"type": "phong_point", "position": [0, math.inf, 0]}, r"phong_point: parameter 'position' must be 3 finite"),
-    ({"type": "phong_point", "radius": 0.1}, r"phong_point: unknown parameter 'radius'"),
-    ({"type": "phong_point", "shadows": 1}, r"phong_point: parameter 'shadows' must be a boolean"),
-    ({"type": "phong_spot", "direction": [0, 0, 0]}, r"phong_spot: parameter 'direction' must be a non-zero"),
-    ({"type": "phong_spot", "cutoff": 181.0}, r"phong_spot: parameter 'cutoff' must be .* >= 0 and <= 180, got 181"),
-    ({"type": "phong_spot", "exponent": -2.0}, r"phong_spot: parameter 'exponent' must be a finite number >= 0"),
-    ({"type": "phong_spot", "beam_width": 10.0}, r"phong_spot: unknown parameter 'beam_width'"),
-    ({"type": "phong_directional", "direction": [0, 0, 0]}, r"phong_directional: parameter 'direction' must be a non"),
-    ({"type": "phong_directional", "intensity": [1, math.inf, 1]}, r"phong_directional: parameter 'intensity'"),
-    ({"type": "phong_directional", "scene_radius": 0.0}, r"phong_directional: parameter 'scene_radius' .* > 0"),
-    ({"type": "phong_directional", "irradiance": 1.0}, r"phong_directional: unknown parameter 'irradiance'"),
+    ({"type": "point_light", "intensity": math.nan}, r"point_light: parameter 'intensity' must have finite"),
+    ({"type": "point_light", "attenuation": [0, 0, 0]}, r"point_light: parameter 'attenuation' .* at least one"),
+    ({"type": "point_light", "attenuation": [1, -1, 0]}, r"point_light: parameter 'attenuation' must be a finite"),
+    ({"type": "point_light", "position": [0, math.inf, 0]}, r"point_light: parameter 'position' must be 3 finite"),
+    ({"type": "point_light", "radius": 0.1}, r"point_light: unknown parameter 'radius'"),
+    ({"type": "point_light", "shadows": 1}, r"point_light: parameter 'shadows' must be a boolean"),
+    ({"type": "spot_light", "direction": [0, 0, 0]}, r"spot_light: parameter 'direction' must be a non-zero"),
+    ({"type": "spot_light", "cutoff": 181.0}, r"spot_light: parameter 'cutoff' must be .* >= 0 and <= 180, got 181"),
+    ({"type": "spot_light", "exponent": -2.0}, r"spot_light: parameter 'exponent' must be a finite number >= 0"),
+    ({"type": "spot_light", "beam_width": 10.0}, r"spot_light: unknown parameter 'beam_width'"),
+    ({"type": "directional_light", "direction": [0, 0, 0]}, r"directional_light: parameter 'direction' must be a non"),
+    ({"type": "directional_light", "intensity": [1, math.inf, 1]}, r"directional_light: parameter 'intensity'"),
+    ({"type": "directional_light", "scene_radius": 0.0}, r"directional_light: parameter 'scene_radius' .* > 0"),
+    ({"type": "directional_light", "irradiance": 1.0}, r"directional_light: unknown parameter 'irradiance'"),
     ({"type": "phong_integrator", "hide_emitters": True}, r"phong_integrator: unknown parameter 'hide_emitters'"),
     ({"type": "phong_integrator", "mode": "whitted"}, r"phong_integrator: parameter 'mode' must be one of"),
     ({"type": "phong_integrator", "max_depth": 0}, r"phong_integrator: parameter 'max_depth' must be an integer >= 1"),
@@ -46,25 +46,34 @@ INVALID = [
 @pytest.mark.parametrize(("spec", "message"), INVALID, ids=lambda x: x["type"] if isinstance(x, dict) else "")
 def test_invalid_parameters_raise_value_error_naming_plugin_and_parameter(variant, spec, message):
     with pytest.raises(ValueError, match=message):
-        plugins.common.load_dict(spec)
+        plugins.loading.load_dict(spec)
+
+
+@pytest.mark.parametrize("name", plugins.NAMES)
+def test_every_plugin_of_ours_reports_its_errors_as_value_error(variant, name):
+    """load_dict finds a message by its plugin's name (:data:`plugins.NAMES`), in a scene too."""
+    with pytest.raises(ValueError, match=rf"^{name}: unknown parameter 'no_such_key'"):
+        plugins.loading.load_dict({"type": name, "no_such_key": 1.0})
+    with pytest.raises(ValueError, match=rf"^{name}: unknown parameter .* \(scene node 'child'\)"):
+        plugins.loading.load_dict({"type": "scene", "child": {"type": name, "no_such_key": 1.0}})
 
 
 def test_errors_inside_a_scene_name_the_scene_node(variant):
     scene = {"type": "scene", "ball": {"type": "sphere", "bsdf": {"type": "phong", "n": -3.0}}}
     with pytest.raises(ValueError, match=r"phong: parameter 'n' .* \(scene node 'ball.bsdf'\)"):
-        plugins.common.load_dict(scene)
-    # what plugins.load_dict exists for: Mitsuba reports the plugin's ValueError as a RuntimeError
+        plugins.loading.load_dict(scene)
+    # what plugins.loading.load_dict exists for: Mitsuba reports the plugin's ValueError as a RuntimeError
     with pytest.raises(RuntimeError, match=r"ValueError: phong: parameter 'n'"):
         mi.load_dict(scene)
 
 
 def test_other_loading_errors_pass_through_unchanged(variant):
     with pytest.raises(RuntimeError, match="no_such_plugin"):
-        plugins.common.load_dict({"type": "no_such_plugin"})
+        plugins.loading.load_dict({"type": "no_such_plugin"})
 
 
 def test_valid_edge_values_are_accepted(variant):
     for spec in ({"type": "phong", "n": 0.0, "kd": 0.0}, {"type": "phong", "mode": "normalized", "kd": 0.4, "ks": 0.6},
-                 {"type": "phong_spot", "cutoff": 0.0}, {"type": "phong_spot", "cutoff": 180.0},
-                 {"type": "phong_point", "attenuation": [0, 0, 1e-9]}, {"type": "phong_integrator", "max_depth": 1}):
-        assert plugins.common.load_dict(spec) is not None
+                 {"type": "spot_light", "cutoff": 0.0}, {"type": "spot_light", "cutoff": 180.0},
+                 {"type": "point_light", "attenuation": [0, 0, 1e-9]}, {"type": "phong_integrator", "max_depth": 1}):
+        assert plugins.loading.load_dict(spec) is not None

@@ -1,4 +1,4 @@
-r"""Directional (parallel) light (``phong_directional``).
+r"""Directional (parallel) light (``directional_light``).
 
 Light arriving from infinitely far away along one direction (a delta light:
 ``EmitterFlags.Infinite | DeltaDirection``). Every surface point receives ``intensity``, with no
@@ -43,32 +43,22 @@ import math
 import drjit as dr
 import mitsuba as mi
 
-from .common import (
-    PropertyReader,
-    check_color,
-    check_direction,
-    check_range,
-    emitter_pointer,
-    float_parameter,
-    float_value,
-    make_opaque,
-    per_variant,
-    scalars,
-    spectrum,
-)
+from .loading import per_variant
+from .parameters import emitter_pointer, float_parameter, float_value, make_opaque, scalars, spectrum
+from .properties import PropertyReader, check_color, check_direction, check_range
 
-NAME = "phong_directional"
+NAME = "directional_light"
 PARAMETERS = ("direction", "intensity", "shadows", "scene_center", "scene_radius")
 DEFAULT_SCENE_RADIUS = 1e4
 
 def register() -> None:
-    """Register ``phong_directional`` with Mitsuba for the active variant."""
+    """Register ``directional_light`` with Mitsuba for the active variant."""
     mi.register_emitter(NAME, plugin_class())
 
 
 def _define_class() -> type:
-    class PhongDirectionalLight(mi.Emitter):
-        """The ``phong_directional`` emitter; see :mod:`plugins.phong_directional`."""
+    class DirectionalLight(mi.Emitter):
+        """The ``directional_light`` emitter; see :mod:`plugins.directional_light`."""
 
         def __init__(self, props):
             mi.Emitter.__init__(self, props)
@@ -142,12 +132,12 @@ def _define_class() -> type:
             self._update()
 
         def to_string(self):
-            return (f"PhongDirectionalLight[direction={scalars(self._travel)}, "
+            return (f"{type(self).__name__}[direction={scalars(self._travel)}, "
                     f"intensity={scalars(self.intensity)}, shadows={self.shadows}, "
                     f"scene_center={scalars(self.scene_center)}, radius={scalars(self.scene_radius)[0]:g}]")
 
-    return PhongDirectionalLight
+    return DirectionalLight
 
 
-#: The ``phong_directional`` class for the active variant (built on first use).
+#: The ``directional_light`` class for the active variant (built on first use).
 plugin_class = per_variant(_define_class)

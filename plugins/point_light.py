@@ -1,4 +1,4 @@
-r"""Point light with Phong-model attenuation (``phong_point``).
+r"""Point light with the scene format's attenuation (``point_light``).
 
 An isotropic point light (a delta light: ``EmitterFlags.DeltaPosition``). A surface point at distance
 ``d`` receives ``intensity * att(d)`` with ``att(d) = 1 / (c0 + c1 d + c2 d^2)``.
@@ -38,23 +38,16 @@ import math
 import drjit as dr
 import mitsuba as mi
 
-from .common import (
-    PropertyReader,
-    check_color,
-    check_range,
-    emitter_pointer,
-    make_opaque,
-    norm,
-    per_variant,
-    scalars,
-    spectrum,
-)
+from .loading import per_variant
+from .numerics import norm
+from .parameters import emitter_pointer, make_opaque, scalars, spectrum
+from .properties import PropertyReader, check_color, check_range
 
-NAME = "phong_point"
+NAME = "point_light"
 PARAMETERS = ("position", "intensity", "attenuation", "shadows")
 
 def register() -> None:
-    """Register ``phong_point`` with Mitsuba for the active variant."""
+    """Register ``point_light`` with Mitsuba for the active variant."""
     mi.register_emitter(NAME, plugin_class())
 
 
@@ -68,8 +61,8 @@ def check_attenuation(plugin: str, coefficients) -> tuple[float, float, float]:
 
 
 def _define_class() -> type:
-    class PhongPointLight(mi.Emitter):
-        """The ``phong_point`` emitter; see :mod:`plugins.phong_point`. ``phong_spot`` derives from it."""
+    class PointLight(mi.Emitter):
+        """The ``point_light`` emitter; see :mod:`plugins.point_light`. ``spot_light`` derives from it."""
 
         plugin_name = NAME
         parameter_names = PARAMETERS
@@ -178,8 +171,8 @@ def _define_class() -> type:
                     f"intensity={scalars(self.intensity)}, attenuation={scalars(self.attenuation)}, "
                     f"shadows={self.shadows}]")
 
-    return PhongPointLight
+    return PointLight
 
 
-#: The ``phong_point`` class for the active variant (built on first use).
+#: The ``point_light`` class for the active variant (built on first use).
 plugin_class = per_variant(_define_class)

@@ -1,6 +1,6 @@
-r"""Spot light (``phong_spot``).
+r"""Spot light (``spot_light``).
 
-A ``phong_point`` light whose emission is restricted to a cone (the seed's Figure 9-7). With ``psi``
+A ``point_light`` whose emission is restricted to a cone (the seed's Figure 9-7). With ``psi``
 the angle between the spot's axis and the ray from the light to the surface point, the intensity is
 multiplied by
 
@@ -10,9 +10,9 @@ multiplied by
 - 0 outside the cone (``psi > cutoff``).
 
 ``cos^e`` is evaluated as ``exp(e log1p(-h))`` with ``h = 1 - cos(psi) = |axis + to_light|^2 / 2``, and
-the cone test is ``h <= 1 - cos(cutoff)`` with ``1 - cos(cutoff)`` from :func:`plugins.cone_edge` (float64,
-without cancellation; exact at 90 and 180 degrees), so narrow cones stay accurate in float32, ``psi = cutoff``
-is inside in every variant, and nothing produces NaN.
+the cone test is ``h <= 1 - cos(cutoff)`` with ``1 - cos(cutoff)`` from :func:`harness.registry.cone_edge`
+(float64, without cancellation; exact at 90 and 180 degrees), so narrow cones stay accurate in float32,
+``psi = cutoff`` is inside in every variant, and nothing produces NaN.
 
 Parameters
 ----------
@@ -26,12 +26,12 @@ cutoff        float         20           Cone half-angle ``psi_max`` in degrees,
                                          0 lights only the axis itself (a set of measure zero,
                                          i.e. nothing); 180 lights every direction.
 exponent      float         0            Falloff exponent ``e`` >= 0 (0: hard-edged spot).
-intensity     RGB | float   1            ``Ip`` on the axis, >= 0 (see ``phong_point``).
-attenuation   [c0, c1, c2]  [1, 0, 0]    As for ``phong_point``.
+intensity     RGB | float   1            ``Ip`` on the axis, >= 0 (see ``point_light``).
+attenuation   [c0, c1, c2]  [1, 0, 0]    As for ``point_light``.
 shadows       boolean       false        Whether ``phong_integrator`` traces shadow rays to this light.
 ============  ============  ===========  ==========================================================
 
-Exposed parameters (``mi.traverse``): those of ``phong_point`` plus ``direction`` (re-normalized on
+Exposed parameters (``mi.traverse``): those of ``point_light`` plus ``direction`` (re-normalized on
 update), ``cutoff`` and ``exponent``.
 
 Relation to Mitsuba's ``spot``: with ``exponent = 0``, ``attenuation = [0, 0, 1]`` and
@@ -42,7 +42,7 @@ rounding of the cutoff (Mitsuba tests ``cos(psi) > cos(cutoff)`` after its own t
 ``beam_width`` and ``cutoff_angle``.
 
 ``sample_ray`` samples the cone uniformly and weights by ``falloff / pdf`` (no ``attenuation``, as for
-``phong_point``).
+``point_light``).
 """
 
 from __future__ import annotations
@@ -50,30 +50,25 @@ from __future__ import annotations
 import drjit as dr
 import mitsuba as mi
 
-from . import phong_point
-from .common import (
-    check_direction,
-    check_range,
-    cone_edge,
-    cos_power,
-    float_parameter,
-    float_value,
-    make_opaque,
-    per_variant,
-    scalars,
-)
+from harness.registry import cone_edge
 
-NAME = "phong_spot"
-PARAMETERS = phong_point.PARAMETERS + ("direction", "cutoff", "exponent")
+from . import point_light
+from .loading import per_variant
+from .numerics import cos_power
+from .parameters import float_parameter, float_value, make_opaque, scalars
+from .properties import check_direction, check_range
+
+NAME = "spot_light"
+PARAMETERS = point_light.PARAMETERS + ("direction", "cutoff", "exponent")
 
 def register() -> None:
-    """Register ``phong_spot`` with Mitsuba for the active variant."""
+    """Register ``spot_light`` with Mitsuba for the active variant."""
     mi.register_emitter(NAME, plugin_class())
 
 
 def _define_class() -> type:
-    class PhongSpotLight(phong_point.plugin_class()):
-        """The ``phong_spot`` emitter; see :mod:`plugins.phong_spot`."""
+    class SpotLight(point_light.plugin_class()):
+        """The ``spot_light`` emitter; see :mod:`plugins.spot_light`."""
 
         plugin_name = NAME
         parameter_names = PARAMETERS
@@ -117,8 +112,8 @@ def _define_class() -> type:
             return (super().to_string()[:-1] + f", direction={scalars(self._axis)}, "
                     f"cutoff={scalars(self.cutoff)[0]:g}, exponent={scalars(self.exponent)[0]:g}]")
 
-    return PhongSpotLight
+    return SpotLight
 
 
-#: The ``phong_spot`` class for the active variant (built on first use).
+#: The ``spot_light`` class for the active variant (built on first use).
 plugin_class = per_variant(_define_class)
