@@ -61,19 +61,11 @@ subnormals to zero). It is evaluated as ``exp(n log1p(-h))`` with ``h = 1 - cos(
 
   ``C(n) = (n + 2)(n + 4) / (8 pi (2^(-n/2) + n))``,
 
-  the exact normalization at normal incidence: for ``V = N``,
-  ``int C s cos(theta) dL = 8 pi C int_{1/sqrt 2}^1 x^(n+1) (2 x^2 - 1) dx = 1`` (``x = cos(beta)``, and
-  ``L`` is above the surface for ``beta < 45`` degrees). Float64 quadrature (in the ``H`` domain, where
-  ``dL = 4 (V.H) dH`` and the ``phi`` integral is closed form) finds this directional albedo largest at
-  normal incidence and decreasing towards grazing for every ``n`` tried (0, 0.5, 1, 2, 4, 10, 100, 1e4,
-  1e6; ``theta_i`` from 0 to 89.999 degrees in 0.5 degree steps; e.g. 0.805, 0.400, 0.135 at 30, 60,
-  85 degrees for ``n = 10``, tending to ``cos^2(theta_i)`` for large ``n``), and below 1 for views from
-  below the surface too, so with ``kd + ks <= 1`` the BSDF never reflects more than it receives, and
-  reflects exactly ``kd + ks`` at normal incidence: no maximum over incidence is needed. For ``n = 0``
-  ``C = 1/pi`` and the albedo is 1 at every incidence (``s = 1`` on the whole upper hemisphere). It is
-  computed as ``(n + 2)/(8 pi) * (n + 4)/(2^(-n/2) + n)``, which neither overflows for huge ``n``
-  (the second factor tends to 1) nor minds ``2^(-n/2)`` underflowing to 0. Unlike the Phong lobe,
-  ``C(n) ~ n / (8 pi)`` for large ``n``: a quarter of Phong's ``(n + 2)/(2 pi)``.
+  the exact normalization at normal incidence, where the directional albedo is largest (``docs/plugins.md``
+  has the derivation and the measurement): with ``kd + ks <= 1`` the BSDF never reflects more than it
+  receives, and reflects exactly ``kd + ks`` at normal incidence. ``C(0) = 1/pi``. It is computed as
+  ``(n + 2)/(8 pi) * (n + 4)/(2^(-n/2) + n)``, which neither overflows for huge ``n`` nor minds ``2^(-n/2)``
+  underflowing to 0. ``C(n) ~ n / (8 pi)`` for large ``n``: a quarter of Phong's ``(n + 2)/(2 pi)``.
 
 The Phong and Blinn-Phong specular lobes have different shapes: ``N.H`` with exponent ``n`` is roughly
 ``R.V`` with exponent ``n/4``.

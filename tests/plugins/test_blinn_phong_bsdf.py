@@ -264,6 +264,12 @@ def test_normalized_blinn_phong_albedo_never_exceeds_kd_plus_ks(jit_variant):
                 assert abs(albedo - (kd + ks)) < 5 * sigma + 1e-5
 
 
+def test_normalized_blinn_phong_albedo_for_n_10_is_what_docs_plugins_says():
+    """docs/plugins.md's example of the albedo falling towards grazing incidence."""
+    albedo = [albedo_quadrature(10.0, theta) for theta in np.radians([30.0, 60.0, 85.0])]
+    np.testing.assert_allclose(albedo, [0.805, 0.400, 0.135], atol=5e-4)
+
+
 def test_blinn_phong_specular_factor_is_bitwise_symmetric(variant):
     """wi + wo = wo + wi, so s(wi, wo) = s(wo, wi) exactly (the normalized BRDF's reciprocity is tested with
     Phong's in test_phong_bsdf.py)."""
