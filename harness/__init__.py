@@ -32,13 +32,14 @@ Core, in the order data flows through it:
 - :mod:`harness.metrics`      image comparison: metrics, masks, error maps, thresholds
 
 The model, at the bottom, importable by ``plugins/`` too: :mod:`harness.registry` (specular models, shading
-methods, terms, integrator modes, masks and metrics: one descriptor each).
+methods, terms, integrator modes, masks and metrics: one descriptor each; the spot cone's edge). Only the Mitsuba
+layer and the applications that load Mitsuba scenes import ``plugins/`` itself.
 
 Shared leaves, importable from anywhere: :mod:`harness.vocabulary` (the harness's words, defined once),
 :mod:`harness.errors` (errors and warnings a user can act on), :mod:`harness.jsonio` (the one JSON writer),
 :mod:`harness.figures` (the one way to draw a PNG plot), :mod:`harness.text` (numbers in tables),
 :mod:`harness.paths` (scene names as file names), :mod:`harness.environment` (versions and machine),
-:mod:`harness.interrupts` (Ctrl-C and SIGTERM).
+:mod:`harness.interrupts` (Ctrl-C and SIGTERM), :mod:`harness.atomic` (atomic file writes, for every writer).
 """
 
 __version__ = "0.1.0"

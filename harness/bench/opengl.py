@@ -10,7 +10,7 @@ and a reason (:func:`unavailable` says it once per process).
 
 The shading is the rasterizer's (:mod:`harness.raster.shaders`, :mod:`harness.shading.phong`), in float32 GLSL
 with the same careful forms (1 − cos α = |R − V|²/2, cosⁿ = exp(n·log1p(−(1 − cos))), the spot cone's
-1 − cos ψ = |axis + L|²/2 against :func:`plugins.common.cone_edge`); V from the camera origin, each object
+1 − cos ψ = |axis + L|²/2 against :func:`harness.registry.cone_edge`); V from the camera origin, each object
 with its material (ka, kd, ks, n, Phong or Blinn-Phong specular), ambient ka·Ia:
 
 - ``flat``: one colour per face, the model at the face's centroid with its oriented unit face normal (the
@@ -51,9 +51,8 @@ import numpy as np
 from harness.errors import ParameterError
 from harness.raster.camera import projection
 from harness.raster.render import SceneGeometry
-from harness.registry import INTERPOLATIONS, SHADINGS, kernel_for, specular_model
+from harness.registry import INTERPOLATIONS, SHADINGS, cone_edge, kernel_for, specular_model
 from harness.scene import model as m
-from plugins.common import cone_edge
 
 #: How to get the baseline where it is missing.
 INSTALL_HINT = "pip install moderngl; apt install libegl1 libgl1-mesa-dri"

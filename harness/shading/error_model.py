@@ -31,8 +31,8 @@ quantities, each widened by the rounding that the backend's arithmetic adds at t
    the model allows where it is not — n < 1 as cosα → 0 (the seed's 0⁰ = 1 makes n = 0 a step), and n so large
    that Δh spans the whole highlight (n ≳ 1e9 in float32).
 5. The spot cone: h_ψ = |axis + L|²/2 with error √(2h_ψ)·Δa + Δa²/2 + DOT_ULPS·u·h_ψ, Δa = ΔL + NORMALIZE_ULPS·u;
-   inside where h_ψ <= 1 − cos(cutoff) (:func:`plugins.common.cone_edge`, rounded: relative u). Where h_ψ ± Δ straddles
-   the edge the light may be in or out: the interval reaches down to 0. The falloff (1 − h_ψ)^e as cosⁿα.
+   inside where h_ψ <= 1 − cos(cutoff) (:func:`harness.registry.cone_edge`, rounded: relative u). Where h_ψ ± Δ
+   straddles the edge the light may be in or out: the interval reaches down to 0. The falloff (1 − h_ψ)^e as cosⁿα.
 6. Attenuation 1/(c0 + c1·d + c2·d²) is monotone in d: its value at d ± Δd, Δd = u·(|q| + |p| + d) + δp +
    NORMALIZE_ULPS·u·d, widened by ATTENUATION_ULPS·u. A point within Δd of a point light may be "at" it
    (no direction, no light): the interval reaches down to 0, and up to inf where c0 = 0.
@@ -67,10 +67,9 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from harness.registry import kernel_for
+from harness.registry import cone_edge, kernel_for
 from harness.scene import model as m
 from harness.shading.phong import ShadingTerms, light_at, shade
-from plugins.common import cone_edge
 
 #: Unit roundoff of each precision: half the spacing of the numbers just above 1.
 UNIT_ROUNDOFF = {"float32": 2.0**-24, "float64": 2.0**-53}

@@ -21,7 +21,7 @@ from test_phong_bsdf import (
     sample_weights,
 )
 
-import plugins.common
+import plugins.loading
 from harness.shading import error_model as E
 
 #: The BSDF's roundings after cos^n(beta) (the error model's power_interval): classic as for Phong (kd cos(theta),
@@ -264,6 +264,12 @@ def test_normalized_blinn_phong_albedo_never_exceeds_kd_plus_ks(jit_variant):
                 assert abs(albedo - (kd + ks)) < 5 * sigma + 1e-5
 
 
+def test_normalized_blinn_phong_albedo_for_n_10_is_what_docs_plugins_says():
+    """docs/plugins.md's example of the albedo falling towards grazing incidence."""
+    albedo = [albedo_quadrature(10.0, theta) for theta in np.radians([30.0, 60.0, 85.0])]
+    np.testing.assert_allclose(albedo, [0.805, 0.400, 0.135], atol=5e-4)
+
+
 def test_blinn_phong_specular_factor_is_bitwise_symmetric(variant):
     """wi + wo = wo + wi, so s(wi, wo) = s(wo, wi) exactly (the normalized BRDF's reciprocity is tested with
     Phong's in test_phong_bsdf.py)."""
@@ -293,4 +299,4 @@ def test_model_phong_is_the_default_and_unchanged(variant):
 @pytest.mark.parametrize("value", ["blinn", "Blinn-Phong", 1])
 def test_unknown_model_is_rejected(variant, value):
     with pytest.raises(ValueError, match=r"phong: parameter 'model' must be one of 'phong', 'blinn-phong', got"):
-        plugins.common.load_dict({"type": "phong", "model": value})
+        plugins.loading.load_dict({"type": "phong", "model": value})
