@@ -94,10 +94,12 @@ hemisphere and the sample weight is ``eval / pdf``.
 
 from __future__ import annotations
 
+from collections import namedtuple
+
 import drjit as dr
 import mitsuba as mi
 
-from harness.registry import BSDF_MODES, specular_models
+from harness.registry import BSDF_MODES, kernel_for, specular_models
 
 from .loading import per_variant
 from .numerics import cos_power, expm1
@@ -178,6 +180,39 @@ def sample_specular_lobe(axis, exponent, sample):
     return mi.Frame3f(axis).to_world(mi.Vector3f(sin_a * cos_phi, sin_a * sin_phi, cos_a))
 
 
+def _phong_lobe(wi, wo, exponent):
+    """Phong's cosⁿα; the lobe's density is its normalisation times it (no extra factor: None)."""
+    return specular_factor(wi, wo, exponent), None
+
+
+def _phong_sample(wi, exponent, sample):
+    """A direction from Phong's lobe about the mirror direction; every one is valid (None)."""
+    return sample_specular_lobe(mirror(wi), exponent, sample), None
+
+
+def _blinn_phong_lobe(wi, wo, exponent):
+    """Blinn-Phong's cosⁿβ, and the density's factor: H's density over 4 wi.H, wi.H = |wi + wo| / 2 (s = 0, and
+    inv_len finite, without H)."""
+    half, inv_len, defined = half_vector(wi, wo)
+    return blinn_specular_factor(half, defined, exponent), 0.5 * inv_len
+
+
+def _blinn_phong_sample(wi, exponent, sample):
+    """A direction reflected about a half vector from the lobe about N; wi.H <= 0 is invalid: wo's half vector
+    is then −H (or none), a direction the pdf does not count."""
+    half = sample_specular_lobe(mi.Vector3f(0, 0, 1), exponent, sample)
+    wi_dot_h = dr.dot(wi, half)
+    return 2 * wi_dot_h * half - wi, wi_dot_h > 0
+
+
+#: A specular model's kernel: its factor and density (``evaluate(wi, wo, n) -> (s, density factor or None)``),
+#: its importance sampling (``sample(wi, n, sample2) -> (wo, valid or None)``) and the normalisation of ks in
+#: the normalized mode.
+_Lobe = namedtuple("_Lobe", "evaluate sample normalization")
+_LOBES = {"phong": _Lobe(_phong_lobe, _phong_sample, lambda n: (n + 2) * dr.inv_two_pi),
+          "blinn-phong": _Lobe(_blinn_phong_lobe, _blinn_phong_sample, blinn_normalization)}
+
+
 def _define_class() -> type:
     diffuse_flags = mi.BSDFFlags.DiffuseReflection | mi.BSDFFlags.FrontSide
     specular_flags = mi.BSDFFlags.GlossyReflection | mi.BSDFFlags.FrontSide
@@ -190,6 +225,10 @@ def _define_class() -> type:
             reader = PropertyReader(NAME, props, PARAMETERS)
             self.mode = reader.choice("mode", "classic", MODES)
             self.model = reader.choice("model", "phong", specular_models())
+            try:
+                self._lobe = kernel_for("this BSDF", _LOBES, self.model)
+            except ValueError as error:  # a registered model this plugin has no kernel for
+                raise ValueError(f"{NAME}: parameter {error}") from None
             rgb = {"ka": reader.color("ka", (0, 0, 0)), "kd": reader.color("kd", (0.5,) * 3),
                    "ks": reader.color("ks", (0, 0, 0))}
             exponent = reader.number("n", 10.0, low=0.0)
@@ -216,12 +255,9 @@ def _define_class() -> type:
             n = float_value(self.n)
             if self.mode == "classic":
                 self._kd_eval, self._ks_eval = mi.UnpolarizedSpectrum(self.kd), mi.UnpolarizedSpectrum(self.ks)
-            elif self.model == "phong":
-                self._kd_eval = self.kd * dr.inv_pi
-                self._ks_eval = self.ks * ((n + 2) * dr.inv_two_pi)
             else:
                 self._kd_eval = self.kd * dr.inv_pi
-                self._ks_eval = self.ks * blinn_normalization(n)
+                self._ks_eval = self.ks * self._lobe.normalization(n)
             self._lobe_norm = (n + 1) * dr.inv_two_pi
             mean_kd, mean_ks = dr.mean(self.kd, axis=0), dr.mean(self.ks, axis=0)
             total = mean_kd + mean_ks
@@ -252,29 +288,18 @@ def _define_class() -> type:
                 value += self._kd_eval * cos_o
                 pdf += p_diffuse * cos_o * dr.inv_pi
             if ctx.is_enabled(mi.BSDFFlags.GlossyReflection, 1):
-                if self.model == "phong":
-                    s = specular_factor(si.wi, wo, self._n_eval)
-                    value += self._ks_eval * (s if self.mode == "classic" else s * cos_o)
-                    pdf += p_specular * self._lobe_norm * s
-                else:
-                    half, inv_len, defined = half_vector(si.wi, wo)
-                    s = blinn_specular_factor(half, defined, self._n_eval)
-                    value += self._ks_eval * (s if self.mode == "classic" else s * cos_o)
-                    # density of H over 4 wi.H, wi.H = |wi + wo| / 2; s = 0 (and inv_len finite) without H
-                    pdf += p_specular * self._lobe_norm * s * (0.5 * inv_len)
+                s, density = self._lobe.evaluate(si.wi, wo, self._n_eval)
+                value += self._ks_eval * (s if self.mode == "classic" else s * cos_o)
+                lobe_pdf = p_specular * self._lobe_norm * s
+                pdf += lobe_pdf if density is None else lobe_pdf * density
             return dr.select(lit, value, 0.0), dr.select(lit, pdf, 0.0)
 
         def sample(self, ctx, si, sample1, sample2, active=True):
             p_diffuse, _ = self._lobe_probabilities(ctx)
             choose_diffuse = sample1 < p_diffuse
-            if self.model == "phong":
-                specular_wo = sample_specular_lobe(mirror(si.wi), self._n_eval, sample2)
-            else:
-                half = sample_specular_lobe(mi.Vector3f(0, 0, 1), self._n_eval, sample2)
-                wi_dot_h = dr.dot(si.wi, half)
-                specular_wo = 2 * wi_dot_h * half - si.wi
-                # wi.H <= 0: wo's half vector is -H (or none), a direction the pdf does not count
-                active = active & (choose_diffuse | (wi_dot_h > 0))
+            specular_wo, valid = self._lobe.sample(si.wi, self._n_eval, sample2)
+            if valid is not None:
+                active = active & (choose_diffuse | valid)
             wo = dr.select(choose_diffuse, mi.warp.square_to_cosine_hemisphere(sample2), specular_wo)
             value, pdf = self.eval_pdf(ctx, si, wo, active)
             bs = mi.BSDFSample3f(wo)

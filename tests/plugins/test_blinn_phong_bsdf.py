@@ -300,3 +300,16 @@ def test_model_phong_is_the_default_and_unchanged(variant):
 def test_unknown_model_is_rejected(variant, value):
     with pytest.raises(ValueError, match=r"phong: parameter 'model' must be one of 'phong', 'blinn-phong', got"):
         plugins.loading.load_dict({"type": "phong", "model": value})
+
+
+def test_a_registered_model_without_a_kernel_is_refused_in_words(variant):
+    from harness import registry
+
+    toy = registry.SpecularModel("toy", "Toy", "the toy's", "spec = 1", code=len(registry.specular_models()))
+    registry.register_specular_model(toy)
+    try:
+        message = "phong: parameter model: this BSDF has no kernel for the specular model 'toy'"
+        with pytest.raises(ValueError, match=message):
+            plugins.loading.load_dict({"type": "phong", "model": "toy"})
+    finally:
+        registry.unregister_specular_model("toy")
