@@ -1,8 +1,8 @@
 """Thresholds on metrics: ``METRIC[@MASK]=VALUE`` parsed, validated and checked against a :func:`compare` report.
 
 A threshold ``(metric, mask, limit)`` fails when the metric on that mask is above ``limit`` (below it, for the
-metrics in :data:`HIGHER_IS_BETTER`). Errors are :class:`harness.errors.ParameterError` naming the parameter
-that held the bad value (``thresholds`` unless the caller says otherwise).
+metrics in :data:`~harness.registry.HIGHER_IS_BETTER`). Errors are :class:`harness.errors.ParameterError`
+naming the parameter that held the bad value (``thresholds`` unless the caller says otherwise).
 """
 
 from __future__ import annotations
@@ -13,9 +13,8 @@ from collections.abc import Iterable
 from harness.errors import ParameterError
 from harness.metrics.compare import DEFAULT_METRICS
 from harness.metrics.masks import MASK_NAMES, is_mask_name
+from harness.registry import HIGHER_IS_BETTER
 
-#: Metrics where larger is better: a threshold on them fails when the value is *below* it.
-HIGHER_IS_BETTER = frozenset({"psnr", "ssim"})
 #: The metrics computed from two images alone (``z_test`` needs per-pixel variances as well).
 IMAGE_METRICS = DEFAULT_METRICS
 
