@@ -87,14 +87,14 @@ def test_demo_report_loads_in_chromium_with_every_image_and_link(demo, tmp_path)
     assert len(np.unique(shot.reshape(-1, 3), axis=0)) > 64
 
 
-def test_the_report_names_each_materials_specular_model():
-    from harness.demo import SPECULAR_TERMS, _materials_line
-    from harness.registry import specular_models
-    from harness.scene.catalog import resolve_scene
+def test_the_summary_says_what_its_frame_time_is(demo):
+    from harness.demo.renders import FRAME_REPEATS
+    from harness.report.labels import FRAME_COLUMN
 
-    assert set(SPECULAR_TERMS) == set(specular_models())
-    assert _materials_line(resolve_scene("blinn_sphere")) == "Materials: plastic (Blinn-Phong (N·H)ⁿ, n = 240)."
-    assert _materials_line(resolve_scene("specular_sphere")) == "Materials: plastic (Phong (R·V)ⁿ, n = 60)."
+    out, summary, _ = demo
+    assert summary["columns"][-1] == FRAME_COLUMN
+    assert summary["frame_time"].startswith(f"median of {FRAME_REPEATS} colour-only frames")
+    assert summary["frame_time"] in (out / "index.html").read_text()
 
 
 # -- --size and --scale ----------------------------------------------------------------------------------------
@@ -112,8 +112,8 @@ def resized_demos(tmp_path_factory):
     analyses need), a trimmed highlight sweep without the scene-independent flat study, and the stages that
     measure at their own resolutions (sweep, render plans, stability, inverse study) stubbed.
     """
-    from harness import demo
     from harness.analysis import run as analysis_run
+    from harness.demo import artefacts, inverse, plans, stability, sweep
     from harness.refs import ITEMS_DIR
     from harness.scene import catalog
 
@@ -121,14 +121,16 @@ def resized_demos(tmp_path_factory):
     with pytest.MonkeyPatch.context() as patch:
         patch.setattr(catalog, "canonical_scene_paths", lambda: [catalog.SCENES_DIR / f"{name}.toml"
                                                                  for name in RESIZED_SCENES])
-        for name in ("run_short_sweep", "run_plans"):
-            patch.setattr(demo, name, lambda *args: None)
-        for name, anchor in (("_sweep_section", "speed-accuracy"), ("_plans_section", "render-plans"),
-                             ("run_stability_section", "stability"), ("run_inverse_section", "inverse")):
-            patch.setattr(demo, name, lambda *args, anchor=anchor: {"id": anchor, "title": anchor, "text": "stub"})
-        patch.setattr(demo, "DEMO_TESSELLATIONS", (8,))
-        patch.setattr(demo, "DEMO_EXPONENTS", (30.0,))
-        patch.setattr(demo, "DEMO_ORIENTATIONS", 1)
+        for module, name in ((sweep, "run_short_sweep"), (plans, "run_plans")):
+            patch.setattr(module, name, lambda *args: None)
+        for module, name, anchor in ((sweep, "sweep_section", "speed-accuracy"),
+                                     (plans, "plans_section", "render-plans"),
+                                     (stability, "run_stability_section", "stability"),
+                                     (inverse, "run_inverse_section", "inverse")):
+            patch.setattr(module, name, lambda *args, anchor=anchor: {"id": anchor, "title": anchor, "text": "stub"})
+        patch.setattr(artefacts, "DEMO_TESSELLATIONS", (8,))
+        patch.setattr(artefacts, "DEMO_EXPONENTS", (30.0,))
+        patch.setattr(artefacts, "DEMO_ORIENTATIONS", 1)
         real = analysis_run.run_artefacts
         patch.setattr(analysis_run, "run_artefacts", lambda *args, **kwargs: real(*args, **{**kwargs, "study": False}))
         runs = []
