@@ -42,8 +42,7 @@ def cmd_demo(args) -> int:
         print_json(summary)
         return EXIT_OK
     rows = [[r[0], r[1], *(fmt(v) for v in r[2:])] for r in summary["rows"]]
-    table("raster against the analytic Mitsuba reference", ["scene", "shading", "RMSE all", "RMSE interior",
-                                                             "FLIP all", "max |Δ| highlight", "raster ms"], rows)
+    table("raster against the analytic Mitsuba reference", summary["columns"], rows)
     print(f"report: {summary['report']}")
     return EXIT_OK
 
