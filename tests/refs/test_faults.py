@@ -2,7 +2,7 @@
 kills its worker is given up, named, after every other item is finished.
 
 The kills are real (SIGKILL of a real worker process, local pool or dask ``LocalCluster``), made by the
-fault-injection hook of :mod:`harness.refs` or by :func:`_die_on` below.
+fault-injection hook of :mod:`harness.refs.worker` or by :func:`_die_on` below.
 """
 
 from __future__ import annotations

@@ -7,6 +7,7 @@ import pytest
 
 from harness import refs
 from harness.errors import UserError
+from harness.refs.lock import build_lock
 
 
 def _plant_strays(out) -> list[str]:
@@ -40,7 +41,7 @@ def test_verify_leaves_out_the_temporaries_of_a_build_in_progress(tmp_path, tiny
     out = tmp_path / "set"
     refs.build(tiny_items, out)
     _plant_strays(out)
-    with refs._build_lock(out):  # a build is writing the set: its temporaries are its writes in progress
+    with build_lock(out):  # a build is writing the set: its temporaries are its writes in progress
         assert refs.verify(out)[1] == []
 
 
@@ -48,6 +49,6 @@ def test_second_build_of_a_set_being_built_is_refused_naming_the_set(tmp_path, t
     out = tmp_path / "set"
     refs.build(tiny_items, out)
     planted = _plant_strays(out)
-    with refs._build_lock(out), pytest.raises(UserError, match="another `harness refs build` is writing"):
+    with build_lock(out), pytest.raises(UserError, match="another `harness refs build` is writing"):
         refs.build(tiny_items, out)
     assert sorted(str(p.relative_to(out)) for p in refs.strays(out)) == sorted(planted)  # left alone
