@@ -6,8 +6,10 @@
 >>> result.rgb.shape, sorted(result.aovs)  # doctest: +SKIP
 
 Modules: :mod:`~harness.raster.camera` (Mitsuba's perspective sensor as matrices),
-:mod:`~harness.raster.pipeline` (clip, bin, scan-convert, fragments, resolve),
+:mod:`~harness.raster.pipeline` (the stages in order: :mod:`~harness.raster.clip` transform and clip,
+:mod:`~harness.raster.scan` bin and scan-convert, :mod:`~harness.raster.resolve` fragments and resolve),
 :mod:`~harness.raster.shaders` (the model at vertices, faces or fragments),
+:mod:`~harness.raster.layout` (the kernels' rows, field by field),
 :mod:`~harness.raster.shadows` (shadow rays); timings live in
 :mod:`harness.bench.raster`.
 """

@@ -11,12 +11,12 @@ from functools import lru_cache
 import numpy as np
 
 from harness.plan import Plan, full_plan, planned_scene, resolve_plan
-from harness.raster import pipeline, shaders
+from harness.raster import pipeline, scan, shaders
 from harness.raster.camera import projection
 from harness.raster.shadows import BVH, build_bvh
 from harness.scene import model as m
 from harness.scene.geometry import TriangleMesh, unit_face_normals
-from harness.vocabulary import INTERPOLATIONS, PRECISIONS, RASTER_AOVS, SHADINGS
+from harness.vocabulary import INTERPOLATIONS, PRECISIONS, RASTER_AOVS, SHADINGS, TERMS
 
 #: The precisions by name, as NumPy types.
 DTYPES = {name: np.dtype(name).type for name in PRECISIONS}
@@ -181,7 +181,7 @@ def render(scene: m.Scene, *, shading: str = "phong", interp: str = "screen", ss
     unknown = sorted(set(aovs) - set(RASTER_AOVS))
     if isinstance(aovs, str) or unknown:
         raise ValueError(f"aovs: must be a sequence of {', '.join(RASTER_AOVS)}, got {aovs!r}")
-    terms = bool(set(aovs) & {"ambient", "diffuse", "specular"})
+    terms = bool(set(aovs) & set(TERMS))
     if isinstance(plan, str) and plan == "full":
         resolved = functools.partial(full_plan, scene, "raster", samples_per_pixel=ssaa * ssaa)
     else:
@@ -195,17 +195,13 @@ def render(scene: m.Scene, *, shading: str = "phong", interp: str = "screen", ss
                 else SceneGeometry.from_scene(scene, tessellation))
     clock.lap("triangulate")
     proj = projection(camera)
-    p_clip = pipeline.transform_vertices(geometry.p_world, proj.world_to_clip)
-    clock.lap("transform")
-    raster = pipeline.clip_triangles(p_clip, geometry.faces, camera.width, camera.height)
-    clock.lap("clip")
-    visibility = pipeline.rasterize(raster, camera.width, camera.height, ssaa)
-    clock.lap("raster")
+    raster, visibility = pipeline.scan_convert(geometry.p_world, geometry.faces, proj.world_to_clip, camera.width,
+                                               camera.height, ssaa, clock.lap)
     bvh = _bvh(geometry) if any(light.shadows for light in scene.lights) else None
     clock.lap("shadow_bvh")
     inputs = shaders.shading_inputs(scene, dtype, bvh)
     if shading != "phong":  # a deferred renderer shades only what some sample sees
-        face_seen, vertex_seen = pipeline.visible(visibility, raster, geometry.faces, len(geometry.p_world))
+        face_seen, vertex_seen = scan.visible(visibility, raster, geometry.faces, len(geometry.p_world))
     if shading == "flat":
         program = shaders.flat_program(geometry.centroid, geometry.face_normal, geometry.face_object,
                                        len(geometry.p_world), inputs, terms=terms, normals="normal" in aovs,

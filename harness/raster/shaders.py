@@ -36,33 +36,54 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 
+from harness.raster.layout import (
+    DIRECTIONAL,
+    L_ATTENUATION,
+    L_AXIS,
+    L_CONE,
+    L_EXPONENT,
+    L_INTENSITY,
+    L_KIND,
+    L_POS,
+    L_SHADOWS,
+    LIGHT_FIELDS,
+    M_KA,
+    M_KD,
+    M_KS,
+    M_MODEL,
+    M_N,
+    MATERIAL_FIELDS,
+    O_RGB,
+    O_TERMS,
+    OUT_FIELDS,
+    POINT,
+    SPOT,
+    T_AMBIENT,
+    T_DIFFUSE,
+    T_SPECULAR,
+    TERM_FIELDS,
+)
 from harness.raster.shadows import BVH, STACK_DEPTH, occluded
 from harness.registry import kernel_for, specular_model
 from harness.scene import model as m
 from harness.shading.visibility import RAY_EPSILON, SHADOW_EPSILON
 from plugins.common import cone_edge
 
-_POINT, _SPOT, _DIRECTIONAL = 0, 1, 2
-# Light row: kind, shadows, position (3), unit axis (spot) or unit direction to the light (directional) (3),
-# intensity (3), attenuation c0 c1 c2, 1 − cos(cutoff) (harness.shading.phong.cone_edge), cone exponent.
-# (1 − cos(cutoff), not cos(cutoff): in float32 cos(0.01°) rounds to 1, 1 − cos keeps full precision.)
-_LIGHT_FIELDS = 16
 _CHUNK = 1024  # points per parallel chunk (one BVH traversal stack per chunk)
 #: Shader ids of :func:`fragment`.
 FLAT, GOURAUD, PHONG = 0, 1, 2
 #: The specular models the shaders have a kernel for, by their code in the material row (the registry's).
 PHONG_MODEL, BLINN_PHONG = specular_model("phong").code, specular_model("blinn-phong").code
 _MODEL_CODES = {"phong": PHONG_MODEL, "blinn-phong": BLINN_PHONG}
-_MATERIAL_FIELDS = 11
 
 
 @dataclass(frozen=True)
 class ShadingInputs:
     """The scene's lighting in kernel form, in one dtype.
 
-    ``materials`` (O, 11): ka, kd, ks (RGB each), n and the specular model (:data:`BLINN_PHONG` or
-    :data:`PHONG_MODEL`, the model's code in :mod:`harness.registry`) of each object's material;
-    ``lights`` (L, 16);
+    ``materials`` (O, :data:`~harness.raster.layout.MATERIAL_FIELDS`): each object's material row
+    (:mod:`harness.raster.layout`), its specular model :data:`BLINN_PHONG` or :data:`PHONG_MODEL` (the model's
+    code in :mod:`harness.registry`); ``lights`` (L, :data:`~harness.raster.layout.LIGHT_FIELDS`);
     ``ambient`` (3,); ``eye`` (3,); ``consts`` = (0, ½, 1, 2); ``bvh`` for lights with shadows (None when
     no light casts shadows).
     """
@@ -84,36 +105,38 @@ def _light_direction(light: m.Light, index: int) -> np.ndarray:
 
 
 def pack_lights(lights: tuple[m.Light, ...], dtype) -> np.ndarray:
-    """The lights as (L, 16) rows of ``dtype`` (layout in the module source).
+    """The lights as light rows (:mod:`harness.raster.layout`) of ``dtype``.
 
     Raises ``ValueError`` naming the light for a zero or non-finite direction (the scene loader rejects
     those; scenes built in code may not).
     """
-    rows = np.zeros((len(lights), _LIGHT_FIELDS))
+    rows = np.zeros((len(lights), LIGHT_FIELDS))
     for index, (row, light) in enumerate(zip(rows, lights, strict=True)):
-        row[1] = float(light.shadows)
-        row[8:11] = light.intensity
+        row[L_SHADOWS] = float(light.shadows)
+        row[L_INTENSITY:L_INTENSITY + 3] = light.intensity
         if isinstance(light, m.DirectionalLight):
-            row[0] = _DIRECTIONAL
-            row[5:8] = -_light_direction(light, index)
+            row[L_KIND] = DIRECTIONAL
+            row[L_AXIS:L_AXIS + 3] = -_light_direction(light, index)
             continue
-        row[0] = _SPOT if isinstance(light, m.SpotLight) else _POINT
-        row[2:5] = light.position
-        row[11:14] = light.attenuation
+        row[L_KIND] = SPOT if isinstance(light, m.SpotLight) else POINT
+        row[L_POS:L_POS + 3] = light.position
+        row[L_ATTENUATION:L_ATTENUATION + 3] = light.attenuation
         if isinstance(light, m.SpotLight):
-            row[5:8] = _light_direction(light, index)
-            row[14] = cone_edge(light.cutoff)
-            row[15] = light.exponent
+            row[L_AXIS:L_AXIS + 3] = _light_direction(light, index)
+            row[L_CONE] = cone_edge(light.cutoff)
+            row[L_EXPONENT] = light.exponent
     return rows.astype(dtype)
 
 
 def shading_inputs(scene: m.Scene, dtype, bvh: BVH | None) -> ShadingInputs:
     """Materials (per object, in ``scene.objects`` order), lights, ambient and eye of ``scene`` in ``dtype``."""
-    materials = np.array([[*mat.ka, *mat.kd, *mat.ks, mat.n, kernel_for("the rasterizer", _MODEL_CODES, mat.model)]
-                          for mat in map(scene.material_of, scene.objects)], dtype=dtype).reshape(-1, _MATERIAL_FIELDS)
-    return ShadingInputs(materials, pack_lights(scene.lights, dtype), np.asarray(scene.ambient, dtype=dtype),
-                         np.asarray(scene.camera.origin, dtype=dtype), np.array([0.0, 0.5, 1.0, 2.0], dtype=dtype),
-                         bvh)
+    materials = np.zeros((len(scene.objects), MATERIAL_FIELDS))
+    for row, mat in zip(materials, map(scene.material_of, scene.objects), strict=True):
+        row[M_KA:M_KA + 3], row[M_KD:M_KD + 3], row[M_KS:M_KS + 3] = mat.ka, mat.kd, mat.ks
+        row[M_N], row[M_MODEL] = mat.n, kernel_for("the rasterizer", _MODEL_CODES, mat.model)
+    return ShadingInputs(materials.astype(dtype), pack_lights(scene.lights, dtype),
+                         np.asarray(scene.ambient, dtype=dtype), np.asarray(scene.camera.origin, dtype=dtype),
+                         np.array([0.0, 0.5, 1.0, 2.0], dtype=dtype), bvh)
 
 
 @nb.njit(cache=True)
@@ -125,10 +148,11 @@ def _visible(lights, k, px, py, pz, ngx, ngy, ngz, lx, ly, lz, bvh, stack):
     if ngx * lx + ngy * ly + ngz * lz < 0:
         mag = -mag
     ox, oy, oz = px + mag * ngx, py + mag * ngy, pz + mag * ngz
-    if lights[k, 0] == _DIRECTIONAL:
+    if lights[k, L_KIND] == DIRECTIONAL:
         dx, dy, dz, tmax = lx, ly, lz, np.inf
     else:
-        dx, dy, dz = float(lights[k, 2]) - ox, float(lights[k, 3]) - oy, float(lights[k, 4]) - oz
+        dx, dy, dz = (float(lights[k, L_POS]) - ox, float(lights[k, L_POS + 1]) - oy,
+                      float(lights[k, L_POS + 2]) - oz)
         length = math.sqrt(dx * dx + dy * dy + dz * dz)
         dx, dy, dz, tmax = dx / length, dy / length, dz / length, length * (1.0 - SHADOW_EPSILON)
     return not occluded(bvh[0], bvh[1], bvh[2], bvh[3], bvh[4], bvh[5], bvh[6], stack, ox, oy, oz, dx, dy, dz, tmax)
@@ -146,19 +170,19 @@ def _length(x, y, z, zero, one):
 
 
 @nb.njit(cache=True, inline="always")
-def _illuminate(px, py, pz, n0, n1, n2, ngx, ngy, ngz, materials, obj, lights, ambient, eye, consts, bvh, use_bvh,
-                stack, out, at):
-    """The seed's model at point p with normal n (unnormalised) into out[at:at + 9]: ambient, diffuse,
-    specular.
+def _illuminate(px, py, pz, n0, n1, n2, ngx, ngy, ngz, obj, scene, stack, out, at):
+    """The seed's model at point p with normal n (unnormalised) into the terms out[at:at + TERM_FIELDS].
 
-    (ngx, ngy, ngz) is the geometric normal (shadow-ray offset); ``materials[obj]`` the material row. Scalars
-    and an offset, not array rows: a row view per call costs reference counting on arrays the threads share.
+    (ngx, ngy, ngz) is the geometric normal (shadow-ray offset); ``scene`` the uniforms as :func:`bind`
+    unpacks them; ``materials[obj]`` the material row. Scalars and an offset, not array rows: a row view per
+    call costs reference counting on arrays the threads share.
     """
+    materials, lights, ambient, eye, consts, bvh, use_bvh = scene
     zero, half, one, two = consts[0], consts[1], consts[2], consts[3]
     for q in range(3):
-        out[at + q] = materials[obj, q] * ambient[q]
-        out[at + 3 + q] = zero
-        out[at + 6 + q] = zero
+        out[at + T_AMBIENT + q] = materials[obj, M_KA + q] * ambient[q]
+        out[at + T_DIFFUSE + q] = zero
+        out[at + T_SPECULAR + q] = zero
     n_len = _length(n0, n1, n2, zero, one)
     if not n_len > zero:
         return
@@ -166,34 +190,35 @@ def _illuminate(px, py, pz, n0, n1, n2, ngx, ngy, ngz, materials, obj, lights, a
     vx, vy, vz = eye[0] - px, eye[1] - py, eye[2] - pz
     v_len = _length(vx, vy, vz, zero, one)
     vx, vy, vz = vx / v_len, vy / v_len, vz / v_len
-    shininess = materials[obj, 9]
-    blinn = materials[obj, 10] == BLINN_PHONG
+    shininess = materials[obj, M_N]
+    blinn = materials[obj, M_MODEL] == BLINN_PHONG
     for k in range(lights.shape[0]):
-        kind = lights[k, 0]
-        if kind == _DIRECTIONAL:
-            lx, ly, lz = lights[k, 5], lights[k, 6], lights[k, 7]
+        kind = lights[k, L_KIND]
+        if kind == DIRECTIONAL:
+            lx, ly, lz = lights[k, L_AXIS], lights[k, L_AXIS + 1], lights[k, L_AXIS + 2]
             scale = one
         else:
-            lx, ly, lz = lights[k, 2] - px, lights[k, 3] - py, lights[k, 4] - pz
+            lx, ly, lz = lights[k, L_POS] - px, lights[k, L_POS + 1] - py, lights[k, L_POS + 2] - pz
             dist = _length(lx, ly, lz, zero, one)
             if not dist > zero:
                 continue  # the point is at the light: no direction to it
             lx, ly, lz = lx / dist, ly / dist, lz / dist
-            scale = one / (lights[k, 11] + lights[k, 12] * dist + lights[k, 13] * dist * dist)
-            if kind == _SPOT:
+            scale = one / (lights[k, L_ATTENUATION] + lights[k, L_ATTENUATION + 1] * dist
+                           + lights[k, L_ATTENUATION + 2] * dist * dist)
+            if kind == SPOT:
                 # 1 − cosψ = |axis + L|²/2, ψ between the axis and the ray from the light (−L).
-                ax, ay, az = lights[k, 5] + lx, lights[k, 6] + ly, lights[k, 7] + lz
+                ax, ay, az = lights[k, L_AXIS] + lx, lights[k, L_AXIS + 1] + ly, lights[k, L_AXIS + 2] + lz
                 h = half * (ax * ax + ay * ay + az * az)
-                if not h <= lights[k, 14]:
+                if not h <= lights[k, L_CONE]:
                     continue
-                exponent = lights[k, 15]
+                exponent = lights[k, L_EXPONENT]
                 if exponent > zero:
                     scale = scale * (math.exp(exponent * math.log1p(-h)) if h < one else zero)
         cos_theta = nx * lx + ny * ly + nz * lz
         if not cos_theta > zero:
             continue
-        if use_bvh and lights[k, 1] > zero and not _visible(lights, k, px, py, pz, ngx, ngy, ngz, lx, ly, lz, bvh,
-                                                                   stack):
+        if use_bvh and lights[k, L_SHADOWS] > zero and not _visible(lights, k, px, py, pz, ngx, ngy, ngz, lx, ly,
+                                                                        lz, bvh, stack):
             continue
         if blinn:
             # H = unit(L + V); |N − H|²/2 = 1 − cosβ without cancellation; no half vector where L = −V.
@@ -215,37 +240,38 @@ def _illuminate(px, py, pz, n0, n1, n2, ngx, ngy, ngz, materials, obj, lights, a
         for q in range(3):
             # coefficient·factor·Ip·att only where each is non-zero: a zero adds nothing, even where another
             # factor is inf (att at d -> 0; inf × 0 would be NaN).
-            intensity = lights[k, 8 + q]
+            intensity = lights[k, L_INTENSITY + q]
             if not intensity > zero:
                 continue
-            diffuse = materials[obj, 3 + q] * cos_theta
+            diffuse = materials[obj, M_KD + q] * cos_theta
             if diffuse > zero:
-                out[at + 3 + q] += diffuse * intensity * scale
-            specular = materials[obj, 6 + q] * spec
+                out[at + T_DIFFUSE + q] += diffuse * intensity * scale
+            specular = materials[obj, M_KS + q] * spec
             if specular > zero:
-                out[at + 6 + q] += specular * intensity * scale
+                out[at + T_SPECULAR + q] += specular * intensity * scale
 
 
 @nb.njit(cache=True, parallel=True)
-def _shade_rows(p, n, ng, obj, rows, materials, lights, ambient, eye, consts, bvh, use_bvh, out, at_colour, at_terms):
+def _shade_rows(p, n, ng, obj, rows, uniforms, out, at_colour, at_terms):
     """The model at the points ``rows`` selects, into those rows of ``out``: the colour (ambient + diffuse +
-    specular) at column ``at_colour`` and the 9 terms at ``at_terms`` (-1: not written)."""
+    specular) at column ``at_colour`` and the terms at ``at_terms`` (-1: not written)."""
     count = rows.shape[0]
     for chunk in nb.prange((count + _CHUNK - 1) // _CHUNK):
+        scene = bind(uniforms)
         stack = np.empty(STACK_DEPTH, np.int64)
         point = np.empty(9, out.dtype)  # p, n, ng cast to the model's dtype (rounded as astype rounds)
-        terms = np.empty(9, out.dtype)
+        terms = np.empty(TERM_FIELDS, out.dtype)
         for k in range(chunk * _CHUNK, min(count, (chunk + 1) * _CHUNK)):
             i = rows[k]
             for q in range(3):
                 point[q], point[3 + q], point[6 + q] = p[i, q], n[i, q], ng[i, q]
             _illuminate(point[0], point[1], point[2], point[3], point[4], point[5], point[6], point[7], point[8],
-                        materials, obj[i], lights, ambient, eye, consts, bvh, use_bvh, stack, terms, 0)
+                        obj[i], scene, stack, terms, 0)
             if at_colour >= 0:
                 for q in range(3):
-                    out[i, at_colour + q] = terms[q] + terms[3 + q] + terms[6 + q]
+                    out[i, at_colour + q] = terms[T_AMBIENT + q] + terms[T_DIFFUSE + q] + terms[T_SPECULAR + q]
             if at_terms >= 0:
-                for q in range(9):
+                for q in range(TERM_FIELDS):
                     out[i, at_terms + q] = terms[q]
 
 
@@ -254,18 +280,17 @@ def _shade_into(out: np.ndarray, p_world, n_world, n_geometric, object_index, in
     as_float64 = functools.partial(np.ascontiguousarray, dtype=np.float64)
     if len(rows):
         _shade_rows(as_float64(p_world), as_float64(n_world), as_float64(n_geometric),
-                    np.ascontiguousarray(object_index, dtype=np.int64), rows, inputs.materials, inputs.lights,
-                    inputs.ambient, inputs.eye, inputs.consts, _bvh_arrays(inputs.bvh), inputs.bvh is not None, out,
-                    at_colour, at_terms)
+                    np.ascontiguousarray(object_index, dtype=np.int64), rows, _uniforms(inputs), out, at_colour,
+                    at_terms)
 
 
 def shade_points(p_world: np.ndarray, n_world: np.ndarray, n_geometric: np.ndarray, object_index: np.ndarray,
                  inputs: ShadingInputs) -> np.ndarray:
-    """The model's terms (N, 9) at points (N, 3) with normals (N, 3) (normalised here) of objects (N,).
+    """The model's terms (N, TERM_FIELDS) at points (N, 3) with normals (N, 3) (normalised here) of objects (N,).
 
     ``n_geometric`` (N, 3) orients the shadow rays' offset off the surface.
     """
-    out = np.empty((len(p_world), 9), inputs.consts.dtype)
+    out = np.empty((len(p_world), TERM_FIELDS), inputs.consts.dtype)
     _shade_into(out, p_world, n_world, n_geometric, object_index, inputs, np.arange(len(p_world)), at_colour=-1,
                 at_terms=0)
     return out
@@ -280,12 +305,38 @@ def _bvh_arrays(bvh: BVH | None) -> tuple:
 
 
 @dataclass(frozen=True)
+class FragmentNeeds:
+    """What a shader's fragment stage reads and writes, declared for the pipeline, which provides it.
+
+    ``weights``: the sample's barycentric weights, to interpolate the vertex varyings with (flat shading has
+    no vertex varyings); ``position``: the sample's world position; ``baked``: its outputs are varyings of the
+    vertex stage, an output row (:mod:`harness.raster.layout`) then the normal, so that its colour is a lookup
+    or an interpolation of them and its AOVs are those its varyings were built for; else it evaluates the
+    model at every sample, all its terms.
+    """
+
+    weights: bool
+    position: bool
+    baked: bool
+
+    def channels(self, terms: bool) -> int:
+        """The columns of the output row a sample fills: the colour, and the terms if asked for or computed."""
+        return OUT_FIELDS if terms or not self.baked else O_TERMS
+
+
+#: Each shader's declaration.
+NEEDS = {FLAT: FragmentNeeds(weights=False, position=False, baked=True),
+         GOURAUD: FragmentNeeds(weights=True, position=False, baked=True),
+         PHONG: FragmentNeeds(weights=True, position=True, baked=False)}
+
+
+@dataclass(frozen=True)
 class ShaderProgram:
     """What the pipeline's fragment stage needs: which shader, its varyings and its uniforms.
 
     ``vertex_varyings`` (V, kv) are interpolated to each fragment with its barycentric weights;
     ``face_varyings`` (F, kf) are the fragment's face's row; ``uniforms`` are passed through untouched.
-    Flat and Gouraud varyings hold the colour (RGB, the sum of the three terms) first, then the 9 terms
+    Flat and Gouraud varyings hold the colour (RGB, the sum of the three terms) first, then the terms
     only with ``terms`` and the normal only with ``normals``: a fragment computes no output nobody reads.
     """
 
@@ -296,6 +347,10 @@ class ShaderProgram:
     terms: bool = True
     normals: bool = True
 
+    @property
+    def needs(self) -> FragmentNeeds:
+        return NEEDS[self.shader]
+
 
 def _uniforms(inputs: ShadingInputs) -> tuple:
     # Flat (not nested): numba's parallel loops cannot take nested tuples of arrays.
@@ -305,13 +360,14 @@ def _uniforms(inputs: ShadingInputs) -> tuple:
 
 def _varyings(points, normals, objects, inputs: ShadingInputs, with_terms: bool, with_normals: bool,
               shade: np.ndarray | None) -> np.ndarray:
-    """The model at ``points`` with ``normals`` as varyings: the colour (the terms summed as :func:`fragment`
-    sums Phong's, ambient + diffuse + specular), then the 9 terms and the normal where asked for, in the
+    """The model at ``points`` with ``normals`` as varyings: an output row (the colour, the terms summed as
+    :func:`fragment` sums Phong's, then the terms where asked for), then the normal where asked for, in the
     inputs' dtype. Only the rows ``shade`` selects (all if None) are shaded; the others stay 0."""
-    columns = 3 + 9 * with_terms + 3 * with_normals
+    columns = (OUT_FIELDS if with_terms else O_TERMS) + 3 * with_normals
     out = np.zeros((len(points), columns), inputs.consts.dtype)
     rows = np.flatnonzero(shade) if shade is not None else np.arange(len(points))
-    _shade_into(out, points, normals, normals, objects, inputs, rows, at_colour=0, at_terms=3 if with_terms else -1)
+    _shade_into(out, points, normals, normals, objects, inputs, rows, at_colour=O_RGB,
+                at_terms=O_TERMS if with_terms else -1)
     if with_normals:
         out[:, columns - 3:] = normals
     return out
@@ -322,7 +378,7 @@ def flat_program(centroids: np.ndarray, face_normals: np.ndarray, face_object: n
                  shade: np.ndarray | None = None) -> ShaderProgram:
     """Flat shading: the model once per face, at its centroid (F, 3) with its face normal (F, 3).
 
-    Face varyings: the face's colour, its 9 terms (``terms``) and its normal (the AOV normal, ``normals``);
+    Face varyings: the face's colour, its terms (``terms``) and its normal (the AOV normal, ``normals``);
     with ``shade`` (F,) bool only the faces it selects are shaded (those a frame sees).
     """
     dtype = inputs.consts.dtype
@@ -336,7 +392,7 @@ def gouraud_program(p_world: np.ndarray, n_world: np.ndarray, vertex_object: np.
                     shade: np.ndarray | None = None) -> ShaderProgram:
     """Gouraud shading: the model once per vertex (V, 3) with its own normal (V, 3) and V.
 
-    Vertex varyings (interpolated: the seed's scanline formulas): the colour, the 9 terms (``terms``) and
+    Vertex varyings (interpolated: the seed's scanline formulas): the colour, the terms (``terms``) and
     the normal (for the AOV, ``normals``); with ``shade`` (V,) bool only the vertices it selects are shaded.
     """
     dtype = inputs.consts.dtype
@@ -364,39 +420,39 @@ def _unit_into(x, y, z, out):
 
 @nb.njit(cache=True, inline="always")
 def bind(uniforms):
-    """The uniforms as :func:`fragment` takes them (``*bind(uniforms)``), unpacked by the pipeline once per
-    thread: taken out of the tuple per sample they would cost reference counting on arrays every thread
-    shares."""
-    bvh = (uniforms[5], uniforms[6], uniforms[7], uniforms[8], uniforms[9], uniforms[10], uniforms[11])
-    return uniforms[0], uniforms[1], uniforms[2], uniforms[3], uniforms[4], bvh, uniforms[12][0]
+    """The uniforms as the model takes them (materials, lights, ambient, eye, consts, the BVH's arrays, whether
+    there is a BVH), unpacked by the pipeline once per thread: taken out of the flat tuple per sample they
+    would cost reference counting on arrays every thread shares."""
+    materials, lights, ambient, eye, consts, b0, b1, b2, b3, b4, b5, b6, has_bvh = uniforms
+    return materials, lights, ambient, eye, consts, (b0, b1, b2, b3, b4, b5, b6), has_bvh[0]
 
 
 @nb.njit(cache=True, inline="always")
-def fragment(shader, vary, face_vary, face, p, obj, u0, u1, u2, u3, u4, u5, u6, stack, out, normal, terms, normals):
+def fragment(shader, vary, face_vary, face, p, obj, scene, stack, out, normal, terms, normals):
     """The fragment stage of ``shader`` (FLAT, GOURAUD or PHONG) for one sample.
 
     ``vary``: its interpolated vertex varyings (flat: none; Gouraud: as many columns as the pipeline
     interpolated, the colour always); ``face_vary[face]``: its face's varyings; ``p``: world position;
-    ``obj``: object index; ``u0 … u6``: :func:`bind`'s values. Writes the colour to ``out[0:3]``, with
-    ``terms`` the 9 terms to ``out[3:12]``, and with ``normals`` the unit shading normal to ``normal``.
+    ``obj``: object index; ``scene``: :func:`bind`'s values. Writes the output row (:mod:`harness.raster.layout`)
+    to ``out``: the colour, with ``terms`` the terms; with ``normals`` the unit shading normal to ``normal``.
     """
     if shader == FLAT:
-        for q in range(12 if terms else 3):
+        baked = OUT_FIELDS if terms else O_TERMS  # the output row's columns in the varyings; the normal follows
+        for q in range(baked):
             out[q] = face_vary[face, q]
         if normals:
-            at = 12 if terms else 3
             for q in range(3):
-                normal[q] = face_vary[face, at + q]
+                normal[q] = face_vary[face, baked + q]
     elif shader == GOURAUD:
-        for q in range(12 if terms else 3):
+        baked = OUT_FIELDS if terms else O_TERMS
+        for q in range(baked):
             out[q] = vary[q]
         if normals:
-            at = 12 if terms else 3
-            _unit_into(vary[at], vary[at + 1], vary[at + 2], normal)
+            _unit_into(vary[baked], vary[baked + 1], vary[baked + 2], normal)
     else:
         _unit_into(vary[0], vary[1], vary[2], normal)
         _illuminate(p[0], p[1], p[2], normal[0], normal[1], normal[2], face_vary[face, 0], face_vary[face, 1],
-                    face_vary[face, 2], u0, obj, u1, u2, u3, u4, u5, u6, stack, out, 3)
+                    face_vary[face, 2], obj, scene, stack, out, O_TERMS)
         for q in range(3):
-            out[q] = out[3 + q] + out[6 + q] + out[9 + q]
+            out[O_RGB + q] = out[O_TERMS + T_AMBIENT + q] + out[O_TERMS + T_DIFFUSE + q] + out[O_TERMS + T_SPECULAR + q]
 

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from harness.raster import pipeline, projection, ray_directions, render, sample_offsets
+from harness.raster import clip, projection, ray_directions, render, sample_offsets
 from harness.raster.render import SceneGeometry
 from harness.scene import Camera
 
@@ -142,8 +142,8 @@ def edge_distance(scene) -> np.ndarray:
     """Distance (H, W) in pixels from each pixel centre to the nearest edge of any projected triangle."""
     camera = scene.camera
     geometry = SceneGeometry.from_scene(scene)
-    p_clip = pipeline.transform_vertices(geometry.p_world, projection(camera).world_to_clip)
-    tri = pipeline.clip_triangles(p_clip, geometry.faces, camera.width, camera.height).p_screen
+    p_clip = clip.transform_vertices(geometry.p_world, projection(camera).world_to_clip)
+    tri = clip.clip_triangles(p_clip, geometry.faces, camera.width, camera.height).p_screen
     a = tri.reshape(-1, 2)
     b = np.roll(tri, -1, axis=1).reshape(-1, 2)
     j, i = np.meshgrid(np.arange(camera.height) + 0.5, np.arange(camera.width) + 0.5, indexing="ij")

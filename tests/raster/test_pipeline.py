@@ -6,15 +6,15 @@ import numpy as np
 import pytest
 from raster_support import PLACEHOLDER
 
-from harness.raster import pipeline, projection, ray_directions, render
+from harness.raster import clip, projection, ray_directions, render, scan
 from harness.raster.render import SceneGeometry
 
 
-def screen_triangles(p_screen) -> pipeline.RasterTriangles:
+def screen_triangles(p_screen) -> clip.RasterTriangles:
     """Raster triangles given directly in pixel coordinates (R, 3, 2), unclipped, at depth 1."""
     p_screen = np.asarray(p_screen, dtype=np.float64)
     n = len(p_screen)
-    return pipeline.RasterTriangles(np.arange(n), p_screen, np.ones((n, 3)), np.full(n, -1), np.zeros((0, 3, 3)))
+    return clip.RasterTriangles(np.arange(n), p_screen, np.ones((n, 3)), np.full(n, -1), np.zeros((0, 3, 3)))
 
 
 def sample_centres(width, height, ssaa):
@@ -44,7 +44,7 @@ def test_lattice_with_edges_through_sample_centres_covers_each_sample_once(ssaa)
     # samples. The union is the rectangle [x0, x1) × [y0, y1) by the top-left rule.
     x0, y0, dx, dy = 2.5, 1.5, 3.0, 2.0
     tris = lattice_triangles(x0, y0, dx, dy, 6, 5)
-    vis = pipeline.rasterize(screen_triangles(tris), 24, 16, ssaa, count_fragments=True)
+    vis = scan.rasterize(screen_triangles(tris), 24, 16, ssaa, count_fragments=True)
     s = sample_centres(24, 16, ssaa)
     inside = (s[..., 0] >= x0) & (s[..., 0] < x0 + 6 * dx) & (s[..., 1] >= y0) & (s[..., 1] < y0 + 5 * dy)
     np.testing.assert_array_equal(vis.fragment_count, inside.astype(np.int32))
@@ -54,7 +54,7 @@ def test_fan_around_a_vertex_on_a_pixel_centre_covers_it_once():
     centre = np.array([10.5, 8.5])
     ring = np.array([[16.5, 8.5], [14.5, 13.5], [9.5, 14.5], [4.5, 11.5], [3.5, 6.5], [7.5, 2.5], [13.5, 3.5]])
     tris = [(centre, ring[k], ring[(k + 1) % len(ring)]) for k in range(len(ring))]
-    vis = pipeline.rasterize(screen_triangles(tris), 20, 16, 1, count_fragments=True)
+    vis = scan.rasterize(screen_triangles(tris), 20, 16, 1, count_fragments=True)
     assert vis.fragment_count[8, 10] == 1
     assert vis.fragment_count.max() == 1
     # Every pixel centre strictly inside the ring polygon is covered.
@@ -68,8 +68,8 @@ def test_fan_around_a_vertex_on_a_pixel_centre_covers_it_once():
 
 def test_both_windings_cover_the_same_samples():
     tri = np.array([[[1.2, 1.7], [15.3, 4.1], [6.6, 13.9]]])
-    forward = pipeline.rasterize(screen_triangles(tri), 16, 16, 2, count_fragments=True).fragment_count
-    backward = pipeline.rasterize(screen_triangles(tri[:, ::-1]), 16, 16, 2, count_fragments=True).fragment_count
+    forward = scan.rasterize(screen_triangles(tri), 16, 16, 2, count_fragments=True).fragment_count
+    backward = scan.rasterize(screen_triangles(tri[:, ::-1]), 16, 16, 2, count_fragments=True).fragment_count
     assert forward.sum() > 0
     np.testing.assert_array_equal(forward, backward)
 
@@ -80,9 +80,9 @@ def test_finely_tessellated_rectangle_filling_the_view_covers_every_sample_once(
                        "size = [20.0, 20.0]\ntessellation = 24", origin=(0.3, -0.2, 4.0), up=(0.3, 1.0, 0.0),
                        width=40, height=28)
     geometry = SceneGeometry.from_scene(scene)
-    p_clip = pipeline.transform_vertices(geometry.p_world, projection(scene.camera).world_to_clip)
-    raster = pipeline.clip_triangles(p_clip, geometry.faces, 40, 28)
-    vis = pipeline.rasterize(raster, 40, 28, ssaa, count_fragments=True)
+    p_clip = clip.transform_vertices(geometry.p_world, projection(scene.camera).world_to_clip)
+    raster = clip.clip_triangles(p_clip, geometry.faces, 40, 28)
+    vis = scan.rasterize(raster, 40, 28, ssaa, count_fragments=True)
     np.testing.assert_array_equal(vis.fragment_count, 1)
 
 
@@ -113,8 +113,8 @@ def test_clipped_floor_shows_exactly_the_ray_hits_beyond_the_near_plane(make_sce
     assert not np.any((covered != expected) & ~borderline)
     assert covered.sum() > 0.2 * covered.size
     geometry = SceneGeometry.from_scene(scene)
-    p_clip = pipeline.transform_vertices(geometry.p_world, proj.world_to_clip)
-    assert (pipeline.clip_triangles(p_clip, geometry.faces, 48, 36).bary_index >= 0).any()  # clipping happened
+    p_clip = clip.transform_vertices(geometry.p_world, proj.world_to_clip)
+    assert (clip.clip_triangles(p_clip, geometry.faces, 48, 36).bary_index >= 0).any()  # clipping happened
     # Perspective-correct positions on clipped pieces are the ray hits (float32 AOV of values ~5).
     np.testing.assert_allclose(result.aovs["position"][covered], hit[covered], rtol=0, atol=2e-6)
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from harness.bench.raster import bench_case
-from harness.raster import compile, pipeline, render
+from harness.raster import clip, compile, render
 from harness.raster.camera import projection
 from harness.raster.render import SceneGeometry
 
@@ -67,9 +67,8 @@ def test_rgb_is_bit_identical_with_and_without_aovs(scenes_dir, name, shading, i
     if name == NEAR_CUT:
         camera = scene.camera
         geometry = SceneGeometry.from_scene(scene)
-        clipped = pipeline.clip_triangles(pipeline.transform_vertices(geometry.p_world,
-                                                                      projection(camera).world_to_clip),
-                                          geometry.faces, camera.width, camera.height)
+        clipped = clip.clip_triangles(clip.transform_vertices(geometry.p_world, projection(camera).world_to_clip),
+                                      geometry.faces, camera.width, camera.height)
         assert len(clipped.bary) > 0  # the case this scene is here for
     full = render(scene, shading=shading, interp=interp, ssaa=ssaa, dtype=dtype)
     assert set(full.aovs) == set(RASTER_AOVS)
@@ -90,9 +89,9 @@ def test_timings_cover_the_stages_and_add_up_to_the_total(make_scene):
 def _signature_counts() -> dict[str, int]:
     from numba.core.registry import CPUDispatcher
 
-    from harness.raster import pipeline, shaders, shadows
+    from harness.raster import clip, resolve, scan, shaders, shadows
 
-    return {f"{module.__name__}.{name}": len(obj.signatures) for module in (pipeline, shaders, shadows)
+    return {f"{module.__name__}.{name}": len(obj.signatures) for module in (clip, scan, resolve, shaders, shadows)
             for name, obj in vars(module).items() if isinstance(obj, CPUDispatcher)}
 
 

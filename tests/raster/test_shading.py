@@ -320,7 +320,7 @@ def test_ssaa_is_the_box_average_of_a_k_times_finer_render(scenes_dir, shading):
 
 
 def test_ssaa_object_id_is_the_majority_of_its_samples_ties_to_the_centre(scenes_dir):
-    from harness.raster.pipeline import centre_order
+    from harness.raster.resolve import centre_order
 
     k = 2  # even: no centre sample, ties between 2 + 2 samples happen on every silhouette
     coarse = render(small(scenes_dir, "example", 32, 24), ssaa=k).aovs
