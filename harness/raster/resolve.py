@@ -187,7 +187,8 @@ def resolve_samples(raster_id, triangles, mesh, varyings, shader, uniforms, need
         acc = np.empty(OUT_FIELDS, vertex_vary.dtype)
         labels = np.empty(kk, np.int64)
         stack = np.empty(STACK_DEPTH, np.int64)
-        scene = bind(uniforms)  # the shader's uniforms, unpacked once per thread
+        # The uniforms, unpacked once per thread (``ambient`` is the ambient AOV here).
+        materials, lights, ambient_light, eye, consts, bvh, use_bvh = bind(uniforms)
         last = -1
         e0, e1, e2 = triangle_edges(xy, 0)
         for px in range(width):
@@ -233,7 +234,8 @@ def resolve_samples(raster_id, triangles, mesh, varyings, shader, uniforms, need
                             for q in range(3):
                                 p[q] = p0 * p_world[a, q] + p1 * p_world[bb, q] + p2 * p_world[c, q]
                         _interpolate_into(vary, weights, vertex_vary, a, bb, c, n_vary)
-                    fragment(shader, vary, face_vary, f, p, face_object[f], scene, stack, out, nrm, w_terms, w_normal)
+                    fragment(shader, vary, face_vary, f, p, face_object[f], materials, lights, ambient_light, eye,
+                             consts, bvh, use_bvh, stack, out, nrm, w_terms, w_normal)
                     if kk == 1:
                         for q in range(n_out):
                             acc[q] = out[q]

@@ -170,14 +170,15 @@ def _length(x, y, z, zero, one):
 
 
 @nb.njit(cache=True, inline="always")
-def _illuminate(px, py, pz, n0, n1, n2, ngx, ngy, ngz, obj, scene, stack, out, at):
+def _illuminate(px, py, pz, n0, n1, n2, ngx, ngy, ngz, obj, materials, lights, ambient, eye, consts, bvh, use_bvh,
+                stack, out, at):
     """The seed's model at point p with normal n (unnormalised) into the terms out[at:at + TERM_FIELDS].
 
-    (ngx, ngy, ngz) is the geometric normal (shadow-ray offset); ``scene`` the uniforms as :func:`bind`
-    unpacks them; ``materials[obj]`` the material row. Scalars and an offset, not array rows: a row view per
-    call costs reference counting on arrays the threads share.
+    (ngx, ngy, ngz) is the geometric normal (shadow-ray offset); ``materials`` … ``use_bvh`` the uniforms as
+    :func:`bind` unpacks them; ``materials[obj]`` the material row. Scalars, arrays and an offset, not array
+    rows or tuples: a row view, or an array taken out of a tuple, per call costs reference counting on arrays
+    the threads share.
     """
-    materials, lights, ambient, eye, consts, bvh, use_bvh = scene
     zero, half, one, two = consts[0], consts[1], consts[2], consts[3]
     for q in range(3):
         out[at + T_AMBIENT + q] = materials[obj, M_KA + q] * ambient[q]
@@ -257,7 +258,7 @@ def _shade_rows(p, n, ng, obj, rows, uniforms, out, at_colour, at_terms):
     specular) at column ``at_colour`` and the terms at ``at_terms`` (-1: not written)."""
     count = rows.shape[0]
     for chunk in nb.prange((count + _CHUNK - 1) // _CHUNK):
-        scene = bind(uniforms)
+        materials, lights, ambient, eye, consts, bvh, use_bvh = bind(uniforms)
         stack = np.empty(STACK_DEPTH, np.int64)
         point = np.empty(9, out.dtype)  # p, n, ng cast to the model's dtype (rounded as astype rounds)
         terms = np.empty(TERM_FIELDS, out.dtype)
@@ -266,7 +267,7 @@ def _shade_rows(p, n, ng, obj, rows, uniforms, out, at_colour, at_terms):
             for q in range(3):
                 point[q], point[3 + q], point[6 + q] = p[i, q], n[i, q], ng[i, q]
             _illuminate(point[0], point[1], point[2], point[3], point[4], point[5], point[6], point[7], point[8],
-                        obj[i], scene, stack, terms, 0)
+                        obj[i], materials, lights, ambient, eye, consts, bvh, use_bvh, stack, terms, 0)
             if at_colour >= 0:
                 for q in range(3):
                     out[i, at_colour + q] = terms[T_AMBIENT + q] + terms[T_DIFFUSE + q] + terms[T_SPECULAR + q]
@@ -428,12 +429,14 @@ def bind(uniforms):
 
 
 @nb.njit(cache=True, inline="always")
-def fragment(shader, vary, face_vary, face, p, obj, scene, stack, out, normal, terms, normals):
+def fragment(shader, vary, face_vary, face, p, obj, materials, lights, ambient, eye, consts, bvh, use_bvh, stack, out,
+             normal, terms, normals):
     """The fragment stage of ``shader`` (FLAT, GOURAUD or PHONG) for one sample.
 
     ``vary``: its interpolated vertex varyings (flat: none; Gouraud: as many columns as the pipeline
     interpolated, the colour always); ``face_vary[face]``: its face's varyings; ``p``: world position;
-    ``obj``: object index; ``scene``: :func:`bind`'s values. Writes the output row (:mod:`harness.raster.layout`)
+    ``obj``: object index; ``materials`` … ``use_bvh``: :func:`bind`'s values (arrays, not a tuple: see
+    :func:`_illuminate`). Writes the output row (:mod:`harness.raster.layout`)
     to ``out``: the colour, with ``terms`` the terms; with ``normals`` the unit shading normal to ``normal``.
     """
     if shader == FLAT:
@@ -452,7 +455,7 @@ def fragment(shader, vary, face_vary, face, p, obj, scene, stack, out, normal, t
     else:
         _unit_into(vary[0], vary[1], vary[2], normal)
         _illuminate(p[0], p[1], p[2], normal[0], normal[1], normal[2], face_vary[face, 0], face_vary[face, 1],
-                    face_vary[face, 2], obj, scene, stack, out, O_TERMS)
+                    face_vary[face, 2], obj, materials, lights, ambient, eye, consts, bvh, use_bvh, stack, out, O_TERMS)
         for q in range(3):
             out[O_RGB + q] = out[O_TERMS + T_AMBIENT + q] + out[O_TERMS + T_DIFFUSE + q] + out[O_TERMS + T_SPECULAR + q]
 
