@@ -188,11 +188,20 @@ TERM_INFO: dict[str, Term] = {term.name: term for term in (
 TERMS = tuple(TERM_INFO)
 
 INTEGRATOR_MODE_INFO: dict[str, IntegratorMode] = {mode.name: mode for mode in (
-    IntegratorMode("phong", "the seed's local model, deterministic at each pixel centre"),
+    IntegratorMode("direct", "the seed's local model: direct light only, deterministic at each pixel centre"),
     IntegratorMode("path", "path tracing with the same BSDFs and lights"),
 )}
-#: Mitsuba's integrator modes.
+#: Mitsuba's integrator modes, the default first.
 INTEGRATOR_MODES = tuple(INTEGRATOR_MODE_INFO)
+DEFAULT_INTEGRATOR_MODE = INTEGRATOR_MODES[0]
+#: Former names of the modes, still read where a user or a stored file gives one: the local model was called
+#: "phong", which is also a shading method and a specular model.
+RENAMED_MODES = {"phong": "direct"}
+
+
+def integrator_mode(name: str) -> str:
+    """The mode ``name`` stands for: itself, or what a renamed mode (:data:`RENAMED_MODES`) is called now."""
+    return RENAMED_MODES.get(name, name)
 #: The Phong BSDF's flavours: the seed's model, or the energy-conserving modified Phong BRDF (path mode).
 BSDF_MODES = ("classic", "normalized")
 

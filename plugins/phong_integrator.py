@@ -1,7 +1,7 @@
 r"""Phong-model integrator (``phong_integrator``).
 
 Renders the seed's illumination model ``I = ka Ia + sum_lights Ip att (kd cos(theta) + ks cos^n(alpha))``
-deterministically ("phong" mode), or traces paths with the same BSDFs and lights ("path" mode).
+deterministically ("direct" mode), or traces paths with the same BSDFs and lights ("path" mode).
 
 Parameters
 ----------
@@ -9,8 +9,8 @@ Parameters
 ==========  ===========  =========  ===================================================================
 Name        Type         Default    Meaning
 ==========  ===========  =========  ===================================================================
-ambient     RGB | float  0          ``Ia``: ambient light intensity, >= 0 (phong mode only).
-mode        string       "phong"    ``"phong"`` or ``"path"`` (see below).
+ambient     RGB | float  0          ``Ia``: ambient light intensity, >= 0 (direct mode only).
+mode        string       "direct"   ``"direct"`` or ``"path"`` (see below).
 max_depth   integer      8          Path mode: longest path in segments, >= 1, as in Mitsuba's
                                     ``path`` (1: nothing, since delta lights are invisible;
                                     2: direct lighting only).
@@ -35,7 +35,7 @@ lights, unbounded along ``-direction``.
 Cost: in JIT variants ``sample`` runs once per render, tracing one vectorized kernel (lights are
 unrolled in Python, BSDF calls are Dr.Jit virtual calls); scalar variants call it once per ray.
 
-phong mode
+direct mode
     One deterministic evaluation per camera ray. On a hit, with ``bsdf = si.bsdf()``::
 
         I = bsdf.eval_attribute("ka") * ambient
@@ -67,9 +67,9 @@ Mitsuba's default ``"rgb"`` (no alpha), ``R, G, B, A`` for ``"rgba"``; monochrom
 ===================  ==============================================================================
 AOV                  Meaning (0 on a miss)
 ===================  ==============================================================================
-ambient.R/G/B        ``ka Ia`` (phong mode only)
-diffuse.R/G/B        sum over lights of ``spec * eval`` with only component 0 enabled (phong mode)
-specular.R/G/B       the same with only component 1 enabled (phong mode)
+ambient.R/G/B        ``ka Ia`` (direct mode only)
+diffuse.R/G/B        sum over lights of ``spec * eval`` with only component 0 enabled (direct mode)
+specular.R/G/B       the same with only component 1 enabled (direct mode)
 depth                the camera ray's ``t`` at the hit: Mitsuba's perspective camera starts its
                      (unit-length) rays on the near plane, so ``t = |hit - eye| - near_clip / cos``
                      with ``cos`` the angle between ray and view axis (``near_clip`` default 0.01)
@@ -79,7 +79,7 @@ object_id            the BSDF's ``eval_attribute_1("object_id")`` + 1 (``phong``
                      + 1; other BSDFs: 1)
 ===================  ==============================================================================
 
-In phong mode the image equals ``ambient + diffuse + specular``. Path mode has only the geometric AOVs
+In direct mode the image equals ``ambient + diffuse + specular``. Path mode has only the geometric AOVs
 (``depth`` onwards).
 """
 
@@ -88,7 +88,7 @@ from __future__ import annotations
 import drjit as dr
 import mitsuba as mi
 
-from harness.registry import INTEGRATOR_MODES, TERMS
+from harness.registry import DEFAULT_INTEGRATOR_MODE, INTEGRATOR_MODES, TERMS
 
 from .loading import per_variant
 from .parameters import make_opaque, scalars, spectrum
@@ -112,12 +112,12 @@ def color_suffixes() -> tuple[str, ...]:
     return ("Y",) if mi.is_monochromatic else ("R", "G", "B")
 
 
-def aov_names(mode: str = "phong", aovs: bool = True) -> list[str]:
+def aov_names(mode: str = DEFAULT_INTEGRATOR_MODE, aovs: bool = True) -> list[str]:
     """The integrator's AOV channels in output order, for the active variant.
 
     Parameters
     ----------
-    mode : {"phong", "path"}
+    mode : {"direct", "path"}
         The integrator's ``mode``.
     aovs : bool
         The integrator's ``aovs`` parameter; ``False`` gives no AOVs.
@@ -126,11 +126,12 @@ def aov_names(mode: str = "phong", aovs: bool = True) -> list[str]:
         raise ValueError(f"{NAME}: mode must be one of {MODES}, got {mode!r}")
     if not aovs:
         return []
-    terms = TERMS if mode == "phong" else ()
+    terms = TERMS if mode == "direct" else ()
     return [f"{term}.{c}" for term in terms for c in color_suffixes()] + list(_GEOMETRY_AOVS)
 
 
-def channel_names(mode: str = "phong", *, aovs: bool = True, pixel_format: str | None = None) -> list[str]:
+def channel_names(mode: str = DEFAULT_INTEGRATOR_MODE, *, aovs: bool = True,
+                  pixel_format: str | None = None) -> list[str]:
     """Names of the channels of the tensor ``mi.render`` returns with this integrator, in order.
 
     Parameters
@@ -153,7 +154,7 @@ def casts_shadows(emitter) -> bool:
     return bool(getattr(emitter, "shadows", True))
 
 
-def parse_terms(text: str, mode: str = "phong") -> tuple[str, ...]:
+def parse_terms(text: str, mode: str = DEFAULT_INTEGRATOR_MODE) -> tuple[str, ...]:
     """The ``terms`` parameter as a tuple in :data:`TERMS` order.
 
     Raises
@@ -169,7 +170,7 @@ def parse_terms(text: str, mode: str = "phong") -> tuple[str, ...]:
     if len(set(names)) != len(names):
         raise ValueError(f"{NAME}: parameter 'terms' names a term twice: {text!r}")
     if mode == "path" and len(names) != len(TERMS):
-        raise ValueError(f"{NAME}: parameter 'terms' applies to mode 'phong' only (path mode has no ambient "
+        raise ValueError(f"{NAME}: parameter 'terms' applies to mode 'direct' only (path mode has no ambient "
                          f"term and samples the whole BSDF); got {text!r}")
     return tuple(t for t in TERMS if t in names)
 
@@ -201,7 +202,7 @@ def _define_class() -> type:
             mi.SamplingIntegrator.__init__(self, props)
             reader = PropertyReader(NAME, props, PARAMETERS)
             self.ambient = spectrum(reader.color("ambient", (0, 0, 0)))
-            self.mode = reader.choice("mode", "phong", MODES)
+            self.mode = reader.choice("mode", DEFAULT_INTEGRATOR_MODE, MODES)
             self.max_depth = reader.integer("max_depth", 8, low=1)
             self.aovs = reader.boolean("aovs", True)
             self.terms = _read_terms(props, self.mode)
@@ -221,8 +222,8 @@ def _define_class() -> type:
             if not dr.is_jit_v(mi.Float) and not hit:  # scalar miss: si has no BSDF to ask
                 return mi.Spectrum(0.0), False, [0.0] * len(self.aov_names())
             bsdf = si.bsdf(ray)
-            if self.mode == "phong":
-                color, terms = self._phong(scene, si, bsdf, emitters, hit)
+            if self.mode == "direct":
+                color, terms = self._local_model(scene, si, bsdf, emitters, hit)
             else:
                 color, terms = self._path(scene, sampler, ray, emitters, hit), []
             if not self.aovs:
@@ -262,8 +263,8 @@ def _define_class() -> type:
                     totals[k] += dr.select(keep, spec * value, 0.0)
             return totals
 
-        def _phong(self, scene, si, bsdf, emitters, hit):
-            """The phong-mode colour and its (ambient, diffuse, specular) terms; terms left out are 0."""
+        def _local_model(self, scene, si, bsdf, emitters, hit):
+            """The direct-mode colour and its (ambient, diffuse, specular) terms; terms left out are 0."""
             ambient = mi.Spectrum(0.0)
             if "ambient" in self.terms:
                 ka = bsdf_attribute(bsdf, "eval_attribute", "ka", si, hit, mi.UnpolarizedSpectrum(0.0))

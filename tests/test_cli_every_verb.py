@@ -70,7 +70,7 @@ def test_doctor_reports_the_variant(capsys):
     assert json.loads(out)["variant"]
 
 
-@pytest.mark.parametrize("mode", ["phong", "path"])
+@pytest.mark.parametrize("mode", ["direct", "path"])
 @pytest.mark.parametrize("geometry", ["analytic", "mesh"])
 @pytest.mark.parametrize("name", CANONICAL_SCENES)
 def test_render_mitsuba(small, tmp_path, capsys, name, geometry, mode):

@@ -96,7 +96,7 @@ def test_validate_renders_every_other_registered_model_as_a_candidate(toy):
 
 
 def test_backends_without_a_kernel_refuse_the_model_in_words(toy):
-    from harness.raster.shaders import shading_inputs
+    from harness.raster.inputs import shading_inputs
     from harness.shading import error_model
 
     scene = toy_scene()

@@ -158,7 +158,7 @@ def bench_raster(triangles=(1_000, 10_000, 100_000, 1_000_000), sizes=(512, 1024
     the same mesh (``geometry="mesh"``).
 
     ``sizes``: image sides or (width, height) pairs. One record per (triangles, size, shading):
-    :func:`bench_case`'s fields plus ``mitsuba_ms`` (median phong-mode render of the same scene, AOVs
+    :func:`bench_case`'s fields plus ``mitsuba_ms`` (median direct-mode render of the same scene, AOVs
     included, as a reference build pays) and ``ratio`` = raster / Mitsuba. One OpenGL pipeline per (triangles,
     size) draws every shading (the mesh uploaded once, outside the timing).
     """

@@ -17,7 +17,7 @@ from harness.cli.console import (
     size_options,
     table,
 )
-from harness.cli.render import check_mode_options, path_energy, warn_mono
+from harness.cli.render import check_mode_options, mode_option, path_energy, warn_mono
 from harness.vocabulary import ENERGY_POLICIES, MODES
 
 
@@ -96,7 +96,7 @@ def add_commands(sub, Parser) -> None:
     b.add_argument("scenes", nargs="*", help="scene files or bundled scene names (default: the canonical scenes)")
     b.add_argument("--out", required=True)
     b.add_argument("--geometry", choices=("analytic", "mesh", "both"), default="both")
-    b.add_argument("--mode", choices=MODES, default=MODES[0])
+    b.add_argument("--mode", type=mode_option, choices=MODES, default=MODES[0])
     b.add_argument("--spp", type=int_option("--spp", 1), default=1, help="samples per pixel (path mode)")
     b.add_argument("--variant", default="auto")
     b.add_argument("--energy", choices=ENERGY_POLICIES,

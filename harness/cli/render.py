@@ -16,6 +16,7 @@ from harness.cli.console import (
     table,
 )
 from harness.errors import UserError
+from harness.registry import integrator_mode
 from harness.vocabulary import ENERGY_POLICIES, INTERPOLATIONS, MODES, SHADINGS
 
 
@@ -50,7 +51,7 @@ def cmd_doctor(args) -> int:
 
 #: ``render``'s options of each backend: dest -> (flag, default). Their argparse default is None, so that an
 #: option of the other backend is refused instead of silently ignored; the defaults are filled in here.
-MITSUBA_OPTIONS = {"geometry": ("--geometry", "analytic"), "mode": ("--mode", "phong"), "spp": ("--spp", 1),
+MITSUBA_OPTIONS = {"geometry": ("--geometry", "analytic"), "mode": ("--mode", MODES[0]), "spp": ("--spp", 1),
                    "variant": ("--variant", "auto"), "energy": ("--energy", "scale")}
 
 
@@ -75,11 +76,19 @@ def _backend_options(args) -> set[str]:
 
 def check_mode_options(mode: str, spp: int, energy_given: bool) -> None:
     """``--spp`` and ``--energy`` against ``--mode`` (render and refs build), before anything is rendered."""
-    if mode == "phong" and spp != 1:
-        raise UserError(f"--spp: --mode phong takes one deterministic sample at each pixel centre, got {spp}; "
+    if mode == "direct" and spp != 1:
+        raise UserError(f"--spp: --mode direct takes one deterministic sample at each pixel centre, got {spp}; "
                         "more samples need --mode path")
-    if mode == "phong" and energy_given:
+    if mode == "direct" and energy_given:
         raise UserError("--energy: applies to --mode path only (the local model takes any kd + ks)")
+
+
+def mode_option(value: str) -> str:
+    """``--mode``'s value; a former name (``phong``) still works, said deprecated in one line on stderr."""
+    mode = integrator_mode(value)
+    if mode != value:
+        print(f"harness: --mode {value} is deprecated: it is called --mode {mode} now", file=sys.stderr)
+    return mode
 
 
 def path_energy(scene, policy: str):
@@ -194,7 +203,8 @@ def add_commands(sub, Parser) -> None:
     r.add_argument("--out", required=True)
     r.add_argument("--geometry", choices=("analytic", "mesh"),
                    help="mitsuba: exact analytic shapes (truth, the default) or the rasterizer's triangulation")
-    r.add_argument("--mode", choices=MODES, help="mitsuba: the local model (default) or path tracing")
+    r.add_argument("--mode", type=mode_option, choices=MODES,
+                   help="mitsuba: the local model, direct light only (default), or path tracing")
     r.add_argument("--spp", type=int_option("--spp", 1), help="mitsuba, path mode: samples per pixel (default 1)")
     r.add_argument("--variant", help="mitsuba: a Mitsuba RGB or mono variant (default auto)")
     r.add_argument("--energy", choices=ENERGY_POLICIES,

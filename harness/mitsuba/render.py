@@ -95,7 +95,7 @@ def render_array(mi_scene, *, spp: int, seed: int = 0) -> np.ndarray:
 class MitsubaResult:
     """A rendered image: ``rgb`` (H,W,3) float32 linear, AOVs (H,W) or (H,W,3) float32, and how it was made.
 
-    AOVs: ``ambient``, ``diffuse``, ``specular`` (the model's three terms, phong mode), ``position``
+    AOVs: ``ambient``, ``diffuse``, ``specular`` (the model's three terms, direct mode), ``position``
     (world), ``normal`` (world shading normal), ``depth`` (camera-space z, the distance along the view
     axis, as the rasterizer's z-buffer; 0 on a miss) and ``object_id`` (object index + 1; 0 on a miss).
     A mono variant's one channel is repeated into R, G, B (``rgb`` and the terms). ``plan`` is the
@@ -119,7 +119,7 @@ def _group(names: list[str], data: np.ndarray) -> dict[str, np.ndarray]:
     return {k: (v[0] if len(v) == 1 else np.stack(v, axis=-1)).astype(np.float32) for k, v in out.items()}
 
 
-def load(scene: m.Scene, *, geometry: str = "analytic", mode: str = "phong", spp: int = 1,
+def load(scene: m.Scene, *, geometry: str = "analytic", mode: str = "direct", spp: int = 1,
          variant: str = "auto", mono: bool = False, plan: str | Plan = "full"):
     """Select the variant and build the Mitsuba scene; returns (mi.Scene, variant)."""
     mi_scene, chosen, _ = _load(scene, geometry=geometry, mode=mode, spp=spp, variant=variant, mono=mono,
@@ -131,7 +131,7 @@ def _load(scene: m.Scene, *, geometry: str, mode: str, spp: int, variant: str, m
           plan: str | Plan) -> tuple:
     """(mi.Scene, variant, the plan as rendered)."""
     if mode == "path" and not (isinstance(plan, str) and plan == "full"):
-        raise ValueError("plan: plans are derived for the local model (mode='phong'); path mode renders with "
+        raise ValueError("plan: plans are derived for the local model (mode='direct'); path mode renders with "
                          "plan='full'")
     if mono and not (isinstance(plan, str) and plan == "full"):
         raise ValueError("mono: the plan chooses the colour flavour; pass mono=True only with plan='full'")
@@ -151,10 +151,10 @@ def _load(scene: m.Scene, *, geometry: str, mode: str, spp: int, variant: str, m
     return mi_scene, chosen, resolved
 
 
-def render_scene(scene: m.Scene, *, geometry: str = "analytic", mode: str = "phong", spp: int = 1,
+def render_scene(scene: m.Scene, *, geometry: str = "analytic", mode: str = "direct", spp: int = 1,
                  variant: str = "auto", mono: bool = False, seed: int = 0,
                  plan: str | Plan = "full") -> MitsubaResult:
-    """Render ``scene`` with the ``phong_integrator``: deterministic pixel-centre samples in phong mode.
+    """Render ``scene`` with the ``phong_integrator``: deterministic pixel-centre samples in direct mode.
 
     ``geometry="analytic"`` renders the exact shapes (the ground truth), ``"mesh"`` the rasterizer's
     triangulation with the same vertex normals.
@@ -166,7 +166,7 @@ def render_scene(scene: m.Scene, *, geometry: str = "analytic", mode: str = "pho
     """
     if spp < 1:
         raise ValueError(f"spp: must be >= 1, got {spp}")
-    if mode == "phong" and spp != 1:
+    if mode == "direct" and spp != 1:
         raise ValueError("spp: the local Phong model is deterministic; use spp = 1 (one sample at the pixel "
                          "centre) or mode = 'path'")
     mi_scene, chosen, rendered_plan = _load(scene, geometry=geometry, mode=mode, spp=spp, variant=variant,
@@ -190,7 +190,7 @@ def render_scene(scene: m.Scene, *, geometry: str = "analytic", mode: str = "pho
     if mode == "path" and spp > 1:
         # Averaged over a pixel's samples, ids and positions of edge pixels are blends that belong to no
         # surface: take the geometry AOVs from one deterministic sample at each pixel centre instead.
-        centre = render_scene(scene, geometry=geometry, mode="phong", variant=chosen, mono=mono)
+        centre = render_scene(scene, geometry=geometry, mode="direct", variant=chosen, mono=mono)
         aovs = {k: v for k, v in centre.aovs.items() if k not in TERMS}
     return MitsubaResult(rgb=rgb.astype(np.float32), aovs=aovs, variant=chosen, render_s=render_s,
                          params={"geometry": geometry, "mode": mode, "spp": spp}, plan=rendered_plan)

@@ -107,7 +107,7 @@ def light_dict(light: m.Light, bounding_sphere: tuple[np.ndarray, float]) -> dic
     return {"type": "point_light", **point}
 
 
-def scene_dict(scene: m.Scene, *, geometry: str = "analytic", mode: str = "phong", spp: int = 1,
+def scene_dict(scene: m.Scene, *, geometry: str = "analytic", mode: str = "direct", spp: int = 1,
                max_depth: int = 8, plan: Plan | None = None) -> dict:
     """The whole scene for ``mi.load_dict``. ``mode="path"`` uses normalized BSDFs and no ambient term.
 
@@ -118,7 +118,7 @@ def scene_dict(scene: m.Scene, *, geometry: str = "analytic", mode: str = "phong
         raise ValueError(f"geometry: must be one of {GEOMETRIES}, got {geometry!r}")
     if mode not in MODES:
         raise ValueError(f"mode: must be one of {MODES}, got {mode!r}")
-    bsdf_mode = "classic" if mode == "phong" else "normalized"
+    bsdf_mode = "classic" if mode == "direct" else "normalized"
     integrator = {"type": "phong_integrator", "ambient": _rgb(scene.ambient), "mode": mode}
     if mode == "path":
         integrator["max_depth"] = max_depth

@@ -8,11 +8,13 @@ kernels nothing over the raw index.
 
 from __future__ import annotations
 
+from harness.registry import specular_model
+
 #: Light kinds (:data:`L_KIND`).
 POINT, SPOT, DIRECTIONAL = 0, 1, 2
 
 # A light row: kind, shadows (1: casts shadow rays), position, unit axis (spot) or unit direction to the light
-# (directional), intensity, attenuation c0 c1 c2, 1 − cos(cutoff) (harness.shading.phong.cone_edge; in float32
+# (directional), intensity, attenuation c0 c1 c2, 1 − cos(cutoff) (harness.registry.cone_edge; in float32
 # cos(0.01°) rounds to 1, 1 − cos keeps full precision) and the cone exponent.
 L_KIND = 0
 L_SHADOWS = 1
@@ -24,7 +26,11 @@ L_CONE = 14
 L_EXPONENT = 15
 LIGHT_FIELDS = 16
 
-# A material row: ka, kd, ks (RGB each), the exponent n and the specular model's code (harness.registry).
+#: The specular models the shaders have a kernel for, by their code in the material row (the registry's).
+PHONG_MODEL, BLINN_PHONG = specular_model("phong").code, specular_model("blinn-phong").code
+MODEL_CODES = {"phong": PHONG_MODEL, "blinn-phong": BLINN_PHONG}
+
+# A material row: ka, kd, ks (RGB each), the exponent n and the specular model's code (MODEL_CODES).
 M_KA = 0
 M_KD = 3
 M_KS = 6

@@ -13,6 +13,7 @@ import numpy as np
 from harness.plan import Plan, full_plan, planned_scene, resolve_plan
 from harness.raster import pipeline, scan, shaders
 from harness.raster.camera import projection
+from harness.raster.inputs import shading_inputs
 from harness.raster.shadows import BVH, build_bvh
 from harness.scene import model as m
 from harness.scene.geometry import TriangleMesh, unit_face_normals
@@ -199,7 +200,7 @@ def render(scene: m.Scene, *, shading: str = "phong", interp: str = "screen", ss
                                                camera.height, ssaa, clock.lap)
     bvh = _bvh(geometry) if any(light.shadows for light in scene.lights) else None
     clock.lap("shadow_bvh")
-    inputs = shaders.shading_inputs(scene, dtype, bvh)
+    inputs = shading_inputs(scene, dtype, bvh)
     if shading != "phong":  # a deferred renderer shades only what some sample sees
         face_seen, vertex_seen = scan.visible(visibility, raster, geometry.faces, len(geometry.p_world))
     if shading == "flat":

@@ -36,7 +36,9 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 
+from harness.raster.inputs import ShadingInputs
 from harness.raster.layout import (
+    BLINN_PHONG,
     DIRECTIONAL,
     L_ATTENUATION,
     L_AXIS,
@@ -46,17 +48,14 @@ from harness.raster.layout import (
     L_KIND,
     L_POS,
     L_SHADOWS,
-    LIGHT_FIELDS,
     M_KA,
     M_KD,
     M_KS,
     M_MODEL,
     M_N,
-    MATERIAL_FIELDS,
     O_RGB,
     O_TERMS,
     OUT_FIELDS,
-    POINT,
     SPOT,
     T_AMBIENT,
     T_DIFFUSE,
@@ -64,78 +63,11 @@ from harness.raster.layout import (
     TERM_FIELDS,
 )
 from harness.raster.shadows import BVH, STACK_DEPTH, occluded
-from harness.registry import cone_edge, kernel_for, specular_model
-from harness.scene import model as m
 from harness.shading.visibility import RAY_EPSILON, SHADOW_EPSILON
 
 _CHUNK = 1024  # points per parallel chunk (one BVH traversal stack per chunk)
 #: Shader ids of :func:`fragment`.
 FLAT, GOURAUD, PHONG = 0, 1, 2
-#: The specular models the shaders have a kernel for, by their code in the material row (the registry's).
-PHONG_MODEL, BLINN_PHONG = specular_model("phong").code, specular_model("blinn-phong").code
-_MODEL_CODES = {"phong": PHONG_MODEL, "blinn-phong": BLINN_PHONG}
-
-
-@dataclass(frozen=True)
-class ShadingInputs:
-    """The scene's lighting in kernel form, in one dtype.
-
-    ``materials`` (O, :data:`~harness.raster.layout.MATERIAL_FIELDS`): each object's material row
-    (:mod:`harness.raster.layout`), its specular model :data:`BLINN_PHONG` or :data:`PHONG_MODEL` (the model's
-    code in :mod:`harness.registry`); ``lights`` (L, :data:`~harness.raster.layout.LIGHT_FIELDS`);
-    ``ambient`` (3,); ``eye`` (3,); ``consts`` = (0, ½, 1, 2); ``bvh`` for lights with shadows (None when
-    no light casts shadows).
-    """
-
-    materials: np.ndarray
-    lights: np.ndarray
-    ambient: np.ndarray
-    eye: np.ndarray
-    consts: np.ndarray
-    bvh: BVH | None
-
-
-def _light_direction(light: m.Light, index: int) -> np.ndarray:
-    length = float(np.linalg.norm(light.direction))
-    if not (math.isfinite(length) and length > 0):
-        raise ValueError(f"lights[{index}].direction: must be a non-zero finite vector (it has no direction), "
-                         f"got {tuple(light.direction)}")
-    return np.asarray(light.direction, dtype=np.float64) / length
-
-
-def pack_lights(lights: tuple[m.Light, ...], dtype) -> np.ndarray:
-    """The lights as light rows (:mod:`harness.raster.layout`) of ``dtype``.
-
-    Raises ``ValueError`` naming the light for a zero or non-finite direction (the scene loader rejects
-    those; scenes built in code may not).
-    """
-    rows = np.zeros((len(lights), LIGHT_FIELDS))
-    for index, (row, light) in enumerate(zip(rows, lights, strict=True)):
-        row[L_SHADOWS] = float(light.shadows)
-        row[L_INTENSITY:L_INTENSITY + 3] = light.intensity
-        if isinstance(light, m.DirectionalLight):
-            row[L_KIND] = DIRECTIONAL
-            row[L_AXIS:L_AXIS + 3] = -_light_direction(light, index)
-            continue
-        row[L_KIND] = SPOT if isinstance(light, m.SpotLight) else POINT
-        row[L_POS:L_POS + 3] = light.position
-        row[L_ATTENUATION:L_ATTENUATION + 3] = light.attenuation
-        if isinstance(light, m.SpotLight):
-            row[L_AXIS:L_AXIS + 3] = _light_direction(light, index)
-            row[L_CONE] = cone_edge(light.cutoff)
-            row[L_EXPONENT] = light.exponent
-    return rows.astype(dtype)
-
-
-def shading_inputs(scene: m.Scene, dtype, bvh: BVH | None) -> ShadingInputs:
-    """Materials (per object, in ``scene.objects`` order), lights, ambient and eye of ``scene`` in ``dtype``."""
-    materials = np.zeros((len(scene.objects), MATERIAL_FIELDS))
-    for row, mat in zip(materials, map(scene.material_of, scene.objects), strict=True):
-        row[M_KA:M_KA + 3], row[M_KD:M_KD + 3], row[M_KS:M_KS + 3] = mat.ka, mat.kd, mat.ks
-        row[M_N], row[M_MODEL] = mat.n, kernel_for("the rasterizer", _MODEL_CODES, mat.model)
-    return ShadingInputs(materials.astype(dtype), pack_lights(scene.lights, dtype),
-                         np.asarray(scene.ambient, dtype=dtype), np.asarray(scene.camera.origin, dtype=dtype),
-                         np.array([0.0, 0.5, 1.0, 2.0], dtype=dtype), bvh)
 
 
 @nb.njit(cache=True)

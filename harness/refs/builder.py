@@ -27,9 +27,10 @@ from harness.jsonio import write_json
 from harness.refs.lock import build_lock, remove_strays
 from harness.refs.manifest import FORMAT_VERSION, MANIFEST, Item, complete_record, read_manifest
 from harness.refs.worker import render_item
+from harness.registry import DEFAULT_INTEGRATOR_MODE
 
 
-def reference_items(scenes: Iterable[str | Path], *, geometries=("analytic",), mode="phong", spp=1,
+def reference_items(scenes: Iterable[str | Path], *, geometries=("analytic",), mode=DEFAULT_INTEGRATOR_MODE, spp=1,
                     size: tuple[int, int] | None = None, scale: float | None = None) -> list[Item]:
     """The items of a set: every scene in every geometry, in one mode and sample count, at the scene's own
     resolution, at ``size`` (width, height), or at the scene's own times ``scale``

@@ -4,7 +4,7 @@ Both are renders of correct float32 code (:mod:`harness.shading.error_model`, Mi
 pixels hit the same objects (``object_id`` exactly), their hit points lie within
 :func:`~harness.shading.error_model.hit_point_error` of each other, and their normals within the change of
 the committed normal field over that distance (its largest change to a neighbouring pixel per unit of
-distance, from the committed image itself) plus two normalisations. In phong mode each term rendered now
+distance, from the committed image itself) plus two normalisations. In direct mode each term rendered now
 must lie in the model's interval of the oracle at the committed hit point, with the measured distance
 between the two hit points and normals as input uncertainty, widened by its own interval's width (and the
 shadow rays' uncertainty): a change in the physics falls outside, rounding does not. Path mode, a sum of
@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from harness.vocabulary import TERMS
+from harness.registry import DEFAULT_INTEGRATOR_MODE, TERMS, integrator_mode
 
 
 def render_differences(exr: Path, key: str, record: dict, scene) -> list[str]:
@@ -30,7 +30,7 @@ def render_differences(exr: Path, key: str, record: dict, scene) -> list[str]:
     from harness.shading.visibility import uncertain_visibility
 
     item = record["item"]
-    result = render_scene(scene, geometry=item["geometry"], mode=item["mode"], spp=item["spp"],
+    result = render_scene(scene, geometry=item["geometry"], mode=integrator_mode(item["mode"]), spp=item["spp"],
                           variant=record.get("variant", "auto"))
     committed = read_exr(exr)
     if committed["R"].shape != result.rgb.shape[:2]:
@@ -66,7 +66,7 @@ def render_differences(exr: Path, key: str, record: dict, scene) -> list[str]:
     if (turned > turn_allowed).any():
         differences.append(f"item {key}, normal: {int((turned > turn_allowed).sum())} normals turned beyond "
                            f"rounding (largest {turned.max():.3g})")
-    if item["mode"] != "phong":
+    if integrator_mode(item["mode"]) != DEFAULT_INTEGRATOR_MODE:
         peak = max(float(np.abs(old["rgb"]).max()), float(np.abs(new["rgb"]).max()))
         bound = item["spp"] * E.UNIT_ROUNDOFF["float32"] * peak
         difference = np.abs(new["rgb"] - old["rgb"]).max(axis=-1)

@@ -31,6 +31,7 @@ from pathlib import Path
 
 from harness.errors import UserError
 from harness.paths import safe_name
+from harness.registry import DEFAULT_INTEGRATOR_MODE, integrator_mode
 
 MANIFEST = "manifest.json"
 ITEMS_DIR = ".items"
@@ -44,7 +45,7 @@ class Item:
 
     scene: str  # path of the scene file
     geometry: str = "analytic"
-    mode: str = "phong"
+    mode: str = DEFAULT_INTEGRATOR_MODE
     spp: int = 1
     #: (width, height) replacing the scene file's resolution (:func:`harness.scene.catalog.with_size`); None:
     #: the file's own. Not part of the key: a set holds each scene at one resolution.
@@ -69,7 +70,7 @@ class Item:
         """The item's file names: the scene file's stem, ``@mesh`` and ``@pathN`` when not the defaults."""
         stem = safe_name(Path(self.scene).stem)
         suffix = "" if self.geometry == "analytic" else f"@{self.geometry}"
-        if self.mode != "phong":
+        if self.mode != DEFAULT_INTEGRATOR_MODE:
             suffix += f"@{self.mode}{self.spp}"
         return stem + suffix
 
@@ -97,7 +98,8 @@ def complete_record(out: Path, item: Item, scene_hash: str) -> dict | None:
     if not isinstance(recorded, dict):
         return None
     size = recorded.get("size")  # a list in JSON; absent from records written before sizes were recorded
-    recorded = {**recorded, "size": tuple(size) if isinstance(size, list) else size}
+    recorded = {**recorded, "size": tuple(size) if isinstance(size, list) else size,
+                "mode": integrator_mode(recorded.get("mode"))}  # as the mode is called now
     if {**recorded, "scene": None} != {**wanted, "scene": None}:
         return None
     files = record.get("files")

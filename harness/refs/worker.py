@@ -18,6 +18,7 @@ from pathlib import Path
 from harness.environment import environment
 from harness.jsonio import write_json
 from harness.refs.manifest import FORMAT_VERSION, ITEMS_DIR, Item, sha256_file
+from harness.registry import DEFAULT_INTEGRATOR_MODE
 
 #: Environment variable of the fault-injection hook (see the module docstring).
 KILL_ONCE_ENV = "HARNESS_TEST_KILL_ONCE"
@@ -62,7 +63,7 @@ def render_item(item: Item, out_dir: str, variant: str = "auto", *, base_dir: st
     scene_hash = scene.content_hash()
     # What a minimal render of this scene would model, per backend (Mitsuba's only for the local model).
     minimal_plans = {"raster": derive_plan(scene, "raster").to_dict()}
-    if item.mode == "phong":
+    if item.mode == DEFAULT_INTEGRATOR_MODE:
         minimal_plans["mitsuba"] = derive_plan(scene, "mitsuba", geometry=item.geometry).to_dict()
     exr, png = out / f"{item.key}.exr", out / f"{item.key}.png"
     write_exr_image(exr, result.rgb, result.aovs,
@@ -84,7 +85,7 @@ def render_item(item: Item, out_dir: str, variant: str = "auto", *, base_dir: st
         "environment": environment(),
         "plan": result.plan.to_dict(),
         "minimal_plans": minimal_plans,
-        # Material -> the factor path mode divided its kd and ks by (harness.scene.energy); {} in phong mode.
+        # Material -> the factor path mode divided its kd and ks by (harness.scene.energy); {} in direct mode.
         "energy": {scale.material: scale.factor for scale in scales},
     }
     write_json(out / ITEMS_DIR / f"{item.key}.json", record)

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from harness.raster import inputs as kernel_inputs
 from harness.raster import shaders
 from harness.registry import TERMS
 from harness.scene import model as m
@@ -38,7 +39,7 @@ def oracle_terms(scene: m.Scene, p_world: np.ndarray, n_world: np.ndarray, objec
 def raster_terms(scene: m.Scene, p_world: np.ndarray, n_world: np.ndarray, object_index: np.ndarray,
                  dtype: str) -> np.ndarray:
     """The rasterizer's shading kernel in ``dtype`` ("float32" or "float64"); no shadow rays."""
-    inputs = shaders.shading_inputs(scene, np.dtype(dtype), None)
+    inputs = kernel_inputs.shading_inputs(scene, np.dtype(dtype), None)
     terms = shaders.shade_points(p_world, n_world, n_world, np.asarray(object_index), inputs)
     return terms.astype(np.float64).reshape(-1, 3, 3)
 

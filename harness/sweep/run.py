@@ -1,7 +1,7 @@
 """Measure every config of a preset on each scene: time (median of repeats after a warm-up render) and error
 against the ground truth, appended to a JSONL file as each config finishes so that a rerun resumes.
 
-Ground truth: Mitsuba's render of the exact analytic surfaces in phong mode, one sample at each pixel
+Ground truth: Mitsuba's render of the exact analytic surfaces in direct mode, one sample at each pixel
 centre, at the config's resolution. Objects without an analytic form (the teapot) are rendered as their
 finest mesh, tessellation :data:`REFERENCE_TESSELLATION`. Path configs are compared with path mode at
 ``path_reference_spp`` instead: the physically based image (normalized BSDFs, no ambient term) is not the
@@ -116,11 +116,11 @@ class References:
         self._path: dict[float, object] = {}
 
     def truth(self, scale: float):
-        """(rgb, masks) of the phong-mode truth at ``scale``: the masks of :data:`harness.sweep.MASKS`."""
+        """(rgb, masks) of the direct-mode truth at ``scale``: the masks of :data:`harness.sweep.MASKS`."""
         if scale not in self._truth:
             from harness.mitsuba.render import render_scene
 
-            result = render_scene(with_scale(self.truth_scene, scale), geometry="analytic", mode="phong")
+            result = render_scene(with_scale(self.truth_scene, scale), geometry="analytic", mode="direct")
             masks = standard_masks(result.aovs)
             self._truth[scale] = (result.rgb, {k: masks[k] for k in MASKS if k in masks})
         return self._truth[scale]

@@ -52,7 +52,7 @@ def _integrator(**params):
     ({"terms": "diffuse,diffuse"}, "phong_integrator: parameter 'terms' names a term twice"),
     ({"terms": 3}, "phong_integrator: parameter 'terms' must be a string"),
     ({"terms": "diffuse", "mode": "path"},
-     "phong_integrator: parameter 'terms' applies to mode 'phong' only"),
+     "phong_integrator: parameter 'terms' applies to mode 'direct' only"),
 ])
 def test_bad_terms_are_rejected_with_the_parameter_named(params, message):
     with pytest.raises(ValueError, match=message):

@@ -129,7 +129,7 @@ def render_phong():
     def render(scene_dict: dict, **params) -> dict[str, np.ndarray]:
         scene_dict = dict(scene_dict, integrator=dict({"type": "phong_integrator"}, **params))
         image = np.asarray(mi.render(mi.load_dict(scene_dict)), dtype=np.float64)
-        names = channel_names(params.get("mode", "phong"), aovs=params.get("aovs", True))
+        names = channel_names(params.get("mode", "direct"), aovs=params.get("aovs", True))
         assert image.shape[-1] == len(names)
         return {name: image[..., k] for k, name in enumerate(names)}
 

@@ -341,7 +341,7 @@ def test_phong_integrator_equals_builtin_direct_on_diffuse_scene(variant, camera
     np.testing.assert_allclose(ours, theirs, **SAME_OPERATIONS)
 
 
-def test_path_mode_with_depth_two_equals_phong_mode_without_ambient(variant, camera, render_phong):
+def test_path_mode_with_depth_two_equals_direct_mode_without_ambient(variant, camera, render_phong):
     lights = {"light": LIGHTS_WITH_SHADOWS["point"], "sun": LIGHTS_WITH_SHADOWS["directional"]}
     scene = direct_comparison_scene(camera, lights["light"], phong_bsdf(mode="normalized", kd=(0.5, 0.4, 0.3),
                                                                         ks=(0.3, 0.3, 0.3)))

@@ -14,6 +14,7 @@ from environment_support import examples, require_llvm
 from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
+from harness.raster import inputs as kernel_inputs
 from harness.raster import shaders
 from harness.scene import model as m
 from harness.shading import error_model as E
@@ -128,7 +129,7 @@ def _check_kernel_in_interval(normal, to_light, view, n, specular_model):
         nrm, light, eye = (x.astype(precision).astype(np.float64) for x in (normal, to_light, view))
         scene = _specular_scene(light, eye, n, specular_model)
         p, nn, obj = np.zeros((1, 3)), nrm[None], np.zeros(1, np.int64)
-        inputs = shaders.shading_inputs(scene, np.dtype(precision), None)
+        inputs = kernel_inputs.shading_inputs(scene, np.dtype(precision), None)
         value = shaders.shade_points(p, nn, nn, obj, inputs).astype(np.float64).reshape(1, 3, 3)
         bounds = E.term_bounds(scene, p, nn, obj, model)
         verdict = J.judge(value, bounds, J.upper_bound(scene, p, obj), output=precision)

@@ -7,7 +7,7 @@ import pytest
 from environment_support import require_llvm
 
 from harness.errors import SceneError
-from harness.raster import shaders
+from harness.raster import inputs
 from harness.scene import load_scene, loads
 from harness.scene import model as m
 from harness.stability.cases import PLANE, directional, point, scene_text, spot, table
@@ -49,7 +49,7 @@ def test_a_zero_light_direction_in_a_scene_built_in_code_is_an_error_naming_the_
     scene = loads(scene_text(PLANE + point((0.0, 0.0, 1.0))))
     bad = m.DirectionalLight(intensity=(1.0,) * 3, shadows=False, direction=(0.0, 0.0, 0.0))
     with pytest.raises(ValueError, match=r"lights\[1\]\.direction: must be a non-zero finite vector"):
-        shaders.pack_lights(scene.lights + (bad,), np.float32)
+        inputs.pack_lights(scene.lights + (bad,), np.float32)
 
 
 def test_mitsuba_refuses_a_zero_light_direction_naming_the_plugin_and_node():
