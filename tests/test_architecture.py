@@ -7,6 +7,7 @@ import is still a dependency, only a later one); ``from package import submodule
 from __future__ import annotations
 
 import ast
+import re
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -140,6 +141,16 @@ def layer_violations(edges: dict[str, set[str]]) -> list[str]:
 
 def test_every_module_imports_only_its_layer_and_those_below():
     assert layer_violations(graph()) == []
+
+
+def test_the_readmes_picture_names_every_package_and_module_of_the_layers():
+    text = (ROOT / "README.md").read_text()
+    picture = text[text.index("## Architecture"):text.index("## Commands")]
+    names = {name.split(".")[1] for name in modules() if name.startswith("harness.")}
+    for package in ("harness.raster", "harness.refs", "plugins"):
+        names |= {name.rpartition(".")[2] for name in modules() if name.startswith(package + ".")}
+    missing = sorted(name for name in names if not name.startswith("_") and not re.search(rf"\b{name}\b", picture))
+    assert missing == []
 
 
 def test_no_module_outside_the_cli_package_imports_the_cli():
