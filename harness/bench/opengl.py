@@ -48,168 +48,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from harness.bench import glsl
+from harness.bench.glsl import DIRECTIONAL, GL_VERSION, MAX_LIGHTS, MODEL_CODES, POINT, SPOT
 from harness.errors import ParameterError
 from harness.raster.camera import projection
 from harness.raster.render import SceneGeometry
-from harness.registry import INTERPOLATIONS, SHADINGS, cone_edge, kernel_for, specular_model
+from harness.registry import INTERPOLATIONS, SHADINGS, cone_edge, kernel_for
 from harness.scene import model as m
 
 #: How to get the baseline where it is missing.
 INSTALL_HINT = "pip install moderngl; apt install libegl1 libgl1-mesa-dri"
-MAX_LIGHTS = 8
-GL_VERSION = 450
-_POINT, _SPOT, _DIRECTIONAL = 0, 1, 2
-#: The specular models the GLSL has a kernel for, by their registry code (the ``specular_model`` uniform).
-_PHONG, _BLINN_PHONG = specular_model("phong").code, specular_model("blinn-phong").code
-_MODEL_CODES = {"phong": _PHONG, "blinn-phong": _BLINN_PHONG}
-
-# -- GLSL ------------------------------------------------------------------------------------------------------
-
-_HEADER = f"#version {GL_VERSION} core\n"
-
-_MODEL = f"""
-#define MAX_LIGHTS {MAX_LIGHTS}
-uniform vec3 eye;
-uniform vec3 Ia;
-uniform vec3 ka;
-uniform vec3 kd;
-uniform vec3 ks;
-uniform float shininess;
-uniform int specular_model;                  // {_BLINN_PHONG}: Blinn-Phong cos^n(beta), {_PHONG}: Phong cos^n(alpha)
-uniform int n_lights;
-uniform int light_type[MAX_LIGHTS];          // 0 point, 1 spot, 2 directional
-uniform vec3 light_position[MAX_LIGHTS];
-uniform vec3 light_direction[MAX_LIGHTS];    // spot: unit cone axis; directional: unit L (towards the light)
-uniform vec3 light_Ip[MAX_LIGHTS];
-uniform vec3 light_attenuation[MAX_LIGHTS];  // c0, c1, c2
-uniform float light_cone_edge[MAX_LIGHTS];   // 1 - cos(cutoff)
-uniform float light_exponent[MAX_LIGHTS];
-
-// log(1 + x) without the cancellation of log(1.0 + x) for small x (Goldberg's trick); `precise` keeps the
-// compiler from folding (u - 1) back into x.
-float log1p_(float x) {{
-    precise float u = 1.0 + x;
-    if (u == 1.0) return x;
-    precise float d = u - 1.0;
-    return log(u) * (x / d);
-}}
-
-// c^n from h = 1 - c (0 <= h): exp(n log1p(-h)) where c > 0, else 0; n = 0 gives 1 where c > 0.
-float power_from_gap(float h, float n) {{
-    if (!(h < 1.0)) return 0.0;
-    if (n <= 0.0) return 1.0;
-    return exp(n * log1p_(-h));
-}}
-
-vec3 shade(vec3 p, vec3 n_in) {{
-    vec3 colour = ka * Ia;
-    float n_len = length(n_in);
-    if (!(n_len > 0.0)) return colour;       // a zero normal: ambient only, as the rasterizer
-    vec3 N = n_in / n_len;
-    vec3 V = normalize(eye - p);
-    for (int k = 0; k < n_lights; ++k) {{
-        vec3 L;
-        float att = 1.0;
-        if (light_type[k] == {_DIRECTIONAL}) {{
-            L = light_direction[k];
-        }} else {{
-            vec3 delta = light_position[k] - p;
-            float d = length(delta);
-            if (!(d > 0.0)) continue;         // the point is at the light: no direction to it
-            L = delta / d;
-            vec3 c = light_attenuation[k];
-            att = 1.0 / (c.x + c.y * d + c.z * d * d);
-            if (light_type[k] == {_SPOT}) {{
-                vec3 a = light_direction[k] + L;  // 1 - cos(psi) = |axis + L|^2 / 2, psi: axis vs -L
-                float h = 0.5 * dot(a, a);
-                if (!(h <= light_cone_edge[k])) continue;
-                if (light_exponent[k] > 0.0) att *= power_from_gap(h, light_exponent[k]);
-            }}
-        }}
-        float cos_theta = dot(N, L);
-        if (!(cos_theta > 0.0)) continue;     // N.L <= 0: neither diffuse nor specular
-        vec3 gap;
-        if (specular_model == {_BLINN_PHONG}) {{
-            vec3 H = L + V;
-            float h_len = length(H);
-            gap = h_len > 0.0 ? N - H / h_len : vec3(2.0, 0.0, 0.0);  // |N - H|^2 / 2 = 1 - cos(beta)
-        }} else {{
-            gap = 2.0 * cos_theta * N - L - V;                        // |R - V|^2 / 2 = 1 - cos(alpha)
-        }}
-        float spec = power_from_gap(0.5 * dot(gap, gap), shininess);
-        colour += light_Ip[k] * att * (kd * cos_theta + ks * spec);
-    }}
-    return colour;
-}}
-"""
-
-
-def _varying(interp: str, name: str) -> dict[str, str]:
-    """Declarations, assignment and read of a vec3 varying, screen-linear or perspective-correct.
-
-    Screen-linear from perspective-correct varyings: q·w and w interpolate perspective-correctly, and
-    (Σ λᵢ qᵢwᵢ/wᵢ / Σ λᵢ/wᵢ) / (Σ λᵢ wᵢ/wᵢ / Σ λᵢ/wᵢ) = Σ λᵢ qᵢ, the screen-space barycentric mean.
-    """
-    if interp == "perspective":
-        return {"out": f"out vec3 {name};", "in": f"in vec3 {name};", "set": f"{name} = {{}};", "get": name}
-    return {"out": f"out vec3 {name}; out float {name}_w;", "in": f"in vec3 {name}; in float {name}_w;",
-            "set": f"{name} = ({{}}) * gl_Position.w; {name}_w = gl_Position.w;", "get": f"({name} / {name}_w)"}
-
-
-def _sources(shading: str, interp: str) -> dict[str, str]:
-    """The vertex and fragment shaders of one shading method."""
-    if shading == "flat":
-        vertex = _HEADER + _MODEL + """
-uniform mat4 world_to_clip;
-in vec3 in_position;
-in vec3 in_centroid;
-in vec3 in_face_normal;
-flat out vec3 colour;
-void main() {
-    gl_Position = world_to_clip * vec4(in_position, 1.0);
-    colour = shade(in_centroid, in_face_normal);
-}
-"""
-        fragment = _HEADER + "flat in vec3 colour;\nout vec4 frag;\nvoid main() { frag = vec4(colour, 1.0); }\n"
-    elif shading == "gouraud":
-        colour = _varying(interp, "colour")
-        vertex = _HEADER + _MODEL + f"""
-uniform mat4 world_to_clip;
-in vec3 in_position;
-in vec3 in_normal;
-{colour["out"]}
-void main() {{
-    gl_Position = world_to_clip * vec4(in_position, 1.0);
-    {colour["set"].format("shade(in_position, in_normal)")}
-}}
-"""
-        fragment = _HEADER + f"""
-{colour["in"]}
-out vec4 frag;
-void main() {{ frag = vec4({colour["get"]}, 1.0); }}
-"""
-    else:
-        normal = _varying(interp, "normal")
-        vertex = _HEADER + f"""
-uniform mat4 world_to_clip;
-in vec3 in_position;
-in vec3 in_normal;
-out vec3 world;
-{normal["out"]}
-void main() {{
-    gl_Position = world_to_clip * vec4(in_position, 1.0);
-    world = in_position;
-    {normal["set"].format("in_normal")}
-}}
-"""
-        fragment = _HEADER + _MODEL + f"""
-in vec3 world;
-{normal["in"]}
-out vec4 frag;
-void main() {{ frag = vec4(shade(world, {normal["get"]}), 1.0); }}
-"""
-    return {"vertex_shader": vertex, "fragment_shader": fragment}
-
 
 # -- the scene as uniforms -------------------------------------------------------------------------------------
 
@@ -241,12 +89,12 @@ def light_uniforms(lights: tuple[m.Light, ...]) -> dict[str, list]:
             raise ParameterError("scene", f"lights[{k}] casts shadows; the OpenGL baseline has no shadow rays, "
                                           "so its frame would not be the same image (switch the shadows off)")
         if isinstance(light, m.DirectionalLight):
-            kind, position, attenuation = _DIRECTIONAL, (0.0, 0.0, 0.0), (1.0, 0.0, 0.0)
+            kind, position, attenuation = DIRECTIONAL, (0.0, 0.0, 0.0), (1.0, 0.0, 0.0)
             direction = -np.asarray(light.direction, dtype=np.float64)
         elif isinstance(light, m.PointLight):  # spot lights are point lights with a cone
-            kind = _SPOT if isinstance(light, m.SpotLight) else _POINT
+            kind = SPOT if isinstance(light, m.SpotLight) else POINT
             position, attenuation = light.position, light.attenuation
-            direction = np.asarray(light.direction if kind == _SPOT else (0.0, 0.0, 0.0), dtype=np.float64)
+            direction = np.asarray(light.direction if kind == SPOT else (0.0, 0.0, 0.0), dtype=np.float64)
         else:
             raise ParameterError("scene", f"lights[{k}]: the OpenGL baseline draws point, spot and directional "
                                           f"lights, not {type(light).__name__}")
@@ -256,8 +104,8 @@ def light_uniforms(lights: tuple[m.Light, ...]) -> dict[str, list]:
         out["direction"].append(tuple(map(float, direction / length)) if length > 0 else (0.0, 0.0, 0.0))
         out["Ip"].append(tuple(map(float, light.intensity)))
         out["attenuation"].append(tuple(map(float, attenuation)))
-        out["cone_edge"].append(cone_edge(light.cutoff) if kind == _SPOT else 2.0)
-        out["exponent"].append(float(light.exponent) if kind == _SPOT else 0.0)
+        out["cone_edge"].append(cone_edge(light.cutoff) if kind == SPOT else 2.0)
+        out["exponent"].append(float(light.exponent) if kind == SPOT else 0.0)
     pad = MAX_LIGHTS - len(lights)
     out["type"] += [0] * pad
     for name in ("position", "direction", "Ip", "attenuation"):
@@ -372,7 +220,7 @@ class GLPipeline:
 
     def _upload(self, shading: str) -> None:
         ctx, geometry = self._ctx, self._geometry
-        program = ctx.program(**_sources(shading, self._interp))
+        program = ctx.program(**glsl.sources(shading, self._interp))
         self._programs[shading] = program
         _set(program, "world_to_clip", self._world_to_clip)
         _set(program, "eye", tuple(map(float, self._scene.camera.origin)))
@@ -418,7 +266,7 @@ class GLPipeline:
             for name in ("ka", "kd", "ks"):
                 _set(program, name, tuple(map(float, getattr(material, name))))
             _set(program, "shininess", float(material.n))
-            _set(program, "specular_model", kernel_for("the OpenGL baseline", _MODEL_CODES, material.model))
+            _set(program, "specular_model", kernel_for("the OpenGL baseline", MODEL_CODES, material.model))
             draw.vao.render(mode=ctx.TRIANGLES, vertices=draw.count, first=draw.first)
 
     def _read(self) -> np.ndarray:

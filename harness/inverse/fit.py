@@ -203,7 +203,7 @@ class _Scenes:
         self.prefixes = [f"object_{obj.index}" for obj in objects]
         self.targets = targets
         self.target_tensors = [mi.TensorXf(t.astype(np.float32)) for t in targets]
-        names = channel_names("phong")
+        names = channel_names("direct")
         self.normal_channels = [names.index(f"normal.{c}") for c in "XYZ"]
 
     def assign(self, k: int, values: dict, scene_parameters=None) -> None:

@@ -36,7 +36,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from harness.registry import SHADING_METHODS, SHADINGS, specular_model, specular_models
+from harness.registry import DEFAULT_SPECULAR_MODEL, SHADING_METHODS, SHADINGS, specular_model, specular_models
 from harness.scene import model as m
 from harness.scene.geometry import TriangleMesh
 
@@ -63,7 +63,7 @@ class Candidate:
 def scene_model(scene: m.Scene) -> str:
     """The specular model of the scene's materials ("phong" when they mix: the seed's)."""
     models = {scene.material_of(obj).model for obj in scene.objects}
-    return models.pop() if len(models) == 1 else "phong"
+    return models.pop() if len(models) == 1 else DEFAULT_SPECULAR_MODEL
 
 
 def candidates(scene: m.Scene) -> list[Candidate]:
@@ -124,7 +124,7 @@ class Identification:
     matches: bool = False
     #: The nearest candidate itself, and the scene's specular model its name is relative to.
     best_candidate: Candidate | None = None
-    own: str = "phong"
+    own: str = DEFAULT_SPECULAR_MODEL
 
     @property
     def sentence(self) -> str:
