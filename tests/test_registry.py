@@ -110,9 +110,9 @@ def test_backends_without_a_kernel_refuse_the_model_in_words(toy):
 
 
 def test_the_oracle_uses_a_registered_models_kernel(toy, monkeypatch):
-    from harness.shading import phong
+    from harness.shading import oracle
 
-    monkeypatch.setitem(phong.SPECULAR_FACTORS, TOY, lambda normal, to_light, view, cos_theta, n:
+    monkeypatch.setitem(oracle.SPECULAR_FACTORS, TOY, lambda normal, to_light, view, cos_theta, n:
                         np.where(cos_theta > 0, 1.0, 0.0))
     terms = render_oracle(toy_scene())
     lit = terms.diffuse[..., 0] > 0

@@ -8,7 +8,7 @@ depth buffer at the scene's size (depth test ``<``, no culling, no blending, one
 background). What is missing is not an error: :func:`open_pipeline` and :func:`time_frames` return ``None``
 and a reason (:func:`unavailable` says it once per process).
 
-The shading is the rasterizer's (:mod:`harness.raster.shaders`, :mod:`harness.shading.phong`), in float32 GLSL
+The shading is the rasterizer's (:mod:`harness.raster.shaders`, :mod:`harness.shading.oracle`), in float32 GLSL
 with the same careful forms (1 − cos α = |R − V|²/2, cosⁿ = exp(n·log1p(−(1 − cos))), the spot cone's
 1 − cos ψ = |axis + L|²/2 against :func:`harness.registry.cone_edge`); V from the camera origin, each object
 with its material (ka, kd, ks, n, Phong or Blinn-Phong specular), ambient ka·Ia:

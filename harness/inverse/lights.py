@@ -10,7 +10,7 @@ intensity ``E_k = Ip·att`` arriving there. Three ways to say which light lit wh
 
 Directional lights are the same at every pixel. Point and spot lights depend on the surface position, so
 they need a position map (the ``position`` AOV of a render: known geometry, "near-light" photometric
-stereo); the intensity then includes the attenuation and the spot cone (:func:`harness.shading.phong.light_at`).
+stereo); the intensity then includes the attenuation and the spot cone (:func:`harness.shading.oracle.light_at`).
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from harness.scene import model as m
-from harness.shading.phong import light_at
+from harness.shading.oracle import light_at
 
 
 def lights_for_images(scenes: Sequence[m.Scene], count: int, *, to_light=None,

@@ -13,7 +13,7 @@ model's three terms (ambient RGB, diffuse RGB, specular RGB):
 - Phong (:func:`phong_program`): the vertex normals are interpolated; the model runs per fragment at the
   renormalised normal and the fragment's true (perspective-correct) position.
 
-:func:`_illuminate` restates :func:`harness.shading.phong.shade` line for line (cosθ <= 0: no light;
+:func:`_illuminate` restates :func:`harness.shading.oracle.shade` line for line (cosθ <= 0: no light;
 cosⁿα = exp(n·log1p(−|R−V|²/2)), 0 where cosα <= 0; for Blinn-Phong materials cosⁿβ = exp(n·log1p(−|N−H|²/2)),
 H = unit(L + V), 0 where cosβ <= 0 or L + V = 0; spot cone 1 − cosψ = |axis + L|²/2 <= 1 − cos(cutoff),
 falloff exp(e·log1p(−(1 − cosψ))); attenuation 1/(c0 + c1·d + c2·d²)), in the array dtype (float32 or

@@ -69,7 +69,7 @@ import numpy as np
 
 from harness.registry import cone_edge, kernel_for
 from harness.scene import model as m
-from harness.shading.phong import ShadingTerms, light_at, shade
+from harness.shading.oracle import ShadingTerms, light_at, shade
 
 #: Unit roundoff of each precision: half the spacing of the numbers just above 1.
 UNIT_ROUNDOFF = {"float32": 2.0**-24, "float64": 2.0**-53}

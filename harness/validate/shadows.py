@@ -36,7 +36,7 @@ BOUNDARY_PIXELS = 3
 def shadow_aovs(scene: m.Scene, aovs: dict[str, np.ndarray], geometry: str) -> dict[str, np.ndarray]:
     """``shadow.<k>`` (H, W) float32 per light k with shadows (1: blocked), and ``shadow_uncertain`` (H, W)."""
     from harness.imageio import aov
-    from harness.shading.phong import light_at
+    from harness.shading.oracle import light_at
     from harness.shading.visibility import uncertain_visibility
 
     lights = [(k, light) for k, light in enumerate(scene.lights) if light.shadows]
