@@ -148,7 +148,10 @@ def adam(scenes: RenderedScenes, start: dict, iterations: int, rates: dict, fina
         optimizer.step()
         for name in start:
             if name in COLOR_PARAMETERS:
-                optimizer[name] = dr.maximum(dr.detach(optimizer[name]), 0.0)
+                # select, not dr.maximum: LLVM 23 can abort with "Cannot select: fmaximum" on it (as in
+                # plugins.numerics), seen here after other kernels had run in the same process.
+                value = dr.detach(optimizer[name])
+                optimizer[name] = dr.select(value > 0, value, 0.0)
             elif name == "normals":
                 optimizer["normals"] = scene_values({"normals": dr.detach(optimizer["normals"])})["normals"]
         if progress is not None:
