@@ -147,4 +147,3 @@ def test_targets_must_match_the_scenes(target):
         fit_by_rendering(image[:10], scene)
     with pytest.raises(ValueError, match="^targets:"):
         fit_by_rendering(np.stack([image, image]), scene)
-
