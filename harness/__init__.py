@@ -1,8 +1,8 @@
 """shading-harness: how far is a rasterizer's shading from the truth, where does it go wrong, and what does
 accuracy cost?
 
-Two layers, dependencies pointing down (``tests/test_architecture.py`` checks it). The command line is the
-only top layer; nothing below it imports it, prints, or names a flag.
+Layers, dependencies pointing down (``tests/test_architecture.py`` checks the README's picture of them). The
+command line is the only top layer; nothing below it imports it, prints, or names a flag.
 
 Top: :mod:`harness.cli` (``harness VERB [NOUN] …``: one module per verb family, tables, exit codes).
 
@@ -18,7 +18,8 @@ Applications, on the core:
 - :mod:`harness.validate`     another renderer's images against the references, with a diagnosis (display-
                                referred output, shadows per light, the shading method it really used)
 - :mod:`harness.testing`      the same checks from a user's test suite; :mod:`harness.pytest_plugin` wraps it
-- :mod:`harness.refs`         reference sets: build, resume, verify; run by :mod:`harness.executors`
+- :mod:`harness.refs`         reference sets: manifest, build, resume, verify, re-render; run by
+                               :mod:`harness.executors`
 - :mod:`harness.bench`        benchmarks, as ratios against a baseline of the same run
 
 Core, in the order data flows through it:
@@ -26,7 +27,8 @@ Core, in the order data flows through it:
 - :mod:`harness.scene`        TOML scene files -> a validated, typed model (the single source of truth)
 - :mod:`harness.plan`         what a scene needs rendered (colour flavour, lights, terms, shadow rays, samples)
 - :mod:`harness.shading`      the seed's illumination model in float64 NumPy (the oracle) and its error model
-- :mod:`harness.mitsuba`      scene model -> Mitsuba 3 scene with our ``plugins/`` -> reference images
+- :mod:`harness.mitsuba`      scene model -> Mitsuba 3 scene with our ``plugins/`` -> reference images;
+                               :mod:`harness.environment` records versions, machine and the libLLVM in use
 - :mod:`harness.raster`       scene model -> software rasterizer (flat / Gouraud / Phong)
 - :mod:`harness.imageio`      EXR images with AOVs, sRGB PNG previews
 - :mod:`harness.metrics`      image comparison: metrics, masks, error maps, thresholds
@@ -38,8 +40,8 @@ layer and the applications that load Mitsuba scenes import ``plugins/`` itself.
 Shared leaves, importable from anywhere: :mod:`harness.vocabulary` (the harness's words, defined once),
 :mod:`harness.errors` (errors and warnings a user can act on), :mod:`harness.jsonio` (the one JSON writer),
 :mod:`harness.figures` (the one way to draw a PNG plot), :mod:`harness.text` (numbers in tables),
-:mod:`harness.paths` (scene names as file names), :mod:`harness.environment` (versions and machine),
-:mod:`harness.interrupts` (Ctrl-C and SIGTERM), :mod:`harness.atomic` (atomic file writes, for every writer).
+:mod:`harness.paths` (scene names as file names), :mod:`harness.interrupts` (Ctrl-C and SIGTERM),
+:mod:`harness.atomic` (atomic file writes, for every writer).
 """
 
 __version__ = "0.1.0"
