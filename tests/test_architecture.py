@@ -165,7 +165,7 @@ def test_plugins_import_nothing_from_the_harness_but_the_registry():
 
 
 #: The harness modules that may import ``plugins``: the Mitsuba layer, and the applications that load Mitsuba scenes.
-PLUGIN_USERS = ("harness.mitsuba", "harness.inverse.fit", "harness.stability.backends")
+PLUGIN_USERS = ("harness.mitsuba", "harness.inverse.optimize", "harness.stability.backends")
 
 
 def test_only_the_mitsuba_layer_and_the_applications_that_load_scenes_import_plugins():
