@@ -85,6 +85,12 @@ def test_export_writes_every_registered_models_formula(toy):
     assert set(shading_rules()["specular"]) == set(specular_models())
 
 
+def test_the_report_names_a_registered_models_materials_by_its_label(toy):
+    from harness.report.labels import materials_line
+
+    assert materials_line(toy_scene()) == "Materials: plastic (Toy (1), n = 60)."
+
+
 def test_validate_renders_every_other_registered_model_as_a_candidate(toy):
     from harness.scene import loads
     from harness.validate.methods import candidates
