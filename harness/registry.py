@@ -2,9 +2,10 @@
 masks and metrics.
 
 Pure Python (no NumPy, Mitsuba or numba) at the bottom of the stack: ``plugins/`` and every layer of ``harness``
-read it, it imports neither. Each entry is a descriptor carrying what the layers above need to list, label,
-validate, export and pack it; what a backend computes for it is that backend's kernel, looked up by name with
-:func:`kernel_for` so that a model without one is refused in words, not shaded as another.
+read it, it imports neither. Specular models, shading methods and metrics are descriptors carrying what the
+layers above need to list, label, validate, export and pack them; terms, modes and masks are names in order.
+What a backend computes for a specular model is that backend's kernel, looked up by name with
+:func:`kernel_for`, so that a model without one is refused in words, not shaded as another.
 
 Adding a specular model is one :class:`SpecularModel` passed to :func:`register_specular_model`, then one
 kernel per independent backend (the float64 oracle and its error model, the Dr.Jit BSDF, the numba shader, the
@@ -27,7 +28,6 @@ class Parameter:
     default: float
     low: float = -math.inf
     high: float = math.inf
-    description: str = ""
 
 
 @dataclass(frozen=True)
@@ -47,7 +47,7 @@ class SpecularModel:
     formula: str
     code: int
     parameters: tuple[Parameter, ...] = (
-        Parameter("n", 10.0, 0.0, description="the exponent: the larger, the smaller and sharper the highlight"),)
+        Parameter("n", 10.0, 0.0),)  # the exponent: the larger, the smaller and sharper the highlight
 
     def parameter(self, name: str) -> Parameter:
         return next(p for p in self.parameters if p.name == name)
@@ -68,30 +68,6 @@ class ShadingMethod:
     #: The ways validate renders it as a candidate, the most per-pixel first: flat per pixel with the face
     #: normal or at the centroid; Gouraud and Phong with either interpolation.
     variants: tuple[str, ...]
-
-
-@dataclass(frozen=True)
-class Term:
-    """One term of the illumination model, an AOV of every backend."""
-
-    name: str
-    label: str
-
-
-@dataclass(frozen=True)
-class IntegratorMode:
-    """What Mitsuba's integrator computes."""
-
-    name: str
-    description: str
-
-
-@dataclass(frozen=True)
-class Mask:
-    """A pixel mask of the comparisons; ``pattern`` masks stand for a family (``object_<id>``)."""
-
-    name: str
-    description: str
 
 
 @dataclass(frozen=True)
@@ -182,17 +158,12 @@ SHADINGS = tuple(SHADING_METHODS)
 #: The shading methods that interpolate across a triangle (Gouraud its colours, Phong its normals).
 INTERPOLATED_SHADINGS = tuple(name for name, method in SHADING_METHODS.items() if method.interpolates)
 
-TERM_INFO: dict[str, Term] = {term.name: term for term in (
-    Term("ambient", "ka·Ia"), Term("diffuse", "kd·cosθ"), Term("specular", "ks·cosⁿα"))}
-#: The local model's terms, in the integrator's AOV order.
-TERMS = tuple(TERM_INFO)
+#: The local model's terms (ka·Ia, kd·cosθ, ks·cosⁿα), in the integrator's AOV order.
+TERMS = ("ambient", "diffuse", "specular")
 
-INTEGRATOR_MODE_INFO: dict[str, IntegratorMode] = {mode.name: mode for mode in (
-    IntegratorMode("direct", "the seed's local model: direct light only, deterministic at each pixel centre"),
-    IntegratorMode("path", "path tracing with the same BSDFs and lights"),
-)}
-#: Mitsuba's integrator modes, the default first.
-INTEGRATOR_MODES = tuple(INTEGRATOR_MODE_INFO)
+#: Mitsuba's integrator modes, the default first: the seed's local model (direct light only, deterministic at
+#: each pixel centre), or path tracing with the same BSDFs and lights.
+INTEGRATOR_MODES = ("direct", "path")
 DEFAULT_INTEGRATOR_MODE = INTEGRATOR_MODES[0]
 #: Former names of the modes, still read where a user or a stored file gives one: the local model was called
 #: "phong", which is also a shading method and a specular model.
@@ -223,22 +194,13 @@ def cone_edge(cutoff: float) -> float:
     return 1.0 + math.sin(math.radians(cutoff - 90.0))
 
 
-MASK_INFO: dict[str, Mask] = {mask.name: mask for mask in (
-    Mask("all", "the whole image"),
-    Mask("covered", "pixels the reference covers"),
-    Mask("background", "pixels the reference leaves empty"),
-    Mask("silhouette_band", "pixels within the band around an object's outline"),
-    Mask("interior", "covered pixels off the silhouette band"),
-    Mask("object_<id>", "the pixels of one object"),
-    Mask("highlight", "where the specular term is a large share of the light"),
-    Mask("shadowed", "covered pixels some light does not reach"),
-    Mask("shadow", "pixels in shadow of any light (per-light shadow AOVs)"),
-    Mask("shadow_<k>", "pixels in shadow of light k"),
-    Mask("lit", "covered pixels every light reaches"),
-    Mask("clipped", "pixels a display-referred image clipped"),
-)}
-#: Every mask name (``object_<id>`` and ``shadow_<k>`` stand for their families).
-MASK_NAMES = tuple(MASK_INFO)
+#: Every mask name (``object_<id>`` and ``shadow_<k>`` stand for their families): the whole image, the pixels
+#: the reference covers and leaves empty, the band around an object's outline and the covered pixels off it,
+#: one object, where the specular term is a large share of the light, covered pixels some light does not
+#: reach; from per-light shadow AOVs the pixels in shadow of any light, of light k, and those every light
+#: reaches; the pixels a display-referred image clipped.
+MASK_NAMES = ("all", "covered", "background", "silhouette_band", "interior", "object_<id>", "highlight", "shadowed",
+              "shadow", "shadow_<k>", "lit", "clipped")
 #: The masks the demo's report shows per scene (every mask is in metrics.json).
 REPORT_MASKS = ("all", "interior", "silhouette_band", "highlight", "shadowed")
 #: The masks that validate's default thresholds check: the silhouette band is left out because coverage of the

@@ -226,7 +226,8 @@ def _material(t: _Table, name: str) -> m.Material:
     ks = t.get("ks", rgb, (0.0, 0.0, 0.0))
     model = t.get("model", choice(*specular_models()), DEFAULT_SPECULAR_MODEL)
     exponent = specular_model(model).parameter("n")  # its default and range are the model's
-    n = t.get("n", number(exponent.low), exponent.default)
+    n = t.get("n", number(*(None if math.isinf(bound) else bound for bound in (exponent.low, exponent.high))),
+              exponent.default)
     mat = m.Material(name=name, ka=ka, kd=kd, ks=ks, n=n, model=model)
     t.finish()
     return mat
