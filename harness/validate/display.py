@@ -7,7 +7,9 @@ right. :func:`detect_display` recognises both from the image alone, against the 
 - a *ceiling*: at least :data:`CEILING_MIN_SHARE` of the covered pixels (and :data:`CEILING_MIN_PIXELS`) hold
   exactly the image's maximum in some channel where our rasterizer's image of the same method exceeds it, and
   the image holds it at :data:`CEILING_HOLD_SHARE` of all the values ours has above it (so that a flat-shaded
-  face that happens to be the brightest is not a ceiling: ours has the same plateau there);
+  face that happens to be the brightest is not a ceiling: ours has the same plateau there), and ours differs
+  by more than :data:`CEILING_MIN_SPREAD` across those pixels (a clip cuts through a range of values; a face
+  that ours shades brighter than the image, flat, is one repeated value, not evidence of a ceiling);
 - *quantisation*: :data:`GRID_SHARE` of the image's values lie on the grid k/(2ᵇ − 1) of the smallest b among
   :data:`GRID_BITS` (to :data:`GRID_TOLERANCE` of a step: float32 storage of k/255 is off by 1e-5 of one).
 
@@ -29,6 +31,9 @@ CEILING_MIN_SHARE = 0.001
 CEILING_MIN_PIXELS = 4
 #: ... and the image must sit at its maximum at this share of the values ours has above it.
 CEILING_HOLD_SHARE = 0.9
+#: ... and our values where the image sits at its maximum must span more than this share of it (the margin that
+#: counts as "above"): one repeated value, a flat face, is no evidence of a clip.
+CEILING_MIN_SPREAD = 1e-3
 #: Bit depths tried for quantisation, smallest first.
 GRID_BITS = (8, 10, 12, 16)
 #: A value lies on the b-bit grid when within this fraction of a step of k/(2ᵇ − 1).
@@ -136,10 +141,14 @@ def detect_ceiling(image: np.ndarray, expected: np.ndarray, covered: np.ndarray)
         return None
     above = (expected > top * (1 + 1e-3)) & covered[..., None]
     at_top = np.abs(image - top) <= 4e-7 * top  # "exactly" the maximum, up to float32 storage of it
-    pixels = int((at_top & above).any(axis=-1).sum())
+    clipped = (at_top & above).any(axis=-1)
+    pixels = int(clipped.sum())
     if pixels < CEILING_MIN_PIXELS or pixels < CEILING_MIN_SHARE * covered.sum():
         return None
     if (at_top & above).sum() < CEILING_HOLD_SHARE * above.sum():
+        return None
+    ours_there = expected.max(axis=-1)[clipped]
+    if ours_there.max() - ours_there.min() <= CEILING_MIN_SPREAD * top:
         return None
     return 1.0 if abs(top - 1.0) <= 1e-6 else top
 

@@ -69,6 +69,25 @@ def test_the_brightest_flat_face_is_not_a_ceiling():
     assert display_for(flat, flat, render(scene, shading="flat").aovs["object_id"] > 0).linear
 
 
+def test_a_flat_face_that_ours_shades_brighter_is_not_a_ceiling():
+    """A renderer that shades our brightest flat face a little darker (another point of the face lit, as a provoking
+    vertex is) holds its maximum on that face alone, where ours is above it: one repeated value, not a clip (it
+    was reported as "clipped at 0.9x in N pixels")."""
+    scene = small("specular_sphere")
+    result = render(scene, shading="flat")
+    flat, covered = result.rgb.astype(np.float64), result.aovs["object_id"] > 0
+    levels = flat.max(axis=-1)
+    brightest = levels == levels.max()
+    factor = (1 + levels[~brightest].max() / levels.max()) / 2  # darker, and still the brightest face
+    assert factor < 1 - 1e-3 and int(brightest.sum()) >= 4
+    darker = np.where(brightest[..., None], factor * flat, flat)
+    assert display_for(darker, flat, covered).linear
+    # A real clip of the same flat image, through several faces, is still found.
+    ceiling = 0.5 * flat.max()
+    assert int((flat.max(axis=-1) > ceiling).sum()) >= 20
+    assert display_for(np.minimum(flat, ceiling), flat, covered).high == ceiling
+
+
 def test_display_transform_is_idempotent(sphere):
     _, ours, _ = sphere
     for display in (Display(0.0, 1.0, 8), Display(0.0, 1.0, 8, srgb=True), Display(None, 0.5)):
