@@ -184,7 +184,7 @@ def assert_image_matches(image, *, scene, shading: str, against: str = "mesh",
         root = Path(maps_dir or _settings.maps_dir or default)
         maps = root / f"{resolved.name}-{shading}"
         maps.mkdir(parents=True, exist_ok=True)
-        write_failure_maps(maps, np.asarray(image, dtype=np.float64), refs[against], ours)
+        write_failure_maps(maps, np.asarray(image, dtype=np.float64), refs[against], ours, verdict.transform)
     title = (f"the image is not a correct {shading} rendering of {resolved.name} (thresholds against the "
              f"{against} reference): {verdict.diagnosis}")
     raise AssertionError(_message(title, verdict, maps))

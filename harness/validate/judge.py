@@ -63,6 +63,8 @@ class Verdict:
     other: dict[str, tuple[float | None, float | None]] = field(default_factory=dict)
     reports: dict[str, dict] = field(default_factory=dict)
     display: str | None = None
+    #: The display the references were judged through (None: scene-referred, judged as they are).
+    transform: Display | None = None
     method: Identification | None = None
     shadows: list[ShadowFinding] = field(default_factory=list)
 
@@ -179,7 +181,8 @@ def judge(image: np.ndarray, reference: Reference, ours: np.ndarray, *, other: R
     present = {"all", *(k for k, mask in reference.masks.items() if mask.any())}
     usable = [t for t in thresholds if t[1] in present]
     metrics = list(dict.fromkeys(["rmse", *(t[0] for t in usable)]))
-    verdict = Verdict(True, skipped=[f"{m}@{k}" for m, k, _ in thresholds if k not in present], display=note)
+    verdict = Verdict(True, skipped=[f"{m}@{k}" for m, k, _ in thresholds if k not in present], display=note,
+                      transform=None if display.linear else display)
     for ref in refs:
         masks = {k: v for k, v in ref.masks.items() if v.any()}
         for name, candidate in ((ref.geometry, image), (f"ours_{ref.geometry}", ours)):

@@ -172,18 +172,33 @@ class Case:
         return out
 
 
-def write_failure_maps(case_dir: Path, image: np.ndarray, reference: Reference, ours: np.ndarray) -> dict:
-    """Reference, test and ours as EXR + PNG, and the error maps of test against the reference."""
+def write_failure_maps(case_dir: Path, image: np.ndarray, reference: Reference, ours: np.ndarray,
+                       display: Display | None = None) -> dict:
+    """Reference, test and ours as EXR + PNG, and the error maps of test against the reference as judged.
+
+    With a ``display`` (the verdict's :attr:`~harness.validate.judge.Verdict.transform`) the maps
+    ``test_vs_<geometry>_*`` are of the difference the verdict measured, against the reference as that display
+    shows it (written beside, ``reference_<geometry>_displayed``), and ``test_vs_<geometry>_raw_*`` of the
+    difference from the scene-referred reference (which a clip alone makes large in the highlight).
+    """
     from harness.imageio import write_exr_image, write_png_preview
     from harness.metrics import write_error_maps
 
+    stem = f"test_vs_{reference.geometry}"
+    judged = reference.rgb if display is None else display.apply(reference.rgb)
+    images = [(f"reference_{reference.geometry}", reference.rgb), ("test", image), ("ours", ours)]
+    if display is not None:
+        images.append((f"reference_{reference.geometry}_displayed", judged))
     files = {}
-    for name, rgb in ((f"reference_{reference.geometry}", reference.rgb), ("test", image), ("ours", ours)):
+    for name, rgb in images:
         write_exr_image(case_dir / f"{name}.exr", rgb.astype(np.float32))
         write_png_preview(case_dir / f"{name}.png", rgb)
         files[name] = str(case_dir / f"{name}.png")
-    maps = write_error_maps(case_dir, f"test_vs_{reference.geometry}", reference.rgb, image)
+    maps = write_error_maps(case_dir, stem, judged, image)
     files.update({f"error_{kind}": str(paths["png"]) for kind, paths in maps.items()})
+    if display is not None:
+        raw = write_error_maps(case_dir, f"{stem}_raw", reference.rgb, image)
+        files.update({f"error_{kind}_raw": str(paths["png"]) for kind, paths in raw.items()})
     return files
 
 
@@ -313,5 +328,5 @@ def _run_case(argv, scene, scene_json: Path, shading: str, out: Path, refs: dict
     case = Case(scene.name, shading, verdict.passed, verdict.diagnosis, run.seconds, case_dir, run.argv,
                 output=found, verdict=verdict, references={g: str(r.path) for g, r in refs.items()})
     if not verdict.passed and verdict.reports:
-        case.files = write_failure_maps(case_dir, image, refs[against], ours)
+        case.files = write_failure_maps(case_dir, image, refs[against], ours, verdict.transform)
     return case

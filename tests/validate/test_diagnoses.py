@@ -176,3 +176,30 @@ def test_gouraud_asked_phong_given_is_named_per_pixel_lighting():
     found = identify(image, scene, "gouraud", interior)
     assert found.contradicts and found.best == "phong, perspective"
     assert found.sentence.endswith("this renderer lights per pixel in its Gouraud mode")
+
+
+def test_failure_maps_of_a_display_referred_case_show_the_difference_that_was_judged(tmp_path):
+    from pathlib import Path
+
+    from harness.imageio import read_exr
+    from harness.metrics.error_maps import error_map
+    from harness.validate import judge, write_failure_maps
+    from harness.validate.references import Reference
+
+    scene = small("specular_sphere")
+    result = render(scene, shading="phong")
+    ours = result.rgb.astype(np.float64)
+    reference = Reference(ours, result.aovs, Path("-"), "mesh")
+    image = np.clip(ours, 0.0, 1.0)
+    image[:, SIZE[0] // 2:] *= 0.8  # a shading error on the right half; the highlight (upper left) is clipped only
+    verdict = judge(image, reference, ours)
+    assert not verdict.passed and verdict.transform is not None and verdict.transform.high == 1.0
+    files = write_failure_maps(tmp_path, image, reference, ours, verdict.transform)
+    assert {"error_abs", "error_abs_raw", "reference_mesh_displayed"} <= set(files)
+    judged = read_exr(tmp_path / "test_vs_mesh_abs_error.exr")["Y"]
+    raw = read_exr(tmp_path / "test_vs_mesh_raw_abs_error.exr")["Y"]
+    # float32 storage of the maps: relative 2^-24 of values below 1
+    np.testing.assert_allclose(judged, error_map(np.clip(ours, 0.0, 1.0), image), atol=1e-7)
+    np.testing.assert_allclose(raw, error_map(ours, image), rtol=2**-23, atol=1e-7)
+    clipped_only = (ours.max(axis=-1) > 1) & (np.arange(SIZE[0]) < SIZE[0] // 2)
+    assert clipped_only.any() and np.all(judged[clipped_only] == 0) and np.all(raw[clipped_only] > 0)
