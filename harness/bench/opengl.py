@@ -169,6 +169,8 @@ class _Draw:
     first: int
     count: int
     material: m.Material
+    #: The material's specular model as the ``specular_model`` uniform (looked up once, at upload).
+    model_code: int
 
 
 class GLPipeline:
@@ -249,9 +251,12 @@ class GLPipeline:
         self._buffers.append(vao)
         # SceneGeometry concatenates the objects in order: each object's faces are one contiguous run.
         bounds = np.searchsorted(geometry.face_object, np.arange(len(self._scene.objects) + 1))
-        self._draws[shading] = [
-            _Draw(vao, 3 * int(start), 3 * int(stop - start), self._scene.materials[obj.material])
-            for obj, start, stop in zip(self._scene.objects, bounds[:-1], bounds[1:], strict=True) if stop > start]
+        self._draws[shading] = []
+        for obj, start, stop in zip(self._scene.objects, bounds[:-1], bounds[1:], strict=True):
+            if stop > start:
+                material = self._scene.materials[obj.material]
+                code = kernel_for("the OpenGL baseline", MODEL_CODES, material.model)
+                self._draws[shading].append(_Draw(vao, 3 * int(start), 3 * int(stop - start), material, code))
 
     def _draw(self, shading: str) -> None:
         ctx, program = self._ctx, self._programs[shading]
@@ -266,7 +271,7 @@ class GLPipeline:
             for name in ("ka", "kd", "ks"):
                 _set(program, name, tuple(map(float, getattr(material, name))))
             _set(program, "shininess", float(material.n))
-            _set(program, "specular_model", kernel_for("the OpenGL baseline", MODEL_CODES, material.model))
+            _set(program, "specular_model", draw.model_code)
             draw.vao.render(mode=ctx.TRIANGLES, vertices=draw.count, first=draw.first)
 
     def _read(self) -> np.ndarray:
