@@ -4,7 +4,6 @@ and a specular model), still works on the command line with a deprecation line a
 from __future__ import annotations
 
 import json
-import shutil
 from pathlib import Path
 
 import numpy as np
@@ -34,12 +33,10 @@ def test_mode_phong_renders_as_direct_with_one_deprecation_line(tmp_path, capsys
         np.testing.assert_array_equal(old[channel], new[channel])
 
 
-def test_a_stored_record_of_mode_phong_is_a_complete_direct_item(tmp_path):
-    committed = ROOT / "reference" / "canonical"
-    out = tmp_path / "set"
-    shutil.copytree(committed, out)
+def test_a_stored_record_of_mode_phong_is_a_complete_direct_item():
+    committed = ROOT / "reference" / "canonical"  # complete_record only reads the set
     record = json.loads((committed / ITEMS_DIR / "ambient_sphere.json").read_text())
     assert record["item"]["mode"] == "phong"  # written before the rename
     scene_file = ROOT / "scenes" / "ambient_sphere.toml"
-    assert complete_record(out, Item(str(scene_file)), record["scene_hash"]) is not None
-    assert complete_record(out, Item(str(scene_file), mode="path", spp=4), record["scene_hash"]) is None
+    assert complete_record(committed, Item(str(scene_file)), record["scene_hash"]) is not None
+    assert complete_record(committed, Item(str(scene_file), mode="path", spp=4), record["scene_hash"]) is None
