@@ -12,7 +12,7 @@ from harness.demo.stages import Stages
 from harness.imageio import write_exr_image, write_png_preview
 from harness.jsonio import write_json
 from harness.refs import Item
-from harness.report.labels import HEATMAP_CAPTION, materials_line, shown_metrics
+from harness.report.labels import HEATMAP_CAPTION, SUMMARY_ERRORS, materials_line, shown_metrics
 from harness.vocabulary import SHADINGS
 
 #: Colour-only frames timed for the summary's frame time, after one warm-up frame (:func:`frame_ms`).
@@ -68,11 +68,15 @@ def render_and_compare(out: Path, ref_dir: Path, scenes: list[str], stages: Stag
     return report_scenes, summary_rows
 
 
+#: Where the reference lacks a summary mask: the interior is all of a scene without silhouettes; any other
+#: missing mask (no highlight pixels) leaves its cell empty.
+_SUMMARY_FALLBACK = {"interior": "all"}
+
+
 def _summary_errors(metrics: dict) -> list:
-    """The summary row's errors (:data:`harness.report.labels.SUMMARY_ERRORS`): RMSE all, RMSE interior (all's
-    where the reference has no interior), FLIP all, max |Δ| highlight (None without highlight pixels)."""
-    whole, interior = metrics["all"], metrics.get("interior", metrics["all"])
-    return [whole["rmse"], interior["rmse"], whole["flip"], metrics.get("highlight", {}).get("max_abs")]
+    """The summary row's errors, one per (metric, mask) of :data:`harness.report.labels.SUMMARY_ERRORS`."""
+    return [metrics.get(mask, metrics.get(_SUMMARY_FALLBACK.get(mask), {})).get(metric)
+            for metric, mask in SUMMARY_ERRORS]
 
 
 def frame_ms(scene, shading: str) -> float:
