@@ -66,8 +66,12 @@ class ShadingMethod:
     #: Whether it interpolates across the triangle (and so has an interpolation: screen or perspective).
     interpolates: bool
     #: The ways validate renders it as a candidate, the most per-pixel first: flat per pixel with the face
-    #: normal or at the centroid; Gouraud and Phong with either interpolation.
+    #: normal or at the centroid; Gouraud and Phong with either interpolation. Each is the method, a free choice
+    #: of its implementation.
     variants: tuple[str, ...]
+    #: Ways real pipelines call this method that are another one (OpenGL's provoking-vertex flat shading):
+    #: validate renders them as candidates too, and names them (:data:`CONVENTIONS`).
+    deviations: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -142,7 +146,7 @@ SHADING_METHODS: dict[str, ShadingMethod] = {method.name: method for method in (
     ShadingMethod("flat", "Flat",
                   "one value per triangle: the model at its centroid with its unit geometric normal "
                   "(cross(b - a, c - a), negated where it points against the sum of its vertex normals)",
-                  "one value per triangle", False, ("per pixel", "centroid")),
+                  "one value per triangle", False, ("per pixel", "centroid"), ("provoking last", "provoking first")),
     ShadingMethod("gouraud", "Gouraud",
                   "the model at every vertex with its vertex normal; the three values are interpolated "
                   "linearly in screen space across the triangle",
@@ -160,6 +164,64 @@ INTERPOLATED_SHADINGS = tuple(name for name, method in SHADING_METHODS.items() i
 
 #: The local model's terms (ka·Ia, kd·cosθ, ks·cosⁿα), in the integrator's AOV order.
 TERMS = ("ambient", "diffuse", "specular")
+
+
+@dataclass(frozen=True)
+class Convention:
+    """A way real pipelines make an image other than the scene's model says: one value of one factor of
+    :data:`PIPELINE_FACTORS`, with what validate calls it and says of it."""
+
+    factor: str
+    value: str
+    #: In a candidate's name, e.g. ``phong, screen, infinite viewer``.
+    label: str
+    #: For validate's sentences ("this renderer <means>"); ``{value}`` is the fitted value where there is one
+    #: (``{top}`` the scene's own),
+    #: ``{standard}`` the output format's own curve.
+    means: str
+
+
+#: The factors of a renderer's pipeline that validate identifies one by one, in the order it fits them: the
+#: transfer curve of its output, how it clamps the terms, where its viewer is, a limit on exponents, the shading
+#: method, the specular model, whether the specular term is gated by N·L > 0.
+PIPELINE_FACTORS = ("transfer", "clamp", "viewer", "exponent_limit", "shading", "specular_model", "gating")
+#: Each factor's value in the scene's model ("format": the output format's own curve, sRGB for a PNG and
+#: none for float; "shading" and "specular_model" are the scene's).
+STANDARD_CONVENTIONS = {"transfer": "format", "clamp": "none", "viewer": "local", "exponent_limit": "none",
+                        "gating": "gated"}
+CONVENTIONS: dict[str, dict[str, Convention]] = {}
+for _convention in (
+    Convention("transfer", "linear", "linear codes",
+               "writes linear values as the file's codes, without the sRGB encoding a PNG holds (it displays too "
+               "dark)"),
+    Convention("transfer", "srgb", "sRGB-encoded", "encodes its float output with the sRGB curve (a float image "
+               "holds linear values)"),
+    Convention("transfer", "gamma", "γ {value}", "encodes its output with a power curve γ = {value} instead of "
+               "{standard}"),
+    Convention("clamp", "terms", "separate specular",
+               "clamps ambient + diffuse and the specular term each to 1 before adding them (OpenGL's "
+               "GL_SEPARATE_SPECULAR_COLOR)"),
+    Convention("clamp", "diffuse", "saturated diffuse",
+               "saturates ambient + diffuse to 1 and adds an unclamped specular term"),
+    Convention("clamp", "sum", "clamped colour",
+               "clamps its colour to 1 where it evaluates the model (per vertex in Gouraud mode, as OpenGL's "
+               "fixed function does), not in the framebuffer"),
+    Convention("viewer", "infinite", "infinite viewer",
+               "lights with the viewer at infinity (OpenGL's default GL_LIGHT_MODEL_LOCAL_VIEWER = false: "
+               "V = (0, 0, 1) in eye space), not at the camera"),
+    Convention("exponent_limit", "limited", "n ≤ {value}",
+               "uses exponents of at most {value} where the scene's reach {top} (a limit, as OpenGL's fixed function "
+               "clamps shininess and spot exponents to 128, or a wrong n)"),
+    Convention("shading", "provoking last", "provoking last",
+               "gives each triangle the colour of its last vertex, lit with that vertex's normal (OpenGL's GL_FLAT "
+               "with its default provoking vertex)"),
+    Convention("shading", "provoking first", "provoking first",
+               "gives each triangle the colour of its first vertex, lit with that vertex's normal (OpenGL's GL_FLAT "
+               "with glProvokingVertex(GL_FIRST_VERTEX_CONVENTION))"),
+    Convention("gating", "ungated", "ungated specular",
+               "adds the specular term where N·L <= 0 (the light is behind the surface)"),
+):
+    CONVENTIONS.setdefault(_convention.factor, {})[_convention.value] = _convention
 
 #: Mitsuba's integrator modes, the default first: the seed's local model (direct light only, deterministic at
 #: each pixel centre), or path tracing with the same BSDFs and lights.

@@ -93,10 +93,10 @@ def test_the_report_names_a_registered_models_materials_by_its_label(toy):
 
 def test_validate_renders_every_other_registered_model_as_a_candidate(toy):
     from harness.scene import loads
-    from harness.validate.methods import candidates
+    from harness.validate.methods import candidates, pipeline_name
 
     scene = loads(SCENE.format(model="phong"))
-    names = [c.name("phong") for c in candidates(scene)]
+    names = [pipeline_name(c, "phong") for c in candidates(scene)]
     assert "phong, perspective, toy" in names and "flat, toy" in names
     assert "phong, perspective, blinn-phong" in names
 

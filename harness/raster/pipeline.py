@@ -17,6 +17,7 @@ This module runs them in order. What a shader's fragment stage reads and writes 
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -96,3 +97,54 @@ def shade_pixels(visibility: Visibility, raster: RasterTriangles, faces: np.ndar
                         wants, visibility.ssaa, perspective, centre_order(visibility.ssaa),
                         tuple(out[name] for name in ("rgb", *RASTER_AOVS)))
     return {name: image for name, image in out.items() if name == "rgb" or name in wanted}
+
+
+@dataclass(frozen=True)
+class PixelFragments:
+    """What the visibility buffer holds at each covered pixel centre (one sample per pixel), for shading it
+    another way than the rasterizer's shaders do (validate's candidate pipelines).
+
+    ``pixels`` (P,) flat indices of the covered pixels (row-major), ``face`` (P,) the original face seen there,
+    ``screen`` and ``perspective`` (P, 3) its barycentric weights in that face (linear in screen space, and
+    perspective-correct), ``position`` (P, 3) the perspective-correct world position.
+    """
+
+    shape: tuple[int, int]
+    pixels: np.ndarray
+    face: np.ndarray
+    screen: np.ndarray
+    perspective: np.ndarray
+    position: np.ndarray
+
+
+def pixel_fragments(p_world: np.ndarray, faces: np.ndarray, world_to_clip: np.ndarray, width: int,
+                    height: int) -> PixelFragments:
+    """The geometry stages at one sample per pixel, and each covered pixel's face and weights in it.
+
+    The weights are those of the fragment stage (:func:`harness.raster.resolve._face_weights`) in float64
+    NumPy: edge functions at the pixel centre, 1/W for perspective, the clipped pieces' barycentrics mapped
+    back to the face.
+    """
+    raster, visibility = scan_convert(p_world, faces, world_to_clip, width, height, 1, lambda _stage: None)
+    rid = visibility.raster_id.reshape(-1)
+    pixels = np.flatnonzero(rid >= 0)
+    r = rid[pixels]
+    x = (pixels % width + 0.5)[:, None]
+    y = (pixels // width + 0.5)[:, None]
+    xy = raster.p_screen[r]  # (P, 3, 2)
+    ax, ay = xy[:, :, 0], xy[:, :, 1]
+    # λ_i ∝ the area of the sub-triangle opposite vertex i: (p, v_{i+1}, v_{i+2}).
+    bx, by = np.roll(ax, -1, axis=1), np.roll(ay, -1, axis=1)
+    cx, cy = np.roll(ax, -2, axis=1), np.roll(ay, -2, axis=1)
+    areas = (bx - x) * (cy - y) - (cx - x) * (by - y)
+    screen = areas / areas.sum(axis=1, keepdims=True)
+    weighted = screen * raster.inv_w[r]
+    perspective = weighted / weighted.sum(axis=1, keepdims=True)
+    clipped = raster.bary_index[r] >= 0
+    if clipped.any():  # a clipped piece's vertices are points of the face: to barycentrics in the face
+        pieces = raster.bary[raster.bary_index[r[clipped]]]  # (C, 3 vertices, 3 weights)
+        screen[clipped] = np.einsum("cv,cvw->cw", screen[clipped], pieces)
+        perspective[clipped] = np.einsum("cv,cvw->cw", perspective[clipped], pieces)
+    face = raster.face[r]
+    position = np.einsum("pv,pvk->pk", perspective, p_world[faces[face]])
+    return PixelFragments((height, width), pixels, face, screen, perspective, position)

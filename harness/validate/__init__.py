@@ -38,7 +38,8 @@ from harness.validate.diagnose import LOBE_FRACTION, ORIENTATIONS, locate, orien
 from harness.validate.display import Display, display_for
 from harness.validate.judge import BASELINE_FACTOR, DEFAULT_CHECK_MASKS, Check, Verdict, default_thresholds, judge
 from harness.validate.junit import write_junit
-from harness.validate.methods import Candidate, Identification, candidates, identify
+from harness.validate.methods import Factor, Identification, PipelineRenders, candidates, identify
+from harness.validate.pipelines import Frame, Pipeline, render_pipeline
 from harness.validate.references import (
     CACHE_ENV,
     DEFAULT_CACHE,
@@ -59,8 +60,9 @@ from harness.validate.runner import (
 )
 from harness.validate.shadows import ShadowFinding, shadow_aovs, shadow_findings
 
-__all__ = ["BASELINE_FACTOR", "CACHE_ENV", "DEFAULT_CACHE", "DEFAULT_CHECK_MASKS", "DEFAULT_TIMEOUT", "LOBE_FRACTION",
-           "ORIENTATIONS", "PLACEHOLDERS", "Candidate", "Case", "Check", "Display", "Identification", "Reference",
-           "Run", "ShadowFinding", "Verdict", "cache_dir_default", "cache_path", "candidates", "check_command",
-           "default_thresholds", "display_for", "identify", "judge", "load_reference", "locate", "orientation",
-           "run_command", "shadow_aovs", "shadow_findings", "validate", "write_failure_maps", "write_junit"]
+__all__ = ["BASELINE_FACTOR", "CACHE_ENV", "Case", "Check", "DEFAULT_CACHE", "DEFAULT_CHECK_MASKS", "DEFAULT_TIMEOUT",
+           "Display", "Factor", "Frame", "Identification", "LOBE_FRACTION", "ORIENTATIONS", "PLACEHOLDERS", "Pipeline",
+           "PipelineRenders", "Reference", "Run", "ShadowFinding", "Verdict", "cache_dir_default", "cache_path",
+           "candidates", "check_command", "default_thresholds", "display_for", "identify", "judge", "load_reference",
+           "locate", "orientation", "render_pipeline", "run_command", "shadow_aovs", "shadow_findings", "validate",
+           "write_failure_maps", "write_junit"]

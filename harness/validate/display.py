@@ -48,40 +48,81 @@ GRID_MIN_DISTINCT = 3
 
 @dataclass(frozen=True)
 class Display:
-    """How the output was written: clipped to ``[low, high]`` (None: not clipped), quantised to ``bits``
-    (None: not quantised; linear levels k/(2ᵇ − 1), or sRGB-encoded levels where ``srgb``)."""
+    """How the output was written: clipped to ``[low, high]`` (None: not clipped), encoded with a transfer
+    ``curve``, quantised to ``bits`` (None: not quantised; levels k/(2ᵇ − 1) of the encoded value), and read
+    back by the harness as sRGB codes where ``srgb`` (a PNG) or as they are (float output).
+
+    ``curve`` None is the format's own: sRGB for sRGB codes, none for float. Real pipelines also write linear
+    values as a PNG's codes (``"linear"``), sRGB-encode float output (``"srgb"``), or use a power curve
+    (``"gamma"``, v^(1/``gamma``)); validate fits it (:mod:`harness.validate.methods`).
+    """
 
     low: float | None = None
     high: float | None = None
     bits: int | None = None
     srgb: bool = False
     source: str = "detected"  # "detected", "given" (range or bits asked for) or "png"
+    curve: str | None = None
+    gamma: float | None = None
 
     @property
     def linear(self) -> bool:
         """Nothing to transform: the output is scene-referred."""
-        return self.high is None and self.low is None and self.bits is None
+        return self.high is None and self.low is None and self.bits is None and self.curve is None
 
     @property
     def step(self) -> float:
         """One quantisation level in encoded units, 1/(2ᵇ − 1) (0 when not quantised)."""
         return 0.0 if self.bits is None else 1.0 / (2**self.bits - 1)
 
+    def encode(self, rgb: np.ndarray) -> np.ndarray:
+        """Clipped linear values to what the renderer stored, before quantisation."""
+        from harness.imageio import srgb_encode
+
+        curve = self.curve or ("srgb" if self.srgb else "linear")
+        if curve == "srgb":
+            return srgb_encode(rgb)
+        if curve == "gamma":
+            return np.power(np.maximum(rgb, 0.0), 1.0 / self.gamma)
+        return rgb
+
+    def decode(self, stored: np.ndarray) -> np.ndarray:
+        """What the harness reads from stored values: sRGB codes decoded, float values as they are."""
+        from harness.imageio import srgb_decode
+
+        return srgb_decode(stored) if self.srgb else stored
+
     def apply(self, rgb: np.ndarray) -> np.ndarray:
-        """``rgb`` as this display would have written it: clipped, then quantised."""
+        """``rgb`` as this display would have written it and the harness read it: clipped, encoded,
+        quantised, decoded."""
         out = np.asarray(rgb, dtype=np.float64)
         if self.low is not None or self.high is not None:
             out = np.clip(out, self.low if self.low is not None else -np.inf,
                           self.high if self.high is not None else np.inf)
+        if self.curve is None and not self.srgb:  # linear levels, and no curve to apply
+            if self.bits is not None:
+                levels = 2**self.bits - 1
+                out = np.round(out * levels) / levels
+            return out
+        stored = self.encode(np.clip(out, 0.0, 1.0) if self.srgb else out)
         if self.bits is not None:
             levels = 2**self.bits - 1
-            if self.srgb:
-                from harness.imageio import srgb_decode, srgb_encode
+            stored = np.round(stored * levels) / levels
+        return self.decode(stored)
 
-                out = srgb_decode(np.round(srgb_encode(np.clip(out, 0.0, 1.0)) * levels) / levels)
-            else:
-                out = np.round(out * levels) / levels
-        return out
+    def stored(self, image: np.ndarray) -> np.ndarray:
+        """The values the renderer stored, from the image the harness read (sRGB codes re-encoded)."""
+        from harness.imageio import srgb_encode
+
+        return srgb_encode(image) if self.srgb else np.asarray(image, dtype=np.float64)
+
+    def curve_words(self) -> str | None:
+        """The transfer curve in words where it is not the format's own."""
+        if self.curve is None:
+            return None
+        if self.curve == "gamma":
+            return f"encoded with a power curve γ = {self.gamma:.2g}"
+        return "linear codes (no sRGB encoding)" if self.curve == "linear" else "sRGB-encoded float"
 
     def clipped(self, reference_rgb: np.ndarray) -> np.ndarray:
         """(H, W) pixels whose reference lies outside the range in some channel (empty when not clipped)."""
@@ -103,8 +144,10 @@ class Display:
             peak = float(np.max(reference_rgb))
             if count:
                 parts.append(f"clipped at {self.high:.3g} in {count} pixels where the reference reaches {peak:.3g}")
+        if self.curve is not None:
+            parts.append(self.curve_words())
         if self.bits is not None:
-            parts.append(f"{self.bits}-bit {'sRGB-' if self.srgb else ''}quantised")
+            parts.append(f"{self.bits}-bit {'sRGB-' if self.srgb and self.curve is None else ''}quantised")
         if not parts:
             return None
         prefix = {"detected": "display-referred output", "given": "display-referred output as asked",

@@ -3,15 +3,16 @@ the metrics do not show (a black, reflected, wrongly sized or NaN image), and wh
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from harness.registry import CHECK_MASKS
+from harness.registry import CHECK_MASKS, TERMS
 from harness.validate.diagnose import locate, orientation, rms
 from harness.validate.display import Display, display_for
-from harness.validate.methods import Identification
+from harness.validate.methods import Identification, PipelineRenders
 from harness.validate.references import Reference
 from harness.validate.shadows import ShadowFinding
 
@@ -89,6 +90,12 @@ def display_rounding(image: np.ndarray, display: Display | None = None) -> np.nd
     where the renderer's float32 value lies within rounding of a level's edge)."""
     from harness.imageio import srgb_decode, srgb_encode
 
+    if display is not None and display.curve is not None:  # half a level of the stored values, as read back
+        half_level = 0.5 / (2 ** (display.bits or 8) - 1)
+        stored = display.stored(image)
+        value = display.decode(stored)
+        return np.maximum(np.abs(display.decode(stored + half_level) - value),
+                          np.abs(display.decode(stored - half_level) - value))
     if display is not None and display.bits is not None and not display.srgb:
         return np.maximum(display_rounding(image), 0.5 * display.step)
     linear = np.clip(np.asarray(image, dtype=np.float64), 0.0, 1.0)
@@ -119,7 +126,7 @@ def default_thresholds(reference: Reference, ours: np.ndarray,
 def judge(image: np.ndarray, reference: Reference, ours: np.ndarray, *, other: Reference | None = None,
           thresholds: Sequence[tuple[str, str, float]] | None = None, ldr: bool = False,
           display: Display | None = None, scene=None, shading: str | None = None,
-          require_method: bool = True, candidate_renders: dict | None = None) -> Verdict:
+          require_method: bool = True, candidate_renders: PipelineRenders | None = None) -> Verdict:
     """Judge a test image against ``reference`` (thresholds) and ``other`` (reported only).
 
     Parameters
@@ -170,19 +177,33 @@ def judge(image: np.ndarray, reference: Reference, ours: np.ndarray, *, other: R
     covered = reference.masks.get("covered", np.ones((height, width), dtype=bool))
     if display is None:
         display = display_for(image, ours, covered, png=ldr)
+    problem = None
+    if not image.any() and reference.rgb.any():
+        problem = "the image is black"
+    else:
+        problem = orientation(image, display.apply(ours), rms(display_rounding(display.apply(reference.rgb), display)))
+    method, clamp = None, "none"
+    if problem is None and scene is not None and shading is not None:
+        renders = candidate_renders if candidate_renders is not None else PipelineRenders(scene)
+        method = _identify(image, reference, display, scene, shading, renders)
+        display, clamp = method.display, method.pipeline.clamp
     refs = [r for r in (reference, other) if r is not None]
-    note = display.describe(reference.rgb)
     scene_referred_ours = ours
+    if clamp != "none":  # a clamp of the terms, where the model is evaluated: the references' from their AOVs
+        refs = [_clamped(r, clamp) for r in refs]
+        ours = ours + (renders.image(dataclasses.replace(method.pipeline, clamp=clamp))
+                       - renders.image(dataclasses.replace(method.pipeline, clamp="none")))
+    note = display.describe(refs[0].rgb)
     if not display.linear:
         ours = display.apply(ours)
         refs = [_displayed(r, display) for r in refs]
-        reference = refs[0]
+    reference = refs[0]
     thresholds = list(thresholds) if thresholds is not None else default_thresholds(reference, ours, display)
     present = {"all", *(k for k, mask in reference.masks.items() if mask.any())}
     usable = [t for t in thresholds if t[1] in present]
     metrics = list(dict.fromkeys(["rmse", *(t[0] for t in usable)]))
     verdict = Verdict(True, skipped=[f"{m}@{k}" for m, k, _ in thresholds if k not in present], display=note,
-                      transform=None if display.linear else display)
+                      transform=None if display.linear else display, method=method, problem=problem)
     for ref in refs:
         masks = {k: v for k, v in ref.masks.items() if v.any()}
         for name, candidate in ((ref.geometry, image), (f"ours_{ref.geometry}", ours)):
@@ -196,18 +217,52 @@ def judge(image: np.ndarray, reference: Reference, ours: np.ndarray, *, other: R
         for m, k, _ in usable:
             verdict.other[f"{m}@{k}"] = (test_other.get(k, {}).get(m), ours_other.get(k, {}).get(m))
     floor = rms(display_rounding(reference.rgb, display))
-    if not image.any() and reference.rgb.any():
-        verdict.problem = "the image is black"
-    else:
-        verdict.problem = orientation(image, ours, floor)
     if verdict.problem is None and scene is not None and shading is not None:
-        renders = candidate_renders if candidate_renders is not None else {}
-        _shading_checks(verdict, image, reference, ours, scene, shading, display, require_method, renders,
-                        scene_referred_ours)
+        from harness.metrics.masks import shadow_lights
+        from harness.validate.shadows import shadow_findings
+
+        if shadow_lights(reference.aovs):
+            transform = None if display.linear else display.apply
+            verdict.shadows = shadow_findings(image, reference.aovs, scene, shading, scene_referred_ours, transform)
+            verdict.problem = next((f.problem for f in verdict.shadows if f.problem), None)
+        if verdict.problem is None and require_method and (method.contradicts or method.named):
+            verdict.problem = method.sentence
     verdict.passed = not verdict.failures and verdict.problem is None
     if not verdict.passed and verdict.problem is None:
         verdict.location = locate(image, ours, reference, floor)
     return verdict
+
+
+def _identify(image, reference: Reference, display: Display, scene, shading: str, renders) -> Identification:
+    """The renderer's pipeline (:func:`harness.validate.methods.identify`), judged where shading decides: inside
+    the objects, off the pixels the display clipped."""
+    from harness.validate.methods import identify
+
+    mask = reference.masks.get("interior", reference.masks.get("covered"))
+    if mask is None:
+        mask = np.ones(reference.rgb.shape[:2], dtype=bool)
+    mask = mask & ~display.clipped(reference.rgb)
+    shown = display.apply(reference.rgb)
+    floor = rms(display_rounding(shown, display), mask) if mask.any() else 0.0
+    return identify(image, scene, shading, mask, display=display, floor=floor, renders=renders)
+
+
+def _clamped(reference: Reference, clamp: str) -> Reference:
+    """``reference`` with its terms clamped per pixel as ``clamp`` says (:data:`harness.registry.CONVENTIONS`)."""
+    from harness.imageio import aov
+
+    try:
+        ambient, diffuse, specular = (aov(reference.aovs, term).astype(np.float64) for term in TERMS)
+    except KeyError:
+        return reference
+    lit = ambient + diffuse
+    if clamp == "terms":
+        rgb = np.clip(lit, 0.0, 1.0) + np.clip(specular, 0.0, 1.0)
+    elif clamp == "diffuse":
+        rgb = np.clip(lit, 0.0, 1.0) + specular
+    else:
+        rgb = np.clip(lit + specular, 0.0, 1.0)
+    return Reference(rgb, reference.aovs, reference.path, reference.geometry, reference.masks)
 
 
 def _displayed(reference: Reference, display: Display) -> Reference:
@@ -215,30 +270,3 @@ def _displayed(reference: Reference, display: Display) -> Reference:
     masks = dict(reference.masks)
     masks["clipped"] = display.clipped(reference.rgb)
     return Reference(display.apply(reference.rgb), reference.aovs, reference.path, reference.geometry, masks)
-
-
-def _shading_checks(verdict: Verdict, image, reference: Reference, ours, scene, shading: str, display: Display,
-                    require_method: bool, renders: dict, scene_referred_ours) -> None:
-    """Shadows per light, then the shading method: the first problem found becomes the verdict's. ``reference``
-    and ``ours`` are as the display shows them; ``renders`` caches the candidates' scene-referred images."""
-    from harness.metrics.masks import shadow_lights
-    from harness.validate.methods import Candidate, identify, scene_model
-    from harness.validate.shadows import shadow_findings
-
-    transform = None if display.linear else display.apply
-    if shadow_lights(reference.aovs):
-        verdict.shadows = shadow_findings(image, reference.aovs, scene, shading, ours, transform)
-        verdict.problem = next((f.problem for f in verdict.shadows if f.problem), None)
-    # The method is judged where shading decides: inside the objects, off the clipped pixels.
-    mask = reference.masks.get("interior", reference.masks.get("covered"))
-    if mask is None:
-        return
-    if "clipped" in reference.masks:
-        mask = mask & ~reference.masks["clipped"]
-    floor = rms(display_rounding(reference.rgb, display), mask) if mask.any() else 0.0
-    # Our image of the asked mode is that candidate already.
-    renders.setdefault(Candidate(shading, "centroid" if shading == "flat" else "screen", scene_model(scene)),
-                       scene_referred_ours)
-    verdict.method = identify(image, scene, shading, mask, transform=transform, floor=floor, renders=renders)
-    if verdict.method.contradicts and require_method and verdict.problem is None:
-        verdict.problem = verdict.method.sentence

@@ -25,6 +25,14 @@ def write_junit(path: str | Path, cases: Sequence[Case], command: str) -> None:
             properties = ET.SubElement(element, "properties")
             ET.SubElement(properties, "property", name="identified_method", value=case.verdict.identified or "none")
             ET.SubElement(properties, "property", name="nearest_method", value=case.verdict.method.best)
+            for factor, found in case.verdict.method.factors.items():  # each factor's fit, with its evidence
+                runner = (f"; runner-up {found.runner_up} at {found.runner_up_distance:.3g}"
+                          if found.runner_up is not None else "")
+                fitted = f" ({found.fitted:.3g})" if found.fitted is not None else ""
+                ET.SubElement(properties, "property", name=f"factor_{factor}",
+                              value=f"{found.value}{fitted} at {found.distance:.3g}{runner}")
+            for factor, value in case.verdict.method.conventions.items():
+                ET.SubElement(properties, "property", name=f"convention_{factor}", value=value)
             if case.verdict.display:
                 ET.SubElement(properties, "property", name="display", value=case.verdict.display)
         details = dumps(case.to_json(), indent=1)

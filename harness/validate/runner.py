@@ -19,6 +19,7 @@ from harness.errors import ParameterError, UserError
 from harness.paths import safe_name
 from harness.validate.display import Display, given_display
 from harness.validate.judge import Verdict, judge
+from harness.validate.methods import PipelineRenders
 from harness.validate.references import Reference, load_reference
 from harness.vocabulary import GEOMETRIES, SHADINGS
 from harness.vocabulary import IMAGE_FORMATS as OUTPUT_FORMATS
@@ -163,7 +164,8 @@ class Case:
         if self.verdict is not None:
             v = self.verdict
             out.update(display=v.display, method=v.method.to_json() if v.method else None,
-                       identified=v.identified, shadows=[f.to_json() for f in v.shadows])
+                       identified=v.identified, conventions=v.method.conventions if v.method else {},
+                       shadows=[f.to_json() for f in v.shadows])
             out.update(problem=v.problem, location=v.location, failures=v.failures, skipped=v.skipped,
                        checks=[{"check": c.key, "value": c.value, "ours": c.ours, "limit": c.limit}
                                for c in v.checks],
@@ -276,7 +278,7 @@ def validate(command: str, scenes: Sequence, *, shadings: Sequence[str] = SHADIN
     cases: list[Case] = []
     for scene, refs in zip(loaded, references, strict=True):
         scene_json = export_scene(scene, out / "scenes" / safe_name(scene.name))
-        candidate_renders: dict = {}  # our image of each candidate method, for every shading mode of the scene
+        candidate_renders = PipelineRenders(scene)  # our image of each pipeline, for every shading mode of the scene
         for shading in shadings:
             ours = render(scene, shading=shading).rgb.astype(np.float64)
             case = _run_case(argv, scene, scene_json, shading, out, refs, against, ours, thresholds, timeout,
@@ -294,7 +296,7 @@ def validate(command: str, scenes: Sequence, *, shadings: Sequence[str] = SHADIN
 def _run_case(argv, scene, scene_json: Path, shading: str, out: Path, refs: dict[str, Reference],
               against: str, ours: np.ndarray, thresholds, timeout: float, output_format: str,
               display: Display | None = None, require_method: bool = True,
-              candidate_renders: dict | None = None) -> Case:
+              candidate_renders: PipelineRenders | None = None) -> Case:
     case_dir = out / "cases" / f"{safe_name(scene.name)}-{shading}"
     case_dir.mkdir(parents=True, exist_ok=True)
     target = case_dir / f"render.{output_format}"

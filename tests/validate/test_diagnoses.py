@@ -13,7 +13,8 @@ from harness.metrics import standard_masks
 from harness.raster import render
 from harness.scene.catalog import resolve_scene, with_size
 from harness.validate.display import Display, display_for
-from harness.validate.methods import Candidate, candidates, identify, render_candidate, scene_model
+from harness.validate.methods import candidates, identify, pipeline_name, scene_model
+from harness.validate.pipelines import Frame, Pipeline, render_pipeline
 from harness.validate.shadows import shadow_aovs, shadow_findings
 
 SIZE = (48, 36)
@@ -156,24 +157,66 @@ def test_an_image_with_a_shifted_shadow_is_named_boundary_shifted(shadowed):
     assert finding.problem is not None and finding.problem.startswith("shadow"), finding
 
 
-@pytest.mark.parametrize("candidate", candidates(small("specular_sphere")), ids=lambda c: c.name("phong"))
+def raster_image(scene, pipeline: Pipeline) -> np.ndarray | None:
+    """The rasterizer's image of ``pipeline`` (None for a deviation it does not make): an independent
+    renderer of each method, in float32."""
+    from harness.raster.render import SceneGeometry
+    from harness.scene.geometry import TriangleMesh
+
+    scene = dataclasses.replace(scene, materials={name: dataclasses.replace(mat, model=pipeline.model)
+                                                  for name, mat in scene.materials.items()})
+    if pipeline.variant == "centroid":
+        return render(scene, shading="flat").rgb.astype(np.float64)
+    if pipeline.variant == "per pixel":  # Phong shading of the triangles with each vertex given its face's normal
+        g = SceneGeometry.from_scene(scene)
+        meshes = []
+        for index in range(len(scene.objects)):
+            faces = g.face_object == index
+            corners = g.p_world[g.faces[faces]].reshape(-1, 3)
+            meshes.append(TriangleMesh(corners, np.arange(len(corners)).reshape(-1, 3),
+                                       np.repeat(g.face_normal[faces], 3, axis=0)))
+        return render(scene, shading="phong", meshes=meshes).rgb.astype(np.float64)
+    if pipeline.shading in ("gouraud", "phong"):
+        return render(scene, shading=pipeline.shading, interp=pipeline.variant).rgb.astype(np.float64)
+    return None
+
+
+#: Our pipelines evaluate the model in float64, the rasterizer in float32: values up to ~2 carry a few float32
+#: roundings of relative 2^-24 each (a normalisation, the exponent's log1p, the sums of terms).
+FLOAT32_AGREEMENT = 1e-5
+
+
+@pytest.mark.parametrize("name", ["specular_sphere", "spot_floor", "blinn_sphere", "lowpoly_sphere"])
+def test_pipelines_without_conventions_equal_the_rasterizer(name):
+    scene = small(name)
+    frame = Frame.of(scene)
+    for candidate in candidates(scene):
+        expected = raster_image(scene, candidate)
+        if expected is not None:
+            np.testing.assert_allclose(render_pipeline(frame, candidate), expected, atol=FLOAT32_AGREEMENT,
+                                       err_msg=pipeline_name(candidate, scene_model(scene)))
+
+
+@pytest.mark.parametrize("candidate", candidates(small("specular_sphere")),
+                         ids=lambda c: pipeline_name(c, "phong"))
 def test_each_candidate_methods_own_image_is_identified_as_that_method(candidate):
     scene = small("specular_sphere")
     interior = standard_masks({"object_id": render(scene).aovs["object_id"]})["interior"]
-    image = render_candidate(scene, candidate)
-    found = identify(image, scene, candidate.shading, interior)
-    assert found.distances[candidate.name("phong")] == 0.0
-    if candidate.model == scene_model(scene):
-        assert found.best == candidate.name("phong") and not found.contradicts
-    else:  # the same method with Blinn-Phong's term: found, and it contradicts the scene's Phong
-        assert found.best == candidate.name("phong") and found.contradicts
+    image = raster_image(scene, candidate)
+    if image is None:
+        image = render_pipeline(Frame.of(scene), candidate)
+    found = identify(image, scene, candidate.shading, interior, floor=FLOAT32_AGREEMENT)
+    name = pipeline_name(candidate, "phong")
+    assert found.distances[name] <= FLOAT32_AGREEMENT and found.best == name
+    deviation = candidate.model != scene_model(scene) or candidate.variant in ("provoking first", "provoking last")
+    assert found.contradicts == deviation, found.sentence
 
 
 def test_gouraud_asked_phong_given_is_named_per_pixel_lighting():
     scene = small("specular_sphere")
     interior = standard_masks({"object_id": render(scene).aovs["object_id"]})["interior"]
-    image = render_candidate(scene, Candidate("phong", "perspective", "phong"))
-    found = identify(image, scene, "gouraud", interior)
+    image = raster_image(scene, Pipeline("phong", "perspective", "phong"))
+    found = identify(image, scene, "gouraud", interior, floor=FLOAT32_AGREEMENT)
     assert found.contradicts and found.best == "phong, perspective"
     assert found.sentence.endswith("this renderer lights per pixel in its Gouraud mode")
 

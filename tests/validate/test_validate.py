@@ -62,13 +62,15 @@ def test_upside_down_image_is_named_upside_down(validate_cli):
     assert status == 1 and by_shading(result)["phong"]["problem"] == "upside down"
 
 
-def test_wrong_specular_exponent_fails_in_the_highlight(validate_cli):
+def test_wrong_specular_exponent_is_named_with_the_exponent_it_uses(validate_cli):
+    """n/4 = 15 for the sphere's n = 60: the exponent is fitted (as an exponent limit would be), and the
+    highlight fails its threshold."""
     status, result = validate_cli(NUMPY_RENDERER + " --break exponent", "--output-format", "npy",
                                   "--shading", "phong")
     case = by_shading(result)["phong"]
-    assert status == 1 and case["problem"] is None
+    assert status == 1 and case["conventions"] == {"exponent_limit": "limited"}
+    assert "this renderer uses exponents of at most 15 where the scene's reach 60" in case["problem"]
     assert any(failure.startswith("rmse@highlight") for failure in case["failures"])
-    assert case["location"].startswith("in the highlight")
 
 
 def test_failed_case_writes_reference_test_and_error_maps(mirrored_run):
