@@ -59,7 +59,10 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import struct
 import sys
+import zlib
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -84,6 +87,7 @@ class NoContext(Exception):
 _MODEL_GLSL = f"""
 #define MAX_LIGHTS {MAX_LIGHTS}
 uniform vec3 eye;
+uniform vec3 view_direction;     // INFINITE_VIEWER: unit V for every point, eye space's +z in world space
 uniform vec3 Ia;
 uniform vec3 ka;
 uniform vec3 kd;
@@ -115,12 +119,30 @@ float power_from_gap(float h, float n) {{
     return exp(n * log1p_(-h));
 }}
 
+// The colour sum. By default ambient + diffuse + specular is one sum (secondary is 0); SEPARATE_SPECULAR clamps
+// the primary colour (ambient + diffuse) and the secondary (specular) to [0, 1] each, then adds them
+// (GL_SEPARATE_SPECULAR_COLOR); SATURATE_DIFFUSE clamps only the primary.
+vec3 combined(vec3 primary, vec3 secondary) {{
+#if defined(SEPARATE_SPECULAR)
+    return clamp(primary, 0.0, 1.0) + clamp(secondary, 0.0, 1.0);
+#elif defined(SATURATE_DIFFUSE)
+    return clamp(primary, 0.0, 1.0) + secondary;
+#else
+    return primary;
+#endif
+}}
+
 vec3 shade(vec3 p, vec3 n_in) {{
     vec3 colour = ka * Ia;
+    vec3 secondary = vec3(0.0);
     float n_len = length(n_in);
-    if (!(n_len > 0.0)) return colour;
+    if (!(n_len > 0.0)) return combined(colour, secondary);
     vec3 N = n_in / n_len;
+#ifdef INFINITE_VIEWER
+    vec3 V = view_direction;
+#else
     vec3 V = normalize(eye - p);
+#endif
     for (int k = 0; k < n_lights; ++k) {{
         vec3 L;
         float att = 1.0;
@@ -141,7 +163,12 @@ vec3 shade(vec3 p, vec3 n_in) {{
             }}
         }}
         float cos_theta = dot(N, L);
+#ifdef UNGATED_SPECULAR
+        float diffuse_cos = max(cos_theta, 0.0);  // N.L <= 0: no diffuse, but the specular term all the same
+#else
         if (!(cos_theta > 0.0)) continue;         // N.L <= 0: neither diffuse nor specular
+        float diffuse_cos = cos_theta;
+#endif
         vec3 gap;
         if (blinn == 1) {{
             vec3 H = L + V;
@@ -151,13 +178,56 @@ vec3 shade(vec3 p, vec3 n_in) {{
             gap = 2.0 * cos_theta * N - L - V;                        // |R - V|^2 / 2 = 1 - cos(alpha)
         }}
         float spec = power_from_gap(0.5 * dot(gap, gap), shininess);
-        colour += light_Ip[k] * att * (kd * cos_theta + ks * spec);
+#if defined(SEPARATE_SPECULAR) || defined(SATURATE_DIFFUSE)
+        colour += light_Ip[k] * att * kd * diffuse_cos;
+        secondary += light_Ip[k] * att * ks * spec;
+#else
+        colour += light_Ip[k] * att * (kd * diffuse_cos + ks * spec);
+#endif
     }}
-    return colour;
+    return combined(colour, secondary);
 }}
 """
 
 _HEADER = "#version 450 core\n"
+
+#: Output encodings f of a clipped value c in [0, 1], written before the framebuffer (as a shader that
+#: gamma-encodes does): the identity, the sRGB OETF (IEC 61966-2-1) and a pure power 1/2.2.
+ENCODINGS = {
+    "linear": "c",
+    "srgb": "mix(12.92 * c, 1.055 * pow(c, vec3(1.0 / 2.4)) - 0.055, greaterThan(c, vec3(0.0031308)))",
+    "gamma2.2": "pow(c, vec3(1.0 / 2.2))",
+}
+#: --flat's provoking-vertex modes: the moderngl constant of each.
+PROVOKING = {"provoking-first": "FIRST_VERTEX_CONVENTION", "provoking-last": "LAST_VERTEX_CONVENTION"}
+#: How ambient + diffuse (primary) and specular (secondary) are summed: the GLSL define of each option.
+COLOUR_SUMS = {"separate-specular": "SEPARATE_SPECULAR", "saturate-diffuse": "SATURATE_DIFFUSE"}
+
+
+@dataclass(frozen=True)
+class Conventions:
+    """Real pipelines' conventions, each off (None, False) by default, when the export's rules hold."""
+
+    flat: str | None = None         # a key of PROVOKING: flat mode lights per vertex, takes the provoking one's
+    colour_sum: str | None = None   # a key of COLOUR_SUMS
+    infinite_viewer: bool = False   # V = eye space's +z (GL_LIGHT_MODEL_LOCAL_VIEWER false)
+    ungated_specular: bool = False  # the specular term where N.L <= 0 too
+    encoding: str | None = None     # a key of ENCODINGS: clip to [0, 1] and encode in the fragment shader
+
+    def header(self) -> str:
+        """``#version`` and the defines that switch the model's conventions on."""
+        defines = [COLOUR_SUMS[self.colour_sum]] if self.colour_sum else []
+        defines += [name for name, on in (("INFINITE_VIEWER", self.infinite_viewer),
+                                          ("UNGATED_SPECULAR", self.ungated_specular)) if on]
+        return _HEADER + "".join(f"#define {name}\n" for name in defines)
+
+    def fragment_output(self, value: str) -> str:
+        """The fragment shader's output of the GLSL expression ``value``, encoded as :attr:`encoding` says."""
+        if self.encoding is None:
+            return f"out vec4 frag;\nvoid main() {{ frag = vec4({value}, 1.0); }}\n"
+        return (f"vec3 encode(vec3 linear) {{ vec3 c = clamp(linear, 0.0, 1.0); return {ENCODINGS[self.encoding]}; }}\n"
+                f"out vec4 frag;\nvoid main() {{ frag = vec4(encode({value}), 1.0); }}\n")
+
 
 # Screen-space-linear varyings. GLSL's ``noperspective`` qualifier says exactly that, but Mesa's clipper
 # (llvmpipe 22.3) computes its interpolation factor at a vertex it creates as 0/0 = NaN when a triangle is
@@ -178,10 +248,10 @@ def _linear(mode: str, part: str, name: str, value: str = "") -> str:
     return _SCREEN_LINEAR[mode][part].format(name=name, value=value)
 
 
-def phong_sources(mode: str) -> dict:
+def phong_sources(mode: str, conventions: Conventions) -> dict:
     """Vertex and fragment shader of Phong shading: the normal screen-linear, the world position
     perspective-correct (a ``smooth`` varying), the model per fragment."""
-    vertex = _HEADER + f"""
+    vertex = conventions.header() + f"""
 uniform mat4 view_projection;
 in vec3 in_position;
 in vec3 in_normal;
@@ -193,18 +263,16 @@ void main() {{
     {_linear(mode, "set", "normal", "in_normal")}
 }}
 """
-    fragment = _HEADER + _MODEL_GLSL + f"""
+    fragment = conventions.header() + _MODEL_GLSL + f"""
 in vec3 world;
 {_linear(mode, "in", "normal")}
-out vec4 frag;
-void main() {{ frag = vec4(shade(world, {_linear(mode, "get", "normal")}), 1.0); }}
-"""
+""" + conventions.fragment_output(f"shade(world, {_linear(mode, 'get', 'normal')})")
     return {"vertex_shader": vertex, "fragment_shader": fragment}
 
 
-def gouraud_sources(mode: str) -> dict:
+def gouraud_sources(mode: str, conventions: Conventions) -> dict:
     """Vertex and fragment shader of Gouraud shading: the model per vertex, the colour screen-linear."""
-    vertex = _HEADER + _MODEL_GLSL + f"""
+    vertex = conventions.header() + _MODEL_GLSL + f"""
 uniform mat4 view_projection;
 in vec3 in_position;
 in vec3 in_normal;
@@ -214,15 +282,13 @@ void main() {{
     {_linear(mode, "set", "colour", "shade(in_position, in_normal)")}
 }}
 """
-    fragment = _HEADER + f"""
+    fragment = conventions.header() + f"""
 {_linear(mode, "in", "colour")}
-out vec4 frag;
-void main() {{ frag = vec4({_linear(mode, "get", "colour")}, 1.0); }}
-"""
+""" + conventions.fragment_output(_linear(mode, "get", "colour"))
     return {"vertex_shader": vertex, "fragment_shader": fragment}
 
 
-FLAT_VS = _HEADER + """
+_FLAT_VS = """
 uniform mat4 view_projection;
 in vec3 in_position;
 in vec3 in_normal;
@@ -234,7 +300,7 @@ void main() {
     gl_Position = view_projection * vec4(in_position, 1.0);
 }
 """
-FLAT_GS = _HEADER + _MODEL_GLSL + """
+_FLAT_GS = """
 layout(triangles) in;
 layout(triangle_strip, max_vertices = 3) out;
 in vec3 v_world[];
@@ -253,11 +319,27 @@ void main() {
     EndPrimitive();
 }
 """
-FLAT_FS = _HEADER + """
-flat in vec3 colour;
-out vec4 frag;
-void main() { frag = vec4(colour, 1.0); }
+# glShadeModel(GL_FLAT): each vertex lit as in Gouraud shading, the triangle takes its provoking vertex's colour.
+_PROVOKING_VS = """
+uniform mat4 view_projection;
+in vec3 in_position;
+in vec3 in_normal;
+flat out vec3 colour;
+void main() {
+    gl_Position = view_projection * vec4(in_position, 1.0);
+    colour = shade(in_position, in_normal);
+}
 """
+
+
+def flat_sources(conventions: Conventions) -> dict:
+    """Flat shading's shaders: the model at the centroid in a geometry shader, or (``conventions.flat``) per
+    vertex with a ``flat`` varying, whose value is the provoking vertex's."""
+    fragment = conventions.header() + "flat in vec3 colour;\n" + conventions.fragment_output("colour")
+    if conventions.flat:
+        return {"vertex_shader": conventions.header() + _MODEL_GLSL + _PROVOKING_VS, "fragment_shader": fragment}
+    return {"vertex_shader": conventions.header() + _FLAT_VS,
+            "geometry_shader": conventions.header() + _MODEL_GLSL + _FLAT_GS, "fragment_shader": fragment}
 
 
 # -- reading the export --------------------------------------------------------------------------------------
@@ -329,8 +411,10 @@ def load_mesh(folder: Path, files: dict) -> tuple[np.ndarray, np.ndarray, np.nda
     raise BadInput(f"an object lists neither a JSON nor a PLY mesh (files: {sorted(files)})")
 
 
-def load_scene(path: Path, specular: str | None, no_attenuation: bool) -> dict:
-    """Everything the renderer draws, checked: size, matrix, eye, ambient, lights' uniforms, objects."""
+def load_scene(path: Path, specular: str | None, no_attenuation: bool, max_shininess: float | None = None) -> dict:
+    """Everything the renderer draws, checked: size, matrix, eye, ambient, lights' uniforms, objects.
+
+    ``max_shininess`` caps the specular and the spot exponents, as GL's 128 does."""
     try:
         data = json.loads(path.read_text())
     except FileNotFoundError:
@@ -340,8 +424,8 @@ def load_scene(path: Path, specular: str | None, no_attenuation: bool) -> dict:
     try:
         width, height = int(data["image"]["width"]), int(data["image"]["height"])
         camera = data["camera"]
-        view_projection = np.array(camera["projection"], dtype=np.float64) @ np.array(camera["view"],
-                                                                                      dtype=np.float64)
+        view = np.array(camera["view"], dtype=np.float64)
+        view_projection = np.array(camera["projection"], dtype=np.float64) @ view
         eye = _vector(camera["eye"], 3, "camera.eye")
         ambient = _vector(data["Ia"], 3, "Ia")
         lights = data["lights"]
@@ -351,6 +435,9 @@ def load_scene(path: Path, specular: str | None, no_attenuation: bool) -> dict:
         raise BadInput(f"{path}: not a harness export scene.json (missing or malformed {exc})") from None
     if width < 1 or height < 1 or view_projection.shape != (4, 4):
         raise BadInput(f"{path}: bad image size or camera matrices")
+    # The infinite viewer's V: eye space's +z (towards the viewer) in world space, minus the camera's forward.
+    backward = np.linalg.solve(view[:3, :3], [0.0, 0.0, 1.0])
+    cap = math.inf if max_shininess is None else max_shininess
     if len(lights) > MAX_LIGHTS:
         raise BadInput(f"{path}: {len(lights)} lights; this renderer draws at most {MAX_LIGHTS}")
     uniforms = {"type": [], "position": [], "direction": [], "Ip": [], "attenuation": [], "cone_edge": [],
@@ -376,7 +463,7 @@ def load_scene(path: Path, specular: str | None, no_attenuation: bool) -> dict:
                                              if kind == "spot" else [0.0, 0.0, 0.0])
             spot = kind == "spot"
             uniforms["cone_edge"].append(cone_edge(float(light["cutoff_deg"])) if spot else 2.0)
-            uniforms["exponent"].append(float(light["exponent"]) if spot else 0.0)
+            uniforms["exponent"].append(min(float(light["exponent"]), cap) if spot else 0.0)
         except KeyError as exc:
             raise BadInput(f"lights[{k}]: missing {exc}") from None
         except (TypeError, ValueError) as exc:
@@ -386,7 +473,7 @@ def load_scene(path: Path, specular: str | None, no_attenuation: bool) -> dict:
         try:
             material = materials[obj["material"]]
             record = {"ka": _vector(material["ka"], 3, "ka"), "kd": _vector(material["kd"], 3, "kd"),
-                      "ks": _vector(material["ks"], 3, "ks"), "n": float(material["n"])}
+                      "ks": _vector(material["ks"], 3, "ks"), "n": min(float(material["n"]), cap)}
             model = specular or material.get("model", "phong")
             files = obj["files"]
         except (KeyError, TypeError, ValueError) as exc:
@@ -397,7 +484,8 @@ def load_scene(path: Path, specular: str | None, no_attenuation: bool) -> dict:
         record["blinn"] = int(model == "blinn-phong")
         draws.append((record, load_mesh(path.parent, files)))
     return {"width": width, "height": height, "view_projection": view_projection, "eye": eye,
-            "ambient": ambient, "lights": uniforms, "draws": draws}
+            "view_direction": backward / np.linalg.norm(backward), "ambient": ambient, "lights": uniforms,
+            "draws": draws}
 
 
 # -- OpenGL --------------------------------------------------------------------------------------------------
@@ -422,14 +510,19 @@ def _set(program, name: str, value) -> None:
         program[name].value = value
 
 
-def render(scene: dict, shading: str, *, eight_bit: bool = False, noperspective: str = "emulated") -> np.ndarray:
+def render(scene: dict, shading: str, *, eight_bit: bool = False, noperspective: str = "emulated",
+           conventions: Conventions = Conventions()) -> np.ndarray:
     """Draw ``scene`` (from :func:`load_scene`) and return its (H, W, 3) float32 image, row 0 at the top."""
     ctx = create_context()
     try:
         if shading == "flat":
-            sources = {"vertex_shader": FLAT_VS, "geometry_shader": FLAT_GS, "fragment_shader": FLAT_FS}
+            sources = flat_sources(conventions)
+            if conventions.flat:
+                import moderngl
+
+                ctx.provoking_vertex = getattr(moderngl, PROVOKING[conventions.flat])
         else:
-            sources = (gouraud_sources if shading == "gouraud" else phong_sources)(noperspective)
+            sources = (gouraud_sources if shading == "gouraud" else phong_sources)(noperspective, conventions)
         program = ctx.program(**sources)
         width, height = scene["width"], scene["height"]
         colour = ctx.texture((width, height), 4, dtype="f1" if eight_bit else "f4")
@@ -445,6 +538,7 @@ def render(scene: dict, shading: str, *, eight_bit: bool = False, noperspective:
         vp = scene["view_projection"]
         _set(program, "view_projection", tuple(vp.T.ravel()))  # column-major, as GL_FALSE wants
         _set(program, "eye", tuple(scene["eye"]))
+        _set(program, "view_direction", tuple(scene["view_direction"]))
         _set(program, "Ia", tuple(scene["ambient"]))
         lights = scene["lights"]
         _set(program, "n_lights", len(lights["type"]))
@@ -483,7 +577,33 @@ def render(scene: dict, shading: str, *, eight_bit: bool = False, noperspective:
         ctx.release()
 
 
+# -- writing PNG --------------------------------------------------------------------------------------------
+
+def png_bytes(codes: np.ndarray) -> bytes:
+    """An 8-bit RGB PNG of (H, W, 3) uint8 ``codes``, row 0 at the top: IHDR, one IDAT (filter 0), IEND."""
+    height, width, _ = codes.shape
+
+    def chunk(kind: bytes, data: bytes) -> bytes:
+        return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
+
+    rows = np.hstack([np.zeros((height, 1), np.uint8), codes.reshape(height, 3 * width)])  # filter byte 0
+    header = struct.pack(">IIBBBBB", width, height, 8, 2, 0, 0, 0)  # 8 bits, truecolour, no interlace
+    return (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", header) + chunk(b"IDAT", zlib.compress(rows.tobytes()))
+            + chunk(b"IEND", b""))
+
+
 # -- command line --------------------------------------------------------------------------------------------
+
+def _exponent_cap(text: str) -> float:
+    """--max-shininess's value: a number >= 0."""
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not value >= 0.0:
+        raise argparse.ArgumentTypeError(f"must be a number >= 0, got {text!r}")
+    return value
+
 
 class _Parser(argparse.ArgumentParser):
     """argparse that reports a usage error on one line (and exit status 2), without the usage text."""
@@ -496,7 +616,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = _Parser(description=__doc__.split("\n")[0],
                      epilog="NO SHADOWS: lights' shadows flags are ignored; shadowed pixels come out lit.")
     parser.add_argument("scene", type=Path, help="scene.json of a `harness export` folder")
-    parser.add_argument("out", type=Path, help="output image (.npy, float32 (H, W, 3), linear)")
+    parser.add_argument("out", type=Path, help="output image: .npy, float32 (H, W, 3), linear; .png with --png")
     parser.add_argument("--shading", choices=SHADINGS, default="phong",
                         help="flat (per triangle, geometry shader), gouraud (per vertex), phong (per pixel)")
     parser.add_argument("--8bit", dest="eight_bit", action="store_true",
@@ -511,16 +631,45 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--break", dest="bug", choices=BREAKS,
                         help="a deliberate mistake: gouraud-per-pixel (Gouraud mode lights per pixel, i.e. "
                              "Phong), no-attenuation (att = 1/c0, ignoring c1 and c2; 1 where c0 = 0)")
+    encoded = parser.add_mutually_exclusive_group()
+    encoded.add_argument("--png", choices=tuple(ENCODINGS),
+                         help="write an 8-bit RGB PNG (out *.png): codes round(255 f(clip(v, 0, 1))), f the "
+                              "identity, the sRGB OETF or v^(1/2.2)")
+    encoded.add_argument("--encode", choices=tuple(name for name in ENCODINGS if name != "linear"),
+                         help=".npy output: write f(clip(v, 0, 1)) (sRGB OETF or v^(1/2.2)) instead of linear v")
+    parser.add_argument("--flat", choices=tuple(PROVOKING),
+                        help="flat mode as glShadeModel(GL_FLAT): light each vertex (as Gouraud), the triangle "
+                             "takes its first or last vertex's colour (default: the model at the centroid)")
+    colour_sum = parser.add_mutually_exclusive_group()
+    colour_sum.add_argument("--separate-specular", dest="colour_sum", action="store_const",
+                            const="separate-specular",
+                            help="GL_SEPARATE_SPECULAR_COLOR: clamp ambient + diffuse and specular to [0, 1] "
+                                 "each, then add them")
+    colour_sum.add_argument("--saturate-diffuse", dest="colour_sum", action="store_const",
+                            const="saturate-diffuse",
+                            help="clamp ambient + diffuse to [0, 1], then add the unclamped specular")
+    parser.add_argument("--infinite-viewer", action="store_true",
+                        help="GL_LIGHT_MODEL_LOCAL_VIEWER false: V is eye space's +z (minus the camera's "
+                             "forward) at every point, not unit(eye - p)")
+    parser.add_argument("--max-shininess", type=_exponent_cap, metavar="N",
+                        help="use min(n, N) as the specular exponent and min(e, N) as the spot exponent "
+                             "(GL's limit is 128)")
+    parser.add_argument("--ungated-specular", action="store_true",
+                        help="add the specular term where N.L <= 0 too (the diffuse stays gated)")
     args = parser.parse_args(argv)
     prog = parser.prog
+    conventions = Conventions(flat=args.flat, colour_sum=args.colour_sum, infinite_viewer=args.infinite_viewer,
+                              ungated_specular=args.ungated_specular, encoding=args.png or args.encode)
     try:
-        if args.out.suffix != ".npy":
-            raise BadInput(f"{args.out}: this example writes .npy files only")
+        suffix = ".png" if args.png else ".npy"
+        if args.out.suffix != suffix:
+            raise BadInput(f"{args.out}: this example writes .npy files, or .png ones with --png")
         if not args.out.parent.is_dir():
             raise BadInput(f"{args.out.parent}: no such folder for the output")
-        scene = load_scene(args.scene, args.specular, args.bug == "no-attenuation")
+        scene = load_scene(args.scene, args.specular, args.bug == "no-attenuation", args.max_shininess)
         shading = "phong" if (args.shading == "gouraud" and args.bug == "gouraud-per-pixel") else args.shading
-        image = render(scene, shading, eight_bit=args.eight_bit, noperspective=args.noperspective)
+        image = render(scene, shading, eight_bit=args.eight_bit, noperspective=args.noperspective,
+                       conventions=conventions)
     except BadInput as exc:
         print(f"{prog}: error: {' '.join(str(exc).split())}", file=sys.stderr)
         return 2
@@ -528,7 +677,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{prog}: {exc}", file=sys.stderr)
         return 3
     with open(args.out, "wb") as stream:  # np.save(path) would append ".npy" to other names
-        np.save(stream, image)
+        if args.png:  # the shader clipped and encoded: 255·value is within rounding of a code
+            stream.write(png_bytes(np.rint(image.astype(np.float64) * 255.0).astype(np.uint8)))
+        else:
+            np.save(stream, image)
     return 0
 
 
