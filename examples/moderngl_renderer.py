@@ -3,8 +3,8 @@
 
 It knows nothing of the harness: it reads ``scene.json`` (matrices, materials, lights) and the JSON or PLY
 meshes it names, draws every object with GLSL 4.50 core shaders into an offscreen framebuffer and writes an
-(H, W, 3) float32 ``.npy`` image of linear radiance, row 0 at the top. It is what a third party's OpenGL
-renderer looks like behind ``harness validate``::
+(H, W, 3) float32 ``.npy`` image of linear radiance (or, with ``--png``, an 8-bit PNG), row 0 at the top. It
+is what a third party's OpenGL renderer looks like behind ``harness validate``::
 
     pip install moderngl          # and an EGL driver: Debian's libegl1 libgl1-mesa-dri (Mesa llvmpipe) will do
     harness validate --cmd "python examples/moderngl_renderer.py {scene} {out} --shading {shading}" \\
@@ -49,6 +49,24 @@ Options that reproduce real renderers' deviations, for seeing what ``harness val
 - ``--break gouraud-per-pixel``: in Gouraud mode, light per pixel (exactly what Phong mode does): the
   "Gouraud that is really Phong" bug;
 - ``--break no-attenuation``: ignore c1 and c2, att = 1/c0 (att = 1 where c0 = 0: no fall-off at all).
+
+Conventions of real pipelines, each off by default, combinable (the model's are GLSL defines, so that the
+default shaders are the same code):
+
+- ``--png linear|srgb|gamma2.2``: write an 8-bit RGB PNG (``out`` ends in ``.png``; zlib, row filter 0) of
+  codes round(255·f(clip(v, 0, 1))), f the identity, the sRGB OETF or v^(1/2.2); the fragment shader clips and
+  encodes, so with ``--8bit`` the RGBA8 framebuffer holds the codes;
+- ``--encode srgb|gamma2.2``: ``.npy`` output of f(clip(v, 0, 1)) instead of linear v, encoded likewise;
+- ``--flat provoking-first|provoking-last``: flat mode as ``glShadeModel(GL_FLAT)``: the vertex shader lights
+  each vertex (as Gouraud) into a ``flat`` varying, and the triangle takes the colour of its first or last
+  exported vertex (``glProvokingVertex``);
+- ``--separate-specular`` (``GL_SEPARATE_SPECULAR_COLOR``): wherever the model is evaluated, ambient + diffuse
+  and the specular are each clamped to [0, 1], then added; ``--saturate-diffuse``: only ambient + diffuse is;
+- ``--infinite-viewer`` (``GL_LIGHT_MODEL_LOCAL_VIEWER`` false): V is eye space's +z, i.e. minus the camera's
+  forward direction (from ``view``), at every point, instead of unit(eye − p);
+- ``--max-shininess N``: the specular exponent is min(n, N), the spot exponent min(e, N) (GL's limit: 128);
+- ``--ungated-specular``: the specular term is added where N·L <= 0 too (diffuse stays gated; the specular
+  factor is still 0 where cos α <= 0, or cos β <= 0).
 
 Exit status: 0 written; 2 bad input (one line on stderr: a missing or malformed file, an unknown option or
 value); 3 no OpenGL 4.5 context could be created through EGL (one line naming the cause).
