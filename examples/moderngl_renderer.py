@@ -105,7 +105,7 @@ class NoContext(Exception):
 _MODEL_GLSL = f"""
 #define MAX_LIGHTS {MAX_LIGHTS}
 uniform vec3 eye;
-uniform vec3 view_direction;     // INFINITE_VIEWER: unit V for every point, eye space's +z in world space
+uniform vec3 view_direction;     // INFINITE_VIEWER: V for every point, eye space's +z in world space
 uniform vec3 Ia;
 uniform vec3 ka;
 uniform vec3 kd;
@@ -157,7 +157,7 @@ vec3 shade(vec3 p, vec3 n_in) {{
     if (!(n_len > 0.0)) return combined(colour, secondary);
     vec3 N = n_in / n_len;
 #ifdef INFINITE_VIEWER
-    vec3 V = view_direction;
+    vec3 V = normalize(view_direction);
 #else
     vec3 V = normalize(eye - p);
 #endif
@@ -216,7 +216,7 @@ ENCODINGS = {
     "srgb": "mix(12.92 * c, 1.055 * pow(c, vec3(1.0 / 2.4)) - 0.055, greaterThan(c, vec3(0.0031308)))",
     "gamma2.2": "pow(c, vec3(1.0 / 2.2))",
 }
-#: --flat's provoking-vertex modes: the moderngl constant of each.
+#: --flat's provoking-vertex modes: the moderngl (glProvokingVertex) constant of each.
 PROVOKING = {"provoking-first": "FIRST_VERTEX_CONVENTION", "provoking-last": "LAST_VERTEX_CONVENTION"}
 #: How ambient + diffuse (primary) and specular (secondary) are summed: the GLSL define of each option.
 COLOUR_SUMS = {"separate-specular": "SEPARATE_SPECULAR", "saturate-diffuse": "SATURATE_DIFFUSE"}
@@ -453,8 +453,9 @@ def load_scene(path: Path, specular: str | None, no_attenuation: bool, max_shini
         raise BadInput(f"{path}: not a harness export scene.json (missing or malformed {exc})") from None
     if width < 1 or height < 1 or view_projection.shape != (4, 4):
         raise BadInput(f"{path}: bad image size or camera matrices")
-    # The infinite viewer's V: eye space's +z (towards the viewer) in world space, minus the camera's forward.
-    backward = np.linalg.solve(view[:3, :3], [0.0, 0.0, 1.0])
+    # The infinite viewer's V, eye space's +z in world space (minus the camera's forward): view's rotation is
+    # orthonormal, so its inverse is its transpose and the direction its third row (normalised in the shader).
+    backward = view[2, :3]
     cap = math.inf if max_shininess is None else max_shininess
     if len(lights) > MAX_LIGHTS:
         raise BadInput(f"{path}: {len(lights)} lights; this renderer draws at most {MAX_LIGHTS}")
@@ -502,8 +503,7 @@ def load_scene(path: Path, specular: str | None, no_attenuation: bool, max_shini
         record["blinn"] = int(model == "blinn-phong")
         draws.append((record, load_mesh(path.parent, files)))
     return {"width": width, "height": height, "view_projection": view_projection, "eye": eye,
-            "view_direction": backward / np.linalg.norm(backward), "ambient": ambient, "lights": uniforms,
-            "draws": draws}
+            "view_direction": backward, "ambient": ambient, "lights": uniforms, "draws": draws}
 
 
 # -- OpenGL --------------------------------------------------------------------------------------------------
@@ -536,9 +536,7 @@ def render(scene: dict, shading: str, *, eight_bit: bool = False, noperspective:
         if shading == "flat":
             sources = flat_sources(conventions)
             if conventions.flat:
-                import moderngl
-
-                ctx.provoking_vertex = getattr(moderngl, PROVOKING[conventions.flat])
+                ctx.provoking_vertex = getattr(ctx, PROVOKING[conventions.flat])
         else:
             sources = (gouraud_sources if shading == "gouraud" else phong_sources)(noperspective, conventions)
         program = ctx.program(**sources)
