@@ -195,20 +195,24 @@ def cone_edge(cutoff: float) -> float:
 
 
 #: Every mask name (``object_<id>`` and ``shadow_<k>`` stand for their families): the whole image, the pixels
-#: the reference covers and leaves empty, the band around an object's outline and the covered pixels off it,
-#: one object, where the specular term is a large share of the light, covered pixels some light does not
-#: reach; from per-light shadow AOVs the pixels in shadow of any light, of light k, and those every light
-#: reaches; the pixels a display-referred image clipped.
-MASK_NAMES = ("all", "covered", "background", "silhouette_band", "interior", "object_<id>", "highlight", "shadowed",
-              "shadow", "shadow_<k>", "lit", "clipped")
-#: The masks the demo's report shows per scene (every mask is in metrics.json).
-REPORT_MASKS = ("all", "interior", "silhouette_band", "highlight", "shadowed")
-#: The masks that validate's default thresholds check: the silhouette band is left out because coverage of the
+#: the reference covers and leaves empty, the band around an object's outline, the band along a depth step of
+#: one object's own geometry (a spout in front of its body), the covered pixels off both bands, one object,
+#: where the specular term is a large share of the light, covered pixels some light does not reach; from
+#: per-light shadow AOVs the pixels in shadow of any light, of light k, and those every light reaches; the
+#: pixels a display-referred image clipped.
+MASK_NAMES = ("all", "covered", "background", "silhouette_band", "self_occlusion_band", "interior", "object_<id>",
+              "highlight", "shadowed", "shadow", "shadow_<k>", "lit", "clipped")
+#: The masks the demo's report shows per scene (every mask is in metrics.json); both edge bands, as what the
+#: interior leaves out.
+REPORT_MASKS = ("all", "interior", "silhouette_band", "self_occlusion_band", "highlight", "shadowed")
+#: The masks that validate's default thresholds check: both edge bands are left out because coverage of the
 #: pixels an edge passes within a rounding error of is decided differently by every rasterizer (GPUs snap
-#: vertices to 1/256 pixel), and a single such pixel outweighs all shading differences.
+#: vertices to 1/256 pixel), and a single such pixel outweighs all shading differences; along a self-occlusion
+#: step, as along an outline, it decides which surface a pixel shows.
 CHECK_MASKS = ("interior", "highlight")
-#: The masks the sweep measures each configuration's error over.
-SWEEP_MASKS = ("all", "interior", "silhouette_band", "highlight")
+#: The masks the sweep measures each configuration's error over: both edge bands, where coverage (SSAA,
+#: resolution) rather than shading decides the error.
+SWEEP_MASKS = ("all", "interior", "silhouette_band", "self_occlusion_band", "highlight")
 
 METRIC_INFO: dict[str, Metric] = {metric.name: metric for metric in (
     Metric("rmse", "RMSE", False, "Root mean square difference of linear RGB."),

@@ -62,7 +62,8 @@ def run_demo(out_dir: str | Path = "out/demo", *, progress: Progress | None = No
                   "(exact analytic shapes, one sample at each pixel centre: the reference) and by our "
                   "rasterizer in flat, Gouraud and Phong shading (screen-space interpolation, as the seed's "
                   "scan-line formulas). Errors are reported for the whole image and per mask, so that edge "
-                  "aliasing (silhouette band) never hides or inflates shading error (interior)."),
+                  "aliasing (silhouette and self-occlusion bands) never hides or inflates shading error "
+                  "(interior)."),
         "summary": summary_table(summary_rows, renders.FRAME_REPEATS),
         "metrics": metric_legend(),
         "scenes": report_scenes,

@@ -13,6 +13,7 @@ from collections.abc import Iterable, Mapping
 
 import numpy as np
 from scipy import ndimage
+from scipy.optimize import least_squares
 
 from harness.imageio import aov
 from harness.metrics._core import luminance
@@ -77,9 +78,117 @@ def silhouette_band(object_id: np.ndarray, *, radius: int = 1) -> np.ndarray:
     return largest != smallest
 
 
-def interior(object_id: np.ndarray, *, radius: int = 1) -> np.ndarray:
-    """Covered pixels outside the silhouette band: smooth shading, no edge aliasing."""
-    return covered(object_id) & ~silhouette_band(object_id, radius=radius)
+#: How many times the depth change a continuous surface makes between neighbouring pixels a step must exceed
+#: to count as a self-occlusion edge: the slope changes between the two samples (at a sphere's limb the step
+#: from the last pixel to the next is 1.3 times what the inner one's slope gives).
+SELF_OCCLUSION_FACTOR = 2.0
+
+#: The neighbours each pixel is paired with (the others pair with it): right, down and the two diagonals.
+_NEIGHBOURS = ((0, 1), (1, 0), (1, 1), (1, -1))
+
+
+def _pairs(array: np.ndarray, dy: int, dx: int) -> tuple[np.ndarray, np.ndarray]:
+    """Views of ``array`` at each pixel and at its neighbour ``(dy, dx)`` (``dy >= 0``), where both exist."""
+    height, width = array.shape[:2]
+    columns = slice(max(0, -dx), width - max(0, dx))
+    return array[: height - dy, columns], array[dy:, max(0, dx) : width + min(0, dx)]
+
+
+def _eye(position: np.ndarray, depth: np.ndarray) -> np.ndarray:
+    """The point every camera ray starts from: least squares of ``|position - eye| = depth`` over the pixels.
+
+    Started from the linear solution of ``|x|^2 - depth^2 = 2 x.eye - |eye|^2``, which points on one sphere
+    leave underdetermined.
+    """
+    design = np.concatenate([2.0 * position, -np.ones((len(position), 1))], axis=1)
+    linear, *_ = np.linalg.lstsq(design, (position**2).sum(axis=1) - depth**2, rcond=None)
+    return least_squares(lambda eye: np.linalg.norm(position - eye, axis=1) - depth, linear[:3]).x
+
+
+def _geometric_normals(ids: np.ndarray, depth: np.ndarray, position: np.ndarray) -> np.ndarray:
+    """Unit normals of the hit points' own surface, from position differences to the neighbour (left or right,
+    up or down) of the same object with the smaller depth change: the side of a step the pixel belongs to.
+    Shading normals would not do: a mesh's interpolated normals differ from its facets (by up to 27 degrees on
+    ``lowpoly_sphere``'s mesh), so their slope is not the facet's.
+    """
+    tangents = []
+    for axis in (1, 0):
+        forward = np.full(position.shape, np.nan)
+        change = np.full(depth.shape, np.inf)
+        ahead = [slice(None)] * 2
+        behind = [slice(None)] * 2
+        ahead[axis], behind[axis] = slice(1, None), slice(None, -1)
+        ahead, behind = tuple(ahead), tuple(behind)
+        same = ids[ahead] == ids[behind]
+        forward[behind] = position[ahead] - position[behind]
+        change[behind] = np.where(same, np.abs(depth[ahead] - depth[behind]), np.inf)
+        backward = np.full(position.shape, np.nan)
+        backward_change = np.full(depth.shape, np.inf)
+        backward[ahead], backward_change[ahead] = forward[behind], change[behind]
+        tangents.append(np.where((change <= backward_change)[..., None], forward, backward))
+    normals = np.cross(tangents[0], tangents[1])
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.nan_to_num(normals / np.linalg.norm(normals, axis=-1, keepdims=True))
+
+
+def self_occlusion_band(object_id: np.ndarray, depth: np.ndarray, position: np.ndarray, *,
+                        radius: int = 1) -> np.ndarray:
+    """Pixels on a depth step of one object's own geometry (a spout in front of its body, a lid's rim), where
+    visibility, not shading, decides what a pixel shows.
+
+    Error model: neighbouring pixels' rays are ``delta`` apart (the eye fitted to ``position`` and ``depth``),
+    so their hit points are ``footprint = delta * depth`` apart across the ray; a continuous surface seen at
+    angle ``a`` to the ray (its normal from the positions) changes the depth by ``footprint * tan(a)`` there,
+    plus curvature and rounding, less than another ``footprint``. A pair of pixels of one object is a step
+    when its depth difference exceeds :data:`SELF_OCCLUSION_FACTOR` ``* footprint * (tan(a) + 1)``, ``a``
+    taken at the deeper pixel: a surface reaching it arrives with its slope, while the nearer one of an
+    occlusion edge is the occluder's limb, grazing by construction, whose slope would excuse any step.
+    No pair on the canonical spheres, cylinder and floors (analytic and meshed) reaches even one times the
+    bound; on the teapot the band follows the lid's rim, the spout and the handle where the body hides it.
+    A sliver of surface one pixel wide between two steps (parts of the lid's rim) has no normal of its own
+    and may be missed.
+
+    The band is both pixels of every step pair (8-neighbours) with ``radius=1``, dilated by ``radius - 1``:
+    as :func:`silhouette_band`, two pixels wide across a straight step, four with ``radius=2``.
+
+    ``depth`` is the camera ray's length to the hit (the references' ``depth``), ``position`` the ``(H, W,
+    3)`` world hit point; both are read only where ``object_id > 0``.
+    """
+    if not (isinstance(radius, int | np.integer) and radius >= 1):
+        raise ValueError(f"radius must be a positive integer, got {radius!r}")
+    ids = object_ids(object_id)
+    depth, position = np.asarray(depth, np.float64), np.asarray(position, np.float64)
+    if depth.shape != ids.shape or position.shape != (*ids.shape, 3):
+        raise ValueError(f"depth {depth.shape} and position {position.shape} must match object_id {ids.shape}")
+    steps = np.zeros(ids.shape, dtype=bool)
+    hit = ids > 0
+    if np.count_nonzero(hit) < 4:
+        return steps
+    rays = position - _eye(position[hit], depth[hit])
+    rays /= np.maximum(np.linalg.norm(rays, axis=-1, keepdims=True), 1e-300)
+    cosine = np.clip(np.abs((_geometric_normals(ids, depth, position) * rays).sum(axis=-1)), 1e-12, 1.0)
+    slope = np.sqrt(1.0 - cosine**2) / cosine
+    for dy, dx in _NEIGHBOURS:
+        (id0, id1), (depth0, depth1), (ray0, ray1), (slope0, slope1) = (
+            _pairs(array, dy, dx) for array in (ids, depth, rays, slope))
+        footprint = np.arccos(np.clip((ray0 * ray1).sum(axis=-1), -1.0, 1.0)) * (depth0 + depth1) / 2
+        bound = SELF_OCCLUSION_FACTOR * footprint * (np.where(depth1 > depth0, slope1, slope0) + 1.0)
+        step = (id0 == id1) & (id0 > 0) & (np.abs(depth1 - depth0) > bound)
+        for view in _pairs(steps, dy, dx):
+            view |= step
+    if radius > 1:
+        steps = ndimage.binary_dilation(steps, structure=np.ones((2 * radius - 1,) * 2, dtype=bool))
+    return steps
+
+
+def interior(object_id: np.ndarray, *, radius: int = 1, depth: np.ndarray | None = None,
+             position: np.ndarray | None = None) -> np.ndarray:
+    """Covered pixels outside the silhouette band, and outside the self-occlusion band where ``depth`` and
+    ``position`` are given: smooth shading, no coverage decided by an edge."""
+    inside = covered(object_id) & ~silhouette_band(object_id, radius=radius)
+    if depth is not None and position is not None:
+        inside &= ~self_occlusion_band(object_id, depth, position, radius=radius)
+    return inside
 
 
 def shadowed(direct_lit: np.ndarray, direct_unoccluded: np.ndarray, *, rel_tol: float = SHADOW_REL_TOL) -> np.ndarray:
@@ -163,7 +272,8 @@ def standard_masks(
     """Every mask the AOVs allow.
 
     - with ``object_id``: ``covered``, ``background``, ``silhouette_band``, ``interior`` and ``object_<id>``
-      for each id > 0 present;
+      for each id > 0 present; with ``depth`` and ``position`` too: ``self_occlusion_band``, which
+      ``interior`` then excludes;
     - with ``ambient``, ``diffuse``, ``specular``: ``highlight``;
     - with per-light shadow AOVs ``shadow.<k>`` (and ``object_id``): ``shadow_<k>``, ``shadow`` (any light
       blocked) and ``lit`` (covered, in no shadow, not ``shadow_uncertain``);
@@ -194,7 +304,11 @@ def standard_masks(
         masks["covered"] = covered(ids)
         masks["background"] = background(ids)
         masks["silhouette_band"] = silhouette_band(ids)
-        masks["interior"] = interior(ids)
+        if _has(aovs, "depth", "position"):
+            masks["self_occlusion_band"] = self_occlusion_band(ids, aov(aovs, "depth"), aov(aovs, "position"))
+            masks["interior"] = masks["covered"] & ~masks["silhouette_band"] & ~masks["self_occlusion_band"]
+        else:
+            masks["interior"] = interior(ids)
         for identifier in np.unique(ids[ids > 0]):
             masks[f"object_{identifier}"] = ids == identifier
     if _has(aovs, *TERMS):

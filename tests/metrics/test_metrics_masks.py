@@ -1,4 +1,7 @@
-"""Masks from AOVs: the silhouette band is a thin ring at object edges, and the masks partition as they claim."""
+"""Masks from AOVs: the silhouette band is a thin ring at object edges, the self-occlusion band a thin line along
+an object's own depth steps, and the masks partition as they claim."""
+
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -7,6 +10,11 @@ from numpy.testing import assert_array_equal
 from harness.metrics import masks
 
 SIZE, CENTRE, RADIUS = 64, 31.5, 20.0
+ROOT = Path(__file__).resolve().parents[2]
+REFERENCE_SET = ROOT / "reference" / "canonical"
+#: Relative depth difference of neighbouring pixels (12 pixel footprints at the teapot's distance) and how
+#: squarely the deeper one faces the camera, which together only an occlusion edge makes on the teapot.
+JUMP, FACING = 0.03, 0.5
 
 
 @pytest.fixture(scope="module")
@@ -113,3 +121,82 @@ def test_standard_masks_builds_every_mask_the_aovs_allow():
 def test_standard_masks_rejects_unoccluded_aovs_without_direct_light():
     with pytest.raises(ValueError, match="unoccluded_aovs needs diffuse and specular"):
         masks.standard_masks(_aovs(1.0), unoccluded_aovs={"object_id": np.zeros((8, 8))})
+
+
+def _reference(name):
+    """object_id, depth and position of a committed reference."""
+    from harness.imageio import aov, read_image
+
+    _, aovs = read_image(REFERENCE_SET / f"{name}.exr")
+    return aovs["object_id"], aov(aovs, "depth"), aov(aovs, "position")
+
+
+@pytest.mark.parametrize("name", ["ambient_sphere", "specular_sphere@mesh", "lowpoly_sphere@mesh", "mach_cylinder",
+                                  "mach_cylinder@mesh", "spot_floor@mesh", "directional_scene",
+                                  "directional_scene@mesh"])
+def test_self_occlusion_band_is_empty_on_convex_objects(name):
+    # A convex object (or a floor) never hides part of itself: every depth change between its neighbouring
+    # pixels is one its own slope allows, even at a sphere's limb and on the coarsest canonical mesh.
+    assert not masks.self_occlusion_band(*_reference(name)).any()
+
+
+def test_self_occlusion_band_covers_the_teapots_own_occlusion_edges():
+    from harness.imageio import aov, read_image
+    from harness.scene import load_scene
+
+    _, aovs = read_image(REFERENCE_SET / "teapot.exr")
+    ids, depth, position = aovs["object_id"], aov(aovs, "depth"), aov(aovs, "position")
+    band = masks.self_occlusion_band(ids, depth, position)
+    # Independent criterion (the scene's camera and the shading normals, which the band does not read):
+    # horizontal or vertical neighbours on the teapot whose depths differ by more than JUMP where the deeper
+    # one faces the camera (|N.V| > FACING: a continuous surface there steps by at most 2 footprints, 0.5 %).
+    to_hit = position - np.asarray(load_scene(ROOT / "scenes" / "teapot.toml").camera.origin)
+    facing = np.abs((aov(aovs, "normal") * to_hit).sum(axis=-1)) / np.linalg.norm(to_hit, axis=-1)
+    both_sides = []
+    for first, second in (((slice(None), slice(0, -1)), (slice(None), slice(1, None))),
+                          ((slice(0, -1), slice(None)), (slice(1, None), slice(None)))):
+        near, far = np.minimum(depth[first], depth[second]), np.maximum(depth[first], depth[second])
+        deeper_facing = np.where(depth[second] > depth[first], facing[second], facing[first])
+        step = (ids[first] > 0) & (ids[second] > 0) & (far - near > JUMP * near) & (deeper_facing > FACING)
+        # The handle's edges (where it passes behind the body) lie left of column 40.
+        step[:, 40:] = False
+        both_sides.append(band[first][step] & band[second][step])
+    found = np.concatenate(both_sides)
+    assert found.size >= 10 and found.all()
+    # A thin line, not a region: a small share of the teapot.
+    assert 0 < band.sum() < 0.05 * np.count_nonzero(ids)
+    # The spout's occlusion edges (right of column 110), and the lid's right rim, where an OpenGL rasterizer
+    # decided coverage otherwise than the reference.
+    assert band[:, 110:].sum() >= 10
+    assert band[35, 105]
+
+
+def test_interior_excludes_the_self_occlusion_band():
+    ids, depth, position = _reference("teapot")
+    band = masks.self_occlusion_band(ids, depth, position)
+    inside = masks.interior(ids, depth=depth, position=position)
+    assert band.any() and not (inside & band).any()
+    assert_array_equal(inside | (band & ~masks.silhouette_band(ids)), masks.interior(ids))
+    built = masks.standard_masks({"object_id": ids, "depth": depth, "position.X": position[..., 0],
+                                  "position.Y": position[..., 1], "position.Z": position[..., 2]})
+    assert_array_equal(built["self_occlusion_band"], band)
+    assert_array_equal(built["interior"], inside)
+
+
+def test_self_occlusion_band_of_a_plane_in_front_of_a_plane_is_the_step_radius_wide_each_side():
+    # A pinhole camera at the origin looking down -z; columns 0..4 see a plane at z = -5, columns 5..9 one at
+    # z = -8, one object: the step lies between columns 4 and 5 on every row.
+    rows, columns = np.mgrid[:9, :10]
+    rays = np.stack([(columns - 4.5) / 20, (4 - rows) / 20, -np.ones(rows.shape)], axis=-1)
+    plane_z = np.where(columns < 5, -5.0, -8.0)
+    position = rays * (plane_z / rays[..., 2])[..., None]
+    depth = np.linalg.norm(position, axis=-1)
+    ids = np.ones(rows.shape)
+    assert_array_equal(np.argwhere(masks.self_occlusion_band(ids, depth, position).any(axis=0)).ravel(), [4, 5])
+    assert masks.self_occlusion_band(ids, depth, position)[:, [4, 5]].all()
+    assert_array_equal(np.argwhere(masks.self_occlusion_band(ids, depth, position, radius=2).all(axis=0)).ravel(),
+                       [3, 4, 5, 6])
+    assert masks.self_occlusion_band(ids, depth, position, radius=2).sum() == 4 * 9
+    # One plane alone: no step anywhere.
+    flat = rays * (-5.0 / rays[..., 2])[..., None]
+    assert not masks.self_occlusion_band(ids, np.linalg.norm(flat, axis=-1), flat).any()
