@@ -3,7 +3,7 @@ PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 
-.PHONY: demo test fuzz lint clean
+.PHONY: demo test fuzz lint clean conventions
 
 $(BIN)/harness: pyproject.toml
 	test -d $(VENV) || $(PYTHON) -m venv $(VENV)
@@ -23,6 +23,10 @@ test: $(BIN)/harness
 # with @example in the test, so that `make test` replays it.
 fuzz: $(BIN)/harness
 	HYPOTHESIS_PROFILE=fuzz $(BIN)/python -m pytest -q -m property
+
+# What validate names for each real-pipeline convention of the OpenGL example: the README's table.
+conventions: $(BIN)/harness
+	$(BIN)/python examples/conventions.py --out out/conventions
 
 lint: $(BIN)/harness
 	$(BIN)/ruff check harness plugins tests

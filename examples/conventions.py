@@ -1,13 +1,15 @@
 #!/usr/bin/env python3
 """What ``harness validate`` names for each real-pipeline convention of ``examples/moderngl_renderer.py``.
 
-Every switch of the renderer runs through :func:`harness.validate.validate` on the canonical scenes at their own
-size, against the committed reference set, beside the untouched renderer. A switch *changes* a case when its
-image differs from the untouched one by more than the display's rounding (the trimmed RMS over the interior
-that identification compares with, :mod:`harness.validate.methods`); in every such case the verdict must name
-the switch's factor, and in no other case any factor. ``make conventions`` prints the README's table::
+Every switch of the renderer draws every canonical scene at its own size in each shading mode it acts in, beside
+the untouched renderer, and each image is judged as ``harness validate`` judges it (:func:`harness.validate.judge`
+against the committed reference set, our rasterizer's image, the scene; in-process, so that the whole matrix
+takes a minute or two). A switch *changes* a case when its image differs from the untouched one by more than the
+display's rounding (the trimmed RMS over the interior that identification compares,
+:mod:`harness.validate.methods`); in every such case the verdict must name the switch's factor, and in no other
+case any factor. ``make conventions`` prints the README's table::
 
-    python examples/conventions.py [--scenes S …] [--switches NAME …] [--out DIR] [--json FILE]
+    python examples/conventions.py [--scenes S …] [--switches NAME …] [--out DIR] [--cache DIR] [--json FILE]
 
 Exit status 0 when every case is named as it should be, 1 otherwise.
 """
@@ -15,6 +17,7 @@ Exit status 0 when every case is named as it should be, 1 otherwise.
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import json
 import sys
 from dataclasses import dataclass
@@ -22,8 +25,10 @@ from pathlib import Path
 
 import numpy as np
 
+from harness.validate import Display
+
 EXAMPLES = Path(__file__).resolve().parent
-RENDERER = f"{{python}} {EXAMPLES / 'moderngl_renderer.py'} {{scene}} {{out}} --shading {{shading}}"
+SHADINGS = ("flat", "gouraud", "phong")
 
 
 @dataclass(frozen=True)
@@ -62,14 +67,15 @@ SAME_WHERE_ALIKE = {("clamp", "terms"): {"terms", "diffuse"}, ("clamp", "diffuse
 
 @dataclass
 class Row:
-    """One case of one switch: whether the switch changed it, what validate named, and whether that is right."""
+    """One case of one switch (``untouched``: the renderer as it is): whether the switch changed the image, what
+    the verdict named, and whether that is right."""
 
     switch: str
     scene: str
     shading: str
     changed: bool
-    change: float
-    floor: float
+    change: float | None
+    floor: float | None
     conventions: dict
     passed: bool
     diagnosis: str
@@ -79,10 +85,12 @@ class Row:
         return dict(self.__dict__)
 
 
-def _image(case) -> np.ndarray:
-    from harness.imageio import read_image
-
-    return read_image(case.output)[0].astype(np.float64)
+def _renderer():
+    spec = importlib.util.spec_from_file_location("moderngl_renderer", EXAMPLES / "moderngl_renderer.py")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # its dataclasses look their module up
+    spec.loader.exec_module(module)
+    return module
 
 
 def change_of(switched: np.ndarray, untouched: np.ndarray, reference, display) -> tuple[float, float]:
@@ -99,64 +107,93 @@ def change_of(switched: np.ndarray, untouched: np.ndarray, reference, display) -
 
 def run(switches=SWITCHES, scenes=None, out: Path = Path("out/conventions"), refs_dir=None, cache_dir=None,
         progress=None) -> list[Row]:
-    """Every switch on ``scenes`` (default: the canonical ones), judged against ``refs_dir`` (default: the
-    committed reference set) or references cached in ``cache_dir``; the untouched renderer alongside."""
-    from harness.scene.catalog import canonical_scene_paths
-    from harness.validate import Display, validate
+    """Every switch on ``scenes`` (names, files or Scene objects; default: the canonical ones), judged against
+    ``refs_dir`` (default: the committed reference set) or references cached in ``cache_dir``; the untouched
+    renderer's rows first for each scene and mode. Images and exported scenes go to ``out``."""
+    from harness.scene.catalog import canonical_scene_paths, resolve_scene
 
-    scenes = [str(s) for s in (scenes or canonical_scene_paths())]
+    gl = _renderer()
     if refs_dir is None and cache_dir is None:
-        from harness.refs import canonical_reference_dir
-
-        refs_dir = canonical_reference_dir()
-    common = {"refs_dir": refs_dir, "cache_dir": cache_dir}
-    plain = {(c.scene, c.shading): c for c in validate(RENDERER, scenes, out_dir=out / "untouched",
-                                                       output_format="npy", **common)}
+        refs_dir = EXAMPLES.parent / "reference" / "canonical"
     rows = []
-    for switch in switches:
-        cases = validate(f"{RENDERER} {switch.options}", scenes, shadings=switch.shadings,
-                         out_dir=out / switch.name, output_format=switch.output_format, **common)
-        for case in cases:
-            base = plain[(case.scene, case.shading)]
-            conventions = case.verdict.method.conventions if case.verdict and case.verdict.method else {}
-            reference = _reference(case)
-            if switch.always:
-                changed, change, floor = switch.value != "format", float("nan"), float("nan")
-            else:
-                display = case.verdict.transform or Display()
-                change, floor = change_of(_image(case), _image(base), reference, display)
-                changed = change > floor
-            expected = SAME_WHERE_ALIKE.get((switch.factor, switch.value), {switch.value})
-            right = (conventions.get(switch.factor) in expected and set(conventions) == {switch.factor}
-                     if changed else not conventions)
-            rows.append(Row(switch.name, case.scene, case.shading, changed, change, floor, conventions,
-                            case.passed, case.diagnosis, right))
-            if progress:
-                progress(rows[-1])
+    for spec in scenes or canonical_scene_paths():
+        bench = _Bench(gl, resolve_scene(spec), out, refs_dir, cache_dir)
+        for shading in SHADINGS:
+            untouched, _ = bench.draw(shading, "")
+            rows.append(_row("untouched", bench.scene, shading, bench.judged(untouched, False, shading), False,
+                             None, None, set()))
+            for switch in (s for s in switches if shading in s.shadings):
+                image, png = bench.draw(shading, switch.options, switch.output_format)
+                verdict = bench.judged(image, png, shading)
+                if switch.always:
+                    changed, change, floor = switch.value != "format", None, None
+                else:
+                    change, floor = change_of(image, untouched, bench.refs["mesh"], verdict.transform or Display())
+                    changed = change > floor
+                expected = SAME_WHERE_ALIKE.get((switch.factor, switch.value), {switch.value})
+                rows.append(_row(switch.name, bench.scene, shading, verdict, changed, change, floor, expected,
+                                 switch.factor))
+                if progress:
+                    progress(rows[-1])
     return rows
 
 
-def _reference(case):
-    from harness.imageio import read_image
-    from harness.validate.references import Reference
+class _Bench:
+    """One scene: exported once, its references, our rasterizer's image per mode and our pipelines' images."""
 
-    path = Path(case.references["mesh"])
-    rgb, aovs = read_image(path)
-    return Reference(rgb, aovs, path, "mesh")
+    def __init__(self, gl, scene, out: Path, refs_dir, cache_dir):
+        from harness.export import export_scene
+        from harness.paths import safe_name
+        from harness.validate import load_reference
+        from harness.validate.methods import PipelineRenders
+
+        self.gl, self.scene = gl, scene
+        self.folder = out / safe_name(scene.name)
+        self.scene_json = export_scene(scene, self.folder / "scene")
+        self.refs = {g: load_reference(scene, g, refs_dir=refs_dir, cache_dir=cache_dir)
+                     for g in ("mesh", "analytic")}
+        self.renders = PipelineRenders(scene)  # shared by every switch and mode, as validate shares it by mode
+        self._ours: dict[str, np.ndarray] = {}
+
+    def draw(self, shading: str, options: str, output_format: str = "npy") -> tuple[np.ndarray, bool]:
+        """The renderer's image through its command line (in-process), read as validate reads it."""
+        from harness.imageio import read_image
+
+        target = self.folder / f"{shading}{options.replace(' ', '')}.{output_format}"
+        status = self.gl.main([str(self.scene_json), str(target), "--shading", shading, *options.split()])
+        if status != 0:
+            raise RuntimeError(f"moderngl_renderer.py {options} exited with {status}")
+        return read_image(target)[0].astype(np.float64), output_format == "png"
+
+    def judged(self, image: np.ndarray, png: bool, shading: str):
+        from harness.raster import render
+        from harness.validate import judge
+
+        if shading not in self._ours:
+            self._ours[shading] = render(self.scene, shading=shading).rgb.astype(np.float64)
+        return judge(image, self.refs["mesh"], self._ours[shading], other=self.refs["analytic"], ldr=png,
+                     scene=self.scene, shading=shading, candidate_renders=self.renders)
+
+
+def _row(switch: str, scene, shading: str, verdict, changed: bool, change, floor, expected: set,
+         factor: str | None = None) -> Row:
+    conventions = verdict.method.conventions if verdict.method is not None else {}
+    right = (set(conventions) == {factor} and conventions[factor] in expected) if changed else not conventions
+    return Row(switch, scene.name, shading, changed, change, floor, conventions, verdict.passed, verdict.diagnosis,
+               right)
 
 
 def table(rows: list[Row]) -> str:
-    """The README's lines: per switch, the cases it changes and what validate names there."""
-    lines = ["| switch | cases it changes | named there | verdict where it changes nothing |", "|---|---|---|---|"]
+    """The README's lines: per switch, the cases it changes and what the verdicts name there, and elsewhere."""
+    lines = ["| switch | cases it changes | named there | where it changes nothing |", "|---|---|---|---|"]
     for switch in dict.fromkeys(r.switch for r in rows):
         mine = [r for r in rows if r.switch == switch]
         changed = [r for r in mine if r.changed]
-        named = sorted({", ".join(f"{k} = {v}" for k, v in r.conventions.items()) or "nothing"
-                        for r in changed})
+        named = sorted({", ".join(f"{k} = {v}" for k, v in r.conventions.items()) or "nothing" for r in changed})
         quiet = [r for r in mine if not r.changed]
-        quiet_words = (f"{sum(r.passed for r in quiet)} of {len(quiet)} pass, nothing named"
-                       if quiet and not any(r.conventions for r in quiet) else
-                       ("–" if not quiet else "a factor named: wrong"))
+        quiet_words = "–" if not quiet else (
+            f"nothing named; {sum(r.passed for r in quiet)} of {len(quiet)} pass"
+            if not any(r.conventions for r in quiet) else "a factor named")
         wrong = sum(not r.right for r in mine)
         lines.append(f"| `{switch}` | {len(changed)} of {len(mine)} | {'; '.join(named) or '–'}"
                      f"{f' ({wrong} wrong)' if wrong else ''} | {quiet_words} |")
@@ -168,7 +205,8 @@ def main(argv=None) -> int:
     parser.add_argument("--scenes", nargs="+", help="scene files or names (default: the canonical scenes)")
     parser.add_argument("--switches", nargs="+", choices=[s.name for s in SWITCHES], help="default: all")
     parser.add_argument("--out", type=Path, default=Path("out/conventions"))
-    parser.add_argument("--cache", type=Path, help="reference cache, for scenes outside the reference set")
+    parser.add_argument("--cache", type=Path, help="references rendered and cached here instead of the committed "
+                                                   "set (for scenes outside it)")
     parser.add_argument("--json", type=Path, help="write every row here")
     args = parser.parse_args(argv)
     switches = [s for s in SWITCHES if not args.switches or s.name in args.switches]

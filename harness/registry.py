@@ -198,11 +198,14 @@ for _convention in (
                "holds linear values)"),
     Convention("transfer", "gamma", "γ {value}", "encodes its output with a power curve γ = {value} instead of "
                "{standard}"),
+    # The smaller claim first: where the specular term alone never exceeds 1 the two render alike, and the
+    # first is named (its words do not say whether the specular term is clamped).
+    Convention("clamp", "diffuse", "saturated diffuse",
+               "saturates ambient + diffuse to 1 before adding the specular term (as OpenGL's "
+               "GL_SEPARATE_SPECULAR_COLOR and many generated shaders do)"),
     Convention("clamp", "terms", "separate specular",
                "clamps ambient + diffuse and the specular term each to 1 before adding them (OpenGL's "
                "GL_SEPARATE_SPECULAR_COLOR)"),
-    Convention("clamp", "diffuse", "saturated diffuse",
-               "saturates ambient + diffuse to 1 and adds an unclamped specular term"),
     Convention("clamp", "sum", "clamped colour",
                "clamps its colour to 1 where it evaluates the model (per vertex in Gouraud mode, as OpenGL's "
                "fixed function does), not in the framebuffer"),

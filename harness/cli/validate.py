@@ -57,10 +57,14 @@ def table_rows(cases: Sequence[Case], against: str = "mesh") -> tuple[list[str],
 
 
 def _method_cell(case: Case) -> str:
+    """The pipeline identified, and each convention named with its evidence: its distance and the runner-up's."""
     method = case.verdict.method if case.verdict else None
     if method is None:
         return "–"
-    return method.best if method.matches else f"none (nearest: {method.best})"
+    name = method.best if method.matches else f"none (nearest: {method.best})"
+    evidence = [f"{factor} {found.value} {found.distance:.2g} vs {found.runner_up} {found.runner_up_distance:.2g}"
+                for factor, found in method.factors.items() if factor in method.conventions]
+    return "; ".join([name, *evidence])
 
 
 def cmd_validate(args) -> int:

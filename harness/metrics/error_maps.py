@@ -65,6 +65,8 @@ FIGURE_MAP_HEIGHT_IN = 4.0
 FIGURE_MAX_WIDTH_IN = 12.0
 #: Room for the colour bar and the title around the map, in inches.
 _BAR_WIDTH_IN, _TITLE_HEIGHT_IN = 1.6, 0.4
+#: Space around the map, and the colour bar's thickness (its ticks and label take the rest of its width).
+_MARGIN_IN, _BAR_THICKNESS_IN = 0.1, 0.2
 #: Map pixels the PNG shows along a side at most (the figure holds no more); larger maps are reduced by block
 #: maxima, so that a single bad pixel still shows. The EXR keeps every pixel.
 MAX_SHOWN_SIDE = 1200
@@ -85,12 +87,19 @@ def _write_heat_map(path: Path, pixel_map: np.ndarray, *, label: str, title: str
     pixel_map = shown_map(pixel_map)
     height, width = pixel_map.shape
     map_width = min(FIGURE_MAP_HEIGHT_IN * width / height, FIGURE_MAX_WIDTH_IN - _BAR_WIDTH_IN)
-    figure = new_figure((map_width + _BAR_WIDTH_IN, FIGURE_MAP_HEIGHT_IN + _TITLE_HEIGHT_IN), dpi=FIGURE_DPI)
-    axes = figure.add_subplot()
+    width_in, height_in = map_width + _BAR_WIDTH_IN, FIGURE_MAP_HEIGHT_IN + _TITLE_HEIGHT_IN
+    # Axes placed by hand, in inches: a layout engine would take most of the time of a small figure (half of a
+    # failing validate case's, which writes six).
+    figure = new_figure((width_in, height_in), dpi=FIGURE_DPI, layout="none")
+    margin = _MARGIN_IN
+    axes = figure.add_axes((margin / width_in, margin / height_in, (map_width - 2 * margin) / width_in,
+                            (FIGURE_MAP_HEIGHT_IN - 2 * margin) / height_in))
     shown = axes.imshow(pixel_map, cmap="magma", vmin=0.0, vmax=vmax, interpolation="nearest")
     axes.set_title(title)
     axes.set_axis_off()
-    figure.colorbar(shown, ax=axes, label=label)
+    bar = figure.add_axes((map_width / width_in, 2 * margin / height_in, _BAR_THICKNESS_IN / width_in,
+                           (FIGURE_MAP_HEIGHT_IN - 4 * margin) / height_in))
+    figure.colorbar(shown, cax=bar, label=label)
     save_figure(figure, path)
 
 

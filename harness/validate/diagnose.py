@@ -59,8 +59,8 @@ def locate(image: np.ndarray, ours: np.ndarray, reference: Reference, floor: flo
     """Where the image differs from ours: the region holding :data:`LOCATE_SHARE` of the squared difference.
 
     Regions: the reference's specular lobe (specular term >= :data:`LOBE_FRACTION` of its peak), the
-    silhouette band, the background; otherwise the difference is spread over the shading. None when the image
-    is no further from ours than ``floor`` (RMS), so that there is nothing to locate.
+    self-occlusion and silhouette bands, the background; otherwise the difference is spread over the shading.
+    None when the image is no further from ours than ``floor`` (RMS), so that there is nothing to locate.
     """
     from harness.imageio import aov
 
@@ -77,6 +77,9 @@ def locate(image: np.ndarray, ours: np.ndarray, reference: Reference, floor: flo
     except KeyError:
         pass
     masks = reference.masks
+    if "self_occlusion_band" in masks and masks["self_occlusion_band"].any():
+        regions["at the self-occlusion edges (coverage where an object hides part of itself)"] = (
+            masks["self_occlusion_band"])
     if "silhouette_band" in masks:
         regions["at the silhouettes (coverage: framing, pixel centres, near plane)"] = (
             masks["silhouette_band"])

@@ -64,8 +64,10 @@ class Verdict:
     other: dict[str, tuple[float | None, float | None]] = field(default_factory=dict)
     reports: dict[str, dict] = field(default_factory=dict)
     display: str | None = None
-    #: The display the references were judged through (None: scene-referred, judged as they are).
+    #: The display the references were judged through (None: scene-referred, judged as they are), after the
+    #: clamp of their terms identified (:data:`harness.registry.CONVENTIONS`; "none" for none).
     transform: Display | None = None
+    clamp: str = "none"
     method: Identification | None = None
     shadows: list[ShadowFinding] = field(default_factory=list)
 
@@ -190,7 +192,7 @@ def judge(image: np.ndarray, reference: Reference, ours: np.ndarray, *, other: R
     refs = [r for r in (reference, other) if r is not None]
     scene_referred_ours = ours
     if clamp != "none":  # a clamp of the terms, where the model is evaluated: the references' from their AOVs
-        refs = [_clamped(r, clamp) for r in refs]
+        refs = [clamped(r, clamp) for r in refs]
         ours = ours + (renders.image(dataclasses.replace(method.pipeline, clamp=clamp))
                        - renders.image(dataclasses.replace(method.pipeline, clamp="none")))
     note = display.describe(refs[0].rgb)
@@ -203,7 +205,7 @@ def judge(image: np.ndarray, reference: Reference, ours: np.ndarray, *, other: R
     usable = [t for t in thresholds if t[1] in present]
     metrics = list(dict.fromkeys(["rmse", *(t[0] for t in usable)]))
     verdict = Verdict(True, skipped=[f"{m}@{k}" for m, k, _ in thresholds if k not in present], display=note,
-                      transform=None if display.linear else display, method=method, problem=problem)
+                      transform=None if display.linear else display, clamp=clamp, method=method, problem=problem)
     for ref in refs:
         masks = {k: v for k, v in ref.masks.items() if v.any()}
         for name, candidate in ((ref.geometry, image), (f"ours_{ref.geometry}", ours)):
@@ -225,8 +227,8 @@ def judge(image: np.ndarray, reference: Reference, ours: np.ndarray, *, other: R
             transform = None if display.linear else display.apply
             verdict.shadows = shadow_findings(image, reference.aovs, scene, shading, scene_referred_ours, transform)
             verdict.problem = next((f.problem for f in verdict.shadows if f.problem), None)
-        if verdict.problem is None and require_method and (method.contradicts or method.named):
-            verdict.problem = method.sentence
+        if require_method and (method.contradicts or method.named):  # beside missing shadows: both are true
+            verdict.problem = "; ".join(filter(None, [verdict.problem, method.sentence]))
     verdict.passed = not verdict.failures and verdict.problem is None
     if not verdict.passed and verdict.problem is None:
         verdict.location = locate(image, ours, reference, floor)
@@ -247,13 +249,13 @@ def _identify(image, reference: Reference, display: Display, scene, shading: str
     return identify(image, scene, shading, mask, display=display, floor=floor, renders=renders)
 
 
-def _clamped(reference: Reference, clamp: str) -> Reference:
+def clamped(reference: Reference, clamp: str) -> Reference:
     """``reference`` with its terms clamped per pixel as ``clamp`` says (:data:`harness.registry.CONVENTIONS`)."""
     from harness.imageio import aov
 
     try:
         ambient, diffuse, specular = (aov(reference.aovs, term).astype(np.float64) for term in TERMS)
-    except KeyError:
+    except KeyError:  # no terms to clamp: judged as it is
         return reference
     lit = ambient + diffuse
     if clamp == "terms":

@@ -25,9 +25,10 @@ display's rounding (``floor``): candidates that render alike for the scene (a pl
 normals coincide; ks = 0, where the viewer does not matter) never move it, so no factor is named that does not
 change the image.
 
-Distances are RMS differences over the reference's interior (silhouettes left out: every rasterizer decides
-edge pixels its own way), leaving out the :data:`TRIM_SHARE` of pixels that differ most (inside one object a
-surface may hide another part of it, whose edge pixels are decided by visibility, not by shading).
+Distances are RMS differences over the reference's interior (the silhouette and self-occlusion bands left out:
+every rasterizer decides edge pixels its own way) off the faces a shadow touches (each method places shadows its
+own way, and a renderer's shadows are judged apart, :mod:`harness.validate.shadows`), leaving out the
+:data:`TRIM_SHARE` of pixels that differ most (stray edge pixels of visibility, not of shading).
 :func:`identify` says whether the pipeline found *matches* (no further from the image than the display's
 rounding) and whether it *contradicts* the scene: a match whose factors are not the scene's (another shading
 method than asked, a deviation such as the provoking vertex, another specular model, a convention), at most
@@ -131,11 +132,15 @@ class PipelineRenders:
         self._frame: Frame | None = None
         self._images: dict[Pipeline, np.ndarray] = {}
 
+    @property
+    def frame(self) -> Frame:
+        if self._frame is None:
+            self._frame = Frame.of(self.scene)
+        return self._frame
+
     def image(self, pipeline: Pipeline) -> np.ndarray:
         if pipeline not in self._images:
-            if self._frame is None:
-                self._frame = Frame.of(self.scene)
-            self._images[pipeline] = render_pipeline(self._frame, pipeline)
+            self._images[pipeline] = render_pipeline(self.frame, pipeline)
         return self._images[pipeline]
 
 
@@ -360,7 +365,8 @@ def identify(image: np.ndarray, scene: m.Scene, shading: str, mask: np.ndarray, 
     renders = renders if renders is not None else PipelineRenders(scene)
     own = scene_model(scene)
     asked = asked_pipeline(scene, shading)
-    search = _Search(image, mask, renders, own, floor)
+    lit = mask & ~renders.frame.shadowed_pixels()
+    search = _Search(image, lit if lit.any() else mask, renders, own, floor)
     pipeline, shown = asked, dataclasses.replace(display, curve=None, gamma=None)
     for _ in range(MAX_STEPS):
         current = search.distance(pipeline, shown)

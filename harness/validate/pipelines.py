@@ -16,6 +16,7 @@ against the rasterizer.
 from __future__ import annotations
 
 import dataclasses
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -42,7 +43,8 @@ class Pipeline:
 
 @dataclass(eq=False)
 class Frame:
-    """A scene's geometry and visibility buffer, with the shadow rays per set of points cached."""
+    """A scene's geometry and visibility buffer, the points where pipelines evaluate the model, and the shadow
+    rays from them, cast once."""
 
     scene: m.Scene
     geometry: object
@@ -61,21 +63,68 @@ class Frame:
                                     camera.width, camera.height)
         return Frame(scene, geometry, fragments)
 
-    def lit_by(self, points: str, p_world: np.ndarray, k: int) -> np.ndarray:
-        """Whether light k reaches each of the named set of points (True for a light without shadows): the
-        oracle's float64 shadow rays against the scene's triangles, cast once per set."""
+    @functools.cached_property
+    def seen_faces(self) -> np.ndarray:
+        return np.unique(self.fragments.face)
+
+    @functools.cached_property
+    def seen_vertices(self) -> np.ndarray:
+        return np.unique(self.geometry.faces[self.fragments.face])
+
+    def points(self, name: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Positions, their own normals (face normals at the pixels) and object indices of the points ``name``:
+        ``pixels`` (the covered ones), ``vertices`` and ``centroids`` (of the faces some pixel sees)."""
+        g, fr = self.geometry, self.fragments
+        if name == "pixels":
+            return fr.position, g.face_normal[fr.face], g.face_object[fr.face]
+        if name == "vertices":
+            seen = self.seen_vertices
+            return g.p_world[seen], g.n_world[seen], g.vertex_object[seen]
+        seen = self.seen_faces
+        return g.centroid[seen], g.face_normal[seen], g.face_object[seen]
+
+    def lit_by(self, name: str, k: int) -> np.ndarray:
+        """Whether light k reaches each of the points ``name`` (True for a light without shadows): the oracle's
+        float64 shadow rays against the scene's triangles, cast once per set."""
         light = self.scene.lights[k]
+        p_world = self.points(name)[0]
         if not light.shadows:
             return np.ones(len(p_world), dtype=bool)
-        key = (points, k)
-        if key not in self._shadows:
+        if (name, k) not in self._shadows:
             from harness.shading.oracle import light_at
             from harness.shading.visibility import scene_visibility
 
             to_light, _, dist = light_at(light, p_world)
-            self._shadows[key] = np.asarray(scene_visibility(self.scene, geometry="mesh")(light, p_world, to_light,
-                                                                                            dist), dtype=bool)
-        return self._shadows[key]
+            visible = scene_visibility(self.scene, geometry="mesh")(light, p_world, to_light, dist)
+            self._shadows[name, k] = np.asarray(visible, dtype=bool)
+        return self._shadows[name, k]
+
+    def shadowed_pixels(self) -> np.ndarray:
+        """(H, W): the pixels of every face that a shadow touches at a pixel, a vertex or its centroid, where the
+        point faces the light (the terminator's own back is no shadow): there the methods place shadows each
+        their own way, and a renderer's shadows are judged apart (:mod:`harness.validate.shadows`)."""
+        from harness.shading.oracle import light_at
+
+        g, fr = self.geometry, self.fragments
+        touched = np.zeros(len(g.faces), dtype=bool)
+        for k, light in enumerate(self.scene.lights):
+            if not light.shadows:
+                continue
+            for name in ("pixels", "vertices", "centroids"):
+                p, n, _ = self.points(name)
+                to_light = light_at(light, p)[0]
+                blocked = ~self.lit_by(name, k) & (np.einsum("ij,ij->i", n, to_light) > 0)
+                if name == "pixels":
+                    touched[fr.face[blocked]] = True
+                elif name == "centroids":
+                    touched[self.seen_faces[blocked]] = True
+                else:
+                    vertex_blocked = np.zeros(len(g.p_world), dtype=bool)
+                    vertex_blocked[self.seen_vertices[blocked]] = True
+                    touched |= vertex_blocked[g.faces].any(axis=1)
+        out = np.zeros(fr.shape[0] * fr.shape[1], dtype=bool)
+        out[fr.pixels] = touched[fr.face]
+        return out.reshape(fr.shape)
 
 
 def _limited(scene: m.Scene, limit: float | None, model: str) -> tuple[list[m.Material], tuple[m.Light, ...]]:
@@ -90,15 +139,15 @@ def _limited(scene: m.Scene, limit: float | None, model: str) -> tuple[list[m.Ma
     return materials, lights
 
 
-def shade(frame: Frame, pipeline: Pipeline, points: str, p_world: np.ndarray, n_world: np.ndarray,
-          objects: np.ndarray) -> np.ndarray:
-    """The colour (N, 3) at ``p_world`` with normals ``n_world`` (normalised here), object indices ``objects``,
-    as ``pipeline`` evaluates the model there: its specular model, exponent limit, viewer, gating, then its
-    clamp of the terms. ``points`` names the set (for the shadow rays' cache)."""
+def shade(frame: Frame, pipeline: Pipeline, points: str, n_world: np.ndarray) -> np.ndarray:
+    """The colour (N, 3) at the frame's ``points`` (:meth:`Frame.points`) with normals ``n_world`` (normalised
+    here), as ``pipeline`` evaluates the model there: its specular model, exponent limit, viewer, gating, then
+    its clamp of the terms."""
     from harness.shading.oracle import _arriving, light_at, specular_factor
 
     scene = frame.scene
     materials, lights = _limited(scene, pipeline.exponent_limit, pipeline.model)
+    p_world, _, objects = frame.points(points)
     p = np.asarray(p_world, dtype=np.float64)
     with np.errstate(invalid="ignore", divide="ignore"):
         normal = n_world / np.linalg.norm(n_world, axis=-1, keepdims=True)
@@ -117,7 +166,7 @@ def shade(frame: Frame, pipeline: Pipeline, points: str, p_world: np.ndarray, n_
     for k, light in enumerate(lights):
         to_light, intensity, _ = light_at(light, p)
         cos_theta = np.einsum("ij,ij->i", normal, to_light)
-        reaches = frame.lit_by(points, p, k)
+        reaches = frame.lit_by(points, k)
         lit = (cos_theta > 0) & reaches
         spec = np.zeros(len(p))
         for o, material in enumerate(materials):
@@ -145,21 +194,16 @@ def render_pipeline(frame: Frame, pipeline: Pipeline) -> np.ndarray:
     corners = g.faces[fr.face]  # (P, 3) vertex indices of each pixel's face
     weights = fr.screen if pipeline.variant == "screen" else fr.perspective
     if pipeline.shading == "phong":
-        normals = np.einsum("pv,pvk->pk", weights, g.n_world[corners])
-        colour = shade(frame, pipeline, "pixels", fr.position, normals, g.face_object[fr.face])
+        colour = shade(frame, pipeline, "pixels", np.einsum("pv,pvk->pk", weights, g.n_world[corners]))
     elif pipeline.variant == "per pixel":
-        colour = shade(frame, pipeline, "pixels", fr.position, g.face_normal[fr.face], g.face_object[fr.face])
+        colour = shade(frame, pipeline, "pixels", g.face_normal[fr.face])
     elif pipeline.variant == "centroid":
-        seen = np.unique(fr.face)
         per_face = np.zeros((len(g.faces), 3))
-        per_face[seen] = shade(frame, pipeline, "centroids", g.centroid[seen], g.face_normal[seen],
-                               g.face_object[seen])
+        per_face[frame.seen_faces] = shade(frame, pipeline, "centroids", frame.points("centroids")[1])
         colour = per_face[fr.face]
     else:  # the model at the vertices: Gouraud interpolates it, provoking-vertex flat takes one corner's
-        seen = np.unique(corners)
         per_vertex = np.zeros((len(g.p_world), 3))
-        per_vertex[seen] = shade(frame, pipeline, "vertices", g.p_world[seen], g.n_world[seen],
-                                 g.vertex_object[seen])
+        per_vertex[frame.seen_vertices] = shade(frame, pipeline, "vertices", frame.points("vertices")[1])
         if pipeline.shading == "gouraud":
             colour = np.einsum("pv,pvk->pk", weights, per_vertex[corners])
         else:

@@ -18,7 +18,7 @@ import numpy as np
 from harness.errors import ParameterError, UserError
 from harness.paths import safe_name
 from harness.validate.display import Display, given_display
-from harness.validate.judge import Verdict, judge
+from harness.validate.judge import Verdict, clamped, judge
 from harness.validate.methods import PipelineRenders
 from harness.validate.references import Reference, load_reference
 from harness.vocabulary import GEOMETRIES, SHADINGS
@@ -175,21 +175,23 @@ class Case:
 
 
 def write_failure_maps(case_dir: Path, image: np.ndarray, reference: Reference, ours: np.ndarray,
-                       display: Display | None = None) -> dict:
+                       display: Display | None = None, clamp: str = "none") -> dict:
     """Reference, test and ours as EXR + PNG, and the error maps of test against the reference as judged.
 
     With a ``display`` (the verdict's :attr:`~harness.validate.judge.Verdict.transform`) the maps
     ``test_vs_<geometry>_*`` are of the difference the verdict measured, against the reference as that display
     shows it (written beside, ``reference_<geometry>_displayed``), and ``test_vs_<geometry>_raw_*`` of the
-    difference from the scene-referred reference (which a clip alone makes large in the highlight).
+    difference from the scene-referred reference (which a clip alone makes large in the highlight). A ``clamp``
+    of the terms (the verdict's) is applied to the reference before the display.
     """
     from harness.imageio import write_exr_image, write_png_preview
     from harness.metrics import write_error_maps
 
     stem = f"test_vs_{reference.geometry}"
-    judged = reference.rgb if display is None else display.apply(reference.rgb)
+    shown = clamped(reference, clamp).rgb if clamp != "none" else reference.rgb
+    judged = shown if display is None else display.apply(shown)
     images = [(f"reference_{reference.geometry}", reference.rgb), ("test", image), ("ours", ours)]
-    if display is not None:
+    if display is not None or clamp != "none":
         images.append((f"reference_{reference.geometry}_displayed", judged))
     files = {}
     for name, rgb in images:
@@ -198,7 +200,7 @@ def write_failure_maps(case_dir: Path, image: np.ndarray, reference: Reference, 
         files[name] = str(case_dir / f"{name}.png")
     maps = write_error_maps(case_dir, stem, judged, image)
     files.update({f"error_{kind}": str(paths["png"]) for kind, paths in maps.items()})
-    if display is not None:
+    if display is not None or clamp != "none":
         raw = write_error_maps(case_dir, f"{stem}_raw", reference.rgb, image)
         files.update({f"error_{kind}_raw": str(paths["png"]) for kind, paths in raw.items()})
     return files
@@ -330,5 +332,5 @@ def _run_case(argv, scene, scene_json: Path, shading: str, out: Path, refs: dict
     case = Case(scene.name, shading, verdict.passed, verdict.diagnosis, run.seconds, case_dir, run.argv,
                 output=found, verdict=verdict, references={g: str(r.path) for g, r in refs.items()})
     if not verdict.passed and verdict.reports:
-        case.files = write_failure_maps(case_dir, image, refs[against], ours, verdict.transform)
+        case.files = write_failure_maps(case_dir, image, refs[against], ours, verdict.transform, verdict.clamp)
     return case

@@ -246,3 +246,26 @@ def test_failure_maps_of_a_display_referred_case_show_the_difference_that_was_ju
     np.testing.assert_allclose(raw, error_map(ours, image), rtol=2**-23, atol=1e-7)
     clipped_only = (ours.max(axis=-1) > 1) & (np.arange(SIZE[0]) < SIZE[0] // 2)
     assert clipped_only.any() and np.all(judged[clipped_only] == 0) and np.all(raw[clipped_only] > 0)
+
+
+def test_failure_maps_of_a_clamped_case_are_against_the_reference_clamped_alike(tmp_path):
+    from pathlib import Path
+
+    from harness.imageio import read_exr
+    from harness.validate import judge, write_failure_maps
+    from harness.validate.references import Reference
+
+    scene = small("specular_sphere")
+    result = render(scene, shading="phong")
+    ours = result.rgb.astype(np.float64)
+    reference = Reference(ours, result.aovs, Path("-"), "mesh")
+    image = render_pipeline(Frame.of(scene), Pipeline("phong", "screen", "phong", clamp="diffuse"))
+    saturated = (ours - result.aovs["specular"] > 1).any(axis=-1)
+    assert saturated.any()  # ambient + diffuse exceeds 1 somewhere: the clamp shows
+    verdict = judge(image, reference, ours, scene=scene, shading="phong")
+    assert verdict.clamp == "diffuse" and not verdict.passed
+    assert "saturates ambient + diffuse to 1 before adding the specular term" in verdict.problem
+    write_failure_maps(tmp_path, image, reference, ours, verdict.transform, verdict.clamp)
+    judged = read_exr(tmp_path / "test_vs_mesh_abs_error.exr")["Y"]
+    raw = read_exr(tmp_path / "test_vs_mesh_raw_abs_error.exr")["Y"]
+    assert judged.max() <= FLOAT32_AGREEMENT and raw[saturated].min() > 0.01

@@ -56,8 +56,10 @@ def test_identified_method_is_in_the_json_and_the_junit_file(float_run):
     for case in result["cases"]:
         assert identified[(f"validate.{case['scene']}", case["shading"])].get("value") == (case["identified"]
                                                                                         or "none")
-    # Without its shadows the shadowed scene matches none of our methods (they all cast them).
-    assert {c["identified"] for c in result["cases"] if c["scene"] == "directional_scene"} == {None}
+    # Without its shadows the shadowed scene is still identified as the method asked: identification leaves out
+    # the faces a shadow touches (the shadows are judged apart, and fail).
+    assert {c["identified"]: c["shading"] for c in result["cases"] if c["scene"] == "directional_scene"} == {
+        "flat": "flat", "gouraud, screen": "gouraud", "phong, screen": "phong"}
 
 
 def test_8bit_output_is_diagnosed_as_clipped_and_passes_against_the_clipped_reference(validate_cli):
@@ -187,9 +189,8 @@ def test_the_readmes_real_renderer_figures_are_what_validate_says(full_size, cap
                                   f"reaches {peak}; 8-bit quantised")
     (per_pixel,) = full_size(" --break gouraud-per-pixel", "--shading", "gouraud",
                              scenes=["specular_sphere"])["cases"]
-    found, asked = stated(r"matches phong, screen \(rmse ([\d.e-]+)\) far better than gouraud, screen \(([\d.]+)\)")
+    (asked,) = stated(r"matches phong, screen \(rmse < 1e-05\) far better than gouraud, screen \(([\d.]+)\)")
     distances = per_pixel["method"]["distances"]
-    # Float32 rounding of two renderers (another driver rounds otherwise): the order of magnitude is the claim.
-    assert_near(float(found), distances["phong, screen"], factor=10.0)
+    assert distances["phong, screen"] < 1e-5  # float32 rounding of two renderers: what "< 1e-05" says
     assert_near(float(asked), distances["gouraud, screen"])
     capsys.readouterr()
