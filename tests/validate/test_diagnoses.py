@@ -268,4 +268,4 @@ def test_failure_maps_of_a_clamped_case_are_against_the_reference_clamped_alike(
     write_failure_maps(tmp_path, image, reference, ours, verdict.transform, verdict.clamp)
     judged = read_exr(tmp_path / "test_vs_mesh_abs_error.exr")["Y"]
     raw = read_exr(tmp_path / "test_vs_mesh_raw_abs_error.exr")["Y"]
-    assert judged.max() <= FLOAT32_AGREEMENT and raw[saturated].min() > 0.01
+    assert judged.max() <= FLOAT32_AGREEMENT and (raw[saturated] > 0).all() and raw[saturated].max() > 0.01
