@@ -8,6 +8,7 @@ import dataclasses
 import numpy as np
 import pytest
 from scipy import ndimage
+from validate_support import ROOT
 
 from harness.metrics import standard_masks
 from harness.raster import render
@@ -269,3 +270,35 @@ def test_failure_maps_of_a_clamped_case_are_against_the_reference_clamped_alike(
     judged = read_exr(tmp_path / "test_vs_mesh_abs_error.exr")["Y"]
     raw = read_exr(tmp_path / "test_vs_mesh_raw_abs_error.exr")["Y"]
     assert judged.max() <= FLOAT32_AGREEMENT and (raw[saturated] > 0).all() and raw[saturated].max() > 0.01
+
+
+def test_coverage_decided_otherwise_at_the_teapots_own_occlusion_edges_does_not_fail():
+    """A renderer whose only differences from the reference are its 8-bit framebuffer and which surface covers
+    the pixels on the teapot's own depth steps (spout, handle, lid rim: each far-side pixel of a step takes the
+    near side's value) passes; judged over the interior without the self-occlusion band, it would not."""
+    from harness.metrics.masks import interior, object_ids
+    from harness.validate import Display, judge, load_reference
+    from harness.validate.diagnose import rms
+
+    scene = resolve_scene("teapot")
+    reference = load_reference(scene, "mesh", refs_dir=ROOT / "reference" / "canonical")
+    band, depth = reference.masks["self_occlusion_band"], np.asarray(reference.aovs["depth"])
+    eight_bit = Display(0.0, 1.0, 8)
+    shown = eight_bit.apply(reference.rgb)
+    image = shown.copy()
+    height, width = band.shape
+    flipped = 0
+    for y, x in zip(*np.nonzero(band), strict=True):
+        nearer = [(depth[y + dy, x + dx], (y + dy, x + dx)) for dy in (-1, 0, 1) for dx in (-1, 0, 1)
+                  if 0 <= y + dy < height and 0 <= x + dx < width and band[y + dy, x + dx]
+                  and depth[y + dy, x + dx] < 0.9 * depth[y, x]]
+        if nearer:
+            image[y, x] = shown[min(nearer)[1]]
+            flipped += 1
+    assert flipped >= 9
+    ours = render(scene, shading="phong").rgb.astype(np.float64)
+    verdict = judge(image, reference, ours, scene=scene, shading="phong")
+    assert verdict.passed, verdict.diagnosis
+    (limit,) = [c.limit for c in verdict.checks if c.key == "rmse@interior"]
+    without_band = interior(object_ids(reference.aovs["object_id"]))
+    assert rms(image - shown, without_band) > limit
