@@ -1,5 +1,5 @@
-"""The model, each part once: specular models, shading methods, terms, integrator modes, the spot cone's edge,
-masks and metrics.
+"""The model, each part once: specular models, shading methods, terms, real pipelines' conventions, integrator
+modes, the spot cone's edge, masks and metrics.
 
 Pure Python (no NumPy, Mitsuba or numba) at the bottom of the stack: ``plugins/`` and every layer of ``harness``
 read it, it imports neither. Specular models, shading methods and metrics are descriptors carrying what the
@@ -189,8 +189,17 @@ PIPELINE_FACTORS = ("transfer", "clamp", "viewer", "exponent_limit", "shading", 
 #: none for float; "shading" and "specular_model" are the scene's).
 STANDARD_CONVENTIONS = {"transfer": "format", "clamp": "none", "viewer": "local", "exponent_limit": "none",
                         "gating": "gated"}
-CONVENTIONS: dict[str, dict[str, Convention]] = {}
-for _convention in (
+
+
+def _by_factor(*conventions: Convention) -> dict[str, dict[str, Convention]]:
+    out: dict[str, dict[str, Convention]] = {}
+    for convention in conventions:
+        out.setdefault(convention.factor, {})[convention.value] = convention
+    return out
+
+
+#: Each factor's values other than the scene's, by factor and value.
+CONVENTIONS = _by_factor(
     Convention("transfer", "linear", "linear codes",
                "writes linear values as the file's codes, without the sRGB encoding a PNG holds (it displays too "
                "dark)"),
@@ -223,8 +232,8 @@ for _convention in (
                "with glProvokingVertex(GL_FIRST_VERTEX_CONVENTION))"),
     Convention("gating", "ungated", "ungated specular",
                "adds the specular term where N·L <= 0 (the light is behind the surface)"),
-):
-    CONVENTIONS.setdefault(_convention.factor, {})[_convention.value] = _convention
+
+)
 
 #: Mitsuba's integrator modes, the default first: the seed's local model (direct light only, deterministic at
 #: each pixel centre), or path tracing with the same BSDFs and lights.

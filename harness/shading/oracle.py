@@ -188,12 +188,12 @@ def shade(
         if light.shadows and visibility is not None:
             lit &= visibility(light, p_world, to_light, dist)
         spec = specular_factor(material, normal, to_light, view, cos_theta)
-        diffuse += _arriving(lit, intensity, kd * cos_theta[..., None])
-        specular += _arriving(lit, intensity, ks * spec[..., None])
+        diffuse += arriving(lit, intensity, kd * cos_theta[..., None])
+        specular += arriving(lit, intensity, ks * spec[..., None])
     return ShadingTerms(amb, diffuse, specular)
 
 
-def _arriving(lit: np.ndarray, intensity: np.ndarray, factor: np.ndarray) -> np.ndarray:
+def arriving(lit: np.ndarray, intensity: np.ndarray, factor: np.ndarray) -> np.ndarray:
     """intensity × factor where ``lit`` and factor > 0, else exactly 0 (never inf × 0 = NaN)."""
     with np.errstate(invalid="ignore", over="ignore"):
         return np.where(lit[..., None] & (factor > 0), intensity * factor, 0.0)

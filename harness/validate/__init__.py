@@ -13,16 +13,18 @@
 - for what the metrics do not say: a crash (exit status and the last lines of stderr), a timeout, a missing,
   unreadable or wrongly sized image, NaNs, a black image, and an image that is upside down, mirrored
   left-right or both (:data:`ORIENTATIONS`): it is much closer to ours once flipped back. The failure is
-  named, and located (:func:`locate`): in the highlight, at the silhouettes, on the background or across
-  the shading;
+  named, and located (:func:`locate`): in the highlight, at the self-occlusion edges or the silhouettes, on
+  the background or across the shading;
 - for what real renderers do: display-referred output, clipped and quantised (:mod:`.display`: detected, or
   given as ``output_range`` / ``bits``; the references are transformed alike, so that a correct 8-bit renderer
   passes, and the clipped pixels are a mask of their own); shadows per light (:mod:`.shadows`: missing, where
-  the reference has none, or shifted), from the references' per-light shadow AOVs; and the shading method the
-  image was really made with (:mod:`.methods`: flat per triangle or per pixel, Gouraud and Phong in screen
-  space or perspective-correct, with the Phong or the Blinn-Phong specular term), nearest of our renders of
-  each; an image that matches another method than asked fails with that diagnosis (``require_method=False``
-  reports it only).
+  the reference has none, or shifted), from the references' per-light shadow AOVs; and how the image was
+  really made (:mod:`.methods`), each factor of its pipeline fitted on its own against our images of each
+  pipeline (:mod:`.pipelines`): the transfer curve, clamps of the terms, the viewer, an exponent limit, the
+  shading method (flat per triangle, per pixel or at the provoking vertex, Gouraud and Phong in screen space or
+  perspective-correct), the specular model, the gating of the specular term. The case is judged through the
+  display and clamps found, and an image made otherwise than the scene says fails with that diagnosis
+  (``require_method=False`` reports it only).
 
 Placeholders of ``--cmd`` (:data:`PLACEHOLDERS`): ``{scene}`` the exported ``scene.json``, ``{scene_dir}`` its
 folder, ``{out}`` the image to write, ``{shading}``, ``{width}``, ``{height}``, ``{name}`` (the scene's name),

@@ -153,14 +153,17 @@ def judge(image: np.ndarray, reference: Reference, ours: np.ndarray, *, other: R
         detected from the image (:func:`harness.validate.display.display_for`). The references and ours are
         transformed alike, and the reference's pixels outside the range form the mask ``clipped``.
     scene, shading
-        The scene and the shading mode asked for: with both, the image's shading method is identified
-        (:func:`harness.validate.methods.identify`) and, where the reference has shadow AOVs, its shadows
-        checked (:func:`harness.validate.shadows.shadow_findings`).
+        The scene and the shading mode asked for: with both, the image's pipeline is identified
+        (:func:`harness.validate.methods.identify`: its transfer curve completes ``display``, a clamp of the
+        terms is applied to the references from their AOVs, and the thresholds judge the image through both)
+        and, where the reference has shadow AOVs, its shadows checked
+        (:func:`harness.validate.shadows.shadow_findings`).
     require_method
-        A case whose image matches another method than ``shading`` fails (False: it is reported only).
+        A case whose image is made otherwise than the scene says (another method, model or convention) fails
+        (False: it is reported only).
     candidate_renders
-        Our images of the scene per candidate method (:func:`harness.validate.methods.identify`'s ``renders``),
-        read and filled here: one dict per scene saves rendering the candidates again for each shading mode.
+        Our images of the scene's pipelines (:class:`harness.validate.methods.PipelineRenders`), read and filled
+        here: one per scene saves rendering them again for each shading mode.
     """
     from harness.metrics import compare
     from harness.metrics.thresholds import check_thresholds

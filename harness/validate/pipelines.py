@@ -143,7 +143,7 @@ def shade(frame: Frame, pipeline: Pipeline, points: str, n_world: np.ndarray) ->
     """The colour (N, 3) at the frame's ``points`` (:meth:`Frame.points`) with normals ``n_world`` (normalised
     here), as ``pipeline`` evaluates the model there: its specular model, exponent limit, viewer, gating, then
     its clamp of the terms."""
-    from harness.shading.oracle import _arriving, light_at, specular_factor
+    from harness.shading.oracle import arriving, light_at, specular_factor
 
     scene = frame.scene
     materials, lights = _limited(scene, pipeline.exponent_limit, pipeline.model)
@@ -174,8 +174,8 @@ def shade(frame: Frame, pipeline: Pipeline, points: str, n_world: np.ndarray) ->
             if sel.any():
                 spec[sel] = specular_factor(material, normal[sel], to_light[sel], view[sel], cos_theta[sel])
         gate = lit if pipeline.gating == "gated" else reaches & np.isfinite(cos_theta)
-        lit_colour = lit_colour + _arriving(lit, intensity, kd[objects] * cos_theta[:, None])
-        specular = specular + _arriving(gate, intensity, ks[objects] * spec[:, None])
+        lit_colour = lit_colour + arriving(lit, intensity, kd[objects] * cos_theta[:, None])
+        specular = specular + arriving(gate, intensity, ks[objects] * spec[:, None])
     colour = np.nan_to_num(lit_colour)
     specular = np.nan_to_num(specular)
     if pipeline.clamp == "terms":
