@@ -154,6 +154,8 @@ def add_commands(subparsers, parser_class) -> None:
     v.add_argument("--bits", type=int, metavar="B",
                    help="the renderer quantises to B linear bits (values k/(2^B - 1) in [0, 1]); default: detected")
     v.add_argument("--allow-other-method", action="store_true",
-                   help="report, but do not fail, an image that matches another shading method than asked")
+                   help="report, but do not fail, an image made otherwise than the scene says: another shading "
+                        "method or specular model, or a convention of real pipelines (a transfer curve, clamped "
+                        "terms, an infinite viewer, an exponent limit, the provoking vertex, ungated specular)")
     v.add_argument("--json", action="store_true")
     v.set_defaults(func=cmd_validate)

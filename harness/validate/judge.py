@@ -76,6 +76,8 @@ class Verdict:
         parts = [p for p in (self.problem, self.location) if p]
         if not parts and self.failures:
             parts = self.failures[:1]
+        if not self.passed and self.problem is None and self.method is not None and not self.method.matches:
+            parts.append(self.method.sentence)  # a failure that no pipeline explains: the nearest, honestly
         return "; ".join(parts + [self.display] if self.display else parts)
 
     @property

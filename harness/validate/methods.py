@@ -368,6 +368,7 @@ def identify(image: np.ndarray, scene: m.Scene, shading: str, mask: np.ndarray, 
     lit = mask & ~renders.frame.shadowed_pixels()
     search = _Search(image, lit if lit.any() else mask, renders, own, floor)
     pipeline, shown = asked, dataclasses.replace(display, curve=None, gamma=None)
+    path = [(pipeline, shown)]
     for _ in range(MAX_STEPS):
         current = search.distance(pipeline, shown)
         if current <= floor:  # a match: no other value can gain more than the floor
@@ -380,6 +381,15 @@ def identify(image: np.ndarray, scene: m.Scene, shading: str, mask: np.ndarray, 
         if not distance < current - floor:
             break
         pipeline, shown = option
+        path.append(option)
+    if search.distance(pipeline, shown) > floor:
+        # No match: an image that no pipeline explains would lead the descent through many small gains (a
+        # broader lobe, another method…) to a "nearest" of every factor changed. Keep the clear steps only.
+        kept = 0
+        while (kept + 1 < len(path)
+               and search.distance(*path[kept + 1]) <= CLEARLY_BETTER * search.distance(*path[kept])):
+            kept += 1
+        pipeline, shown = path[kept]
     if pipeline.shading == shading and pipeline.variant in SHADING_METHODS[shading].variants:
         # A free choice of the asked method: the nearest variant names it (a gain below the floor moved nothing).
         pipeline = min((dataclasses.replace(pipeline, variant=v) for v in SHADING_METHODS[shading].variants),

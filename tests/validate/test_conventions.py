@@ -155,3 +155,18 @@ def test_each_factors_fit_and_evidence_is_in_the_json_the_junit_file_and_the_tab
     assert properties["factor_transfer"].startswith("linear at ") and "runner-up" in properties["factor_transfer"]
     assert properties["factor_viewer"].startswith("local at ")
     assert properties["identified_method"] == "phong, screen, linear codes"
+
+
+def test_allowed_conventions_are_reported_and_the_case_judged_through_them(tmp_path):
+    """``--allow-other-method``: linear PNG codes are named, and the image is judged against the reference written
+    alike (linear codes read back as sRGB), where its shading is right: it passes."""
+    from harness.cli import main
+
+    out = tmp_path / "validate"
+    status = main(["validate", "--cmd", MODERNGL_RENDERER + " --png linear", "--output-format", "png",
+                   "--scenes", "specular_sphere", "--refs", str(ROOT / "reference" / "canonical"), "--out", str(out),
+                   "--allow-other-method"])
+    cases = json.loads((out / "validate.json").read_text())["cases"]
+    assert status == 0 and all(c["passed"] for c in cases)
+    assert [c["conventions"] for c in cases] == [{"transfer": "linear"}] * 3
+    assert all("linear codes (no sRGB encoding)" in c["display"] for c in cases)
