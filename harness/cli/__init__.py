@@ -1,6 +1,7 @@
 """The ``harness`` command line: ``harness VERB [NOUN] …``, the only top layer (nothing below imports it).
 
-Exit status: 0 = ok, 1 = a threshold or a check failed, 2 = bad input or usage, 130 = interrupted (Ctrl-C),
+Exit status: 0 = ok, 1 = a threshold or a check failed, 2 = bad input or usage (standard output closed or
+unwritable included), 130 = interrupted (Ctrl-C),
 143 = terminated (SIGTERM, handled like Ctrl-C: worker processes stopped, temporaries removed; see
 :mod:`harness.interrupts`). User mistakes are printed as one line on stderr, without a traceback, and so is
 an interrupt ("harness: interrupted", "harness: terminated"), and a library's
@@ -39,6 +40,10 @@ def main(argv: list[str] | None = None) -> int:
     from harness import interrupts
 
     args = None
+    if sys.stdout is None:  # started with standard output closed (`>&-`): refuse before anything is written
+        print("harness: standard output is closed; give it a file or /dev/null", file=sys.stderr)
+        return EXIT_USAGE
+    stdout = sys.stdout = _WatchedStream(sys.stdout)
     try:
         with interrupts.handled(), interrupts.unwrapped(), harness_warnings_as_lines():
             args = build_parser().parse_args(argv)
@@ -54,3 +59,47 @@ def main(argv: list[str] | None = None) -> int:
     except BrokenPipeError:  # e.g. `harness … --json | head`
         sys.stderr.close()
         return EXIT_OK
+    except OSError as exc:
+        if not stdout.failed:  # not a write to standard output: not ours to explain
+            raise
+        # A write to standard output failed (`> /dev/full`): say so once; the interpreter's own flush at exit
+        # would fail again, so standard output is pointed at /dev/null first.
+        print(f"harness: cannot write to standard output: {exc.strerror}", file=sys.stderr)
+        _discard_stdout()
+        return EXIT_USAGE
+    finally:
+        sys.stdout = stdout.stream
+
+
+class _WatchedStream:
+    """A text stream that remembers whether a write to it failed (and is otherwise the stream itself)."""
+
+    def __init__(self, stream):
+        self.stream, self.failed = stream, False
+
+    def write(self, text: str) -> int:
+        try:
+            return self.stream.write(text)
+        except OSError:
+            self.failed = True
+            raise
+
+    def flush(self) -> None:
+        try:
+            self.stream.flush()
+        except OSError:
+            self.failed = True
+            raise
+
+    def __getattr__(self, name: str):
+        return getattr(self.stream, name)
+
+
+def _discard_stdout() -> None:
+    import os
+
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError):
+        pass

@@ -225,8 +225,11 @@ def plural(count: int, noun: str) -> str:
 
 
 def print_json(data) -> None:
-    json.dump(data, sys.stdout, indent=2, sort_keys=True, default=str)
-    sys.stdout.write("\n")
+    """``data`` on stdout as strict JSON: NaN and infinities as null (bare ``Infinity`` is not JSON), what JSON
+    has no type for as its text."""
+    from harness.jsonio import jsonable
+
+    sys.stdout.write(json.dumps(jsonable(data), indent=2, sort_keys=True, default=str, allow_nan=False) + "\n")
 
 
 def table(title: str, columns: list[str], rows: list[list]) -> None:

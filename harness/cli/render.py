@@ -168,7 +168,7 @@ def cmd_render(args) -> int:
         from harness.raster import render
 
         result = render(scene, shading=args.shading, interp=args.interp, ssaa=args.ssaa, dtype=args.dtype)
-        seconds = sum(result.timings.values()) if getattr(result, "timings", None) else float("nan")
+        seconds = result.timings["total"]  # the stages' sum (the other entries are its parts)
         meta = {"backend": "raster", "shading": args.shading, "interp": args.interp, "ssaa": args.ssaa,
                 "dtype": args.dtype, "render_s": seconds}
         rgb, aovs = result.rgb, result.aovs
