@@ -76,12 +76,14 @@ class ShadingMethod:
 
 @dataclass(frozen=True)
 class Metric:
-    """An image comparison metric: its label and which way is better."""
+    """An image comparison metric: its label, which way is better, and the values it can take."""
 
     name: str
     label: str
     higher_is_better: bool
     description: str
+    low: float = 0.0
+    high: float = math.inf
 
 
 _SPECULAR: dict[str, SpecularModel] = {}
@@ -291,9 +293,10 @@ SWEEP_MASKS = ("all", "interior", "silhouette_band", "self_occlusion_band", "hig
 METRIC_INFO: dict[str, Metric] = {metric.name: metric for metric in (
     Metric("rmse", "RMSE", False, "Root mean square difference of linear RGB."),
     Metric("max_abs", "max |Δ|", False, "Largest absolute difference of any channel."),
-    Metric("psnr", "PSNR dB", True, "Peak signal-to-noise ratio against the reference's maximum."),
-    Metric("ssim", "SSIM", True, "Structural similarity (scikit-image)."),
-    Metric("flip", "FLIP", False, "NVIDIA FLIP on the sRGB previews at 67 pixels per degree (0 = identical)."),
+    Metric("psnr", "PSNR dB", True, "Peak signal-to-noise ratio against the reference's maximum.", -math.inf),
+    Metric("ssim", "SSIM", True, "Structural similarity (scikit-image).", -1.0, 1.0),
+    Metric("flip", "FLIP", False, "NVIDIA FLIP on the sRGB previews at 67 pixels per degree (0 = identical).",
+           0.0, 1.0),
     Metric("delta_e", "ΔE00", False, "Mean CIEDE2000 colour difference."),
 )}
 #: The metrics for which a larger value is better (a threshold on them is a minimum).

@@ -1,16 +1,19 @@
-"""Standard output that cannot be written, and what is written to it: one line and exit status 2 for a closed or
-full stdout (no traceback), strict JSON (no bare ``Infinity``), the frame's own time as ``render_s``."""
+"""Outputs and options that lied or were accepted silently: one line and exit status 2 for a closed or full
+stdout (no traceback), strict JSON (no bare ``Infinity``), the frame's own time as ``render_s``, a threshold's
+metric computed, a mode asked twice run once."""
 
 from __future__ import annotations
 
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 
 from harness.cli import main
 
+ROOT = Path(__file__).resolve().parent.parent
 HARNESS = [sys.executable, "-m", "harness.cli"]
 
 
@@ -57,3 +60,22 @@ def test_a_raster_renders_time_is_its_frames_total_not_the_sum_of_stages_and_tot
     assert main(["render", "ambient_sphere", "--backend", "raster", "--size", "16x12", "--out", str(out),
                  "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["render_s"] == 3.0
+
+
+def test_a_thresholds_metric_is_computed_even_where_metric_does_not_list_it(tmp_path, capsys):
+    image = tmp_path / "image.npy"
+    np.save(image, np.full((8, 8, 3), 0.5, dtype=np.float32))
+    assert main(["compare", str(image), str(image), "--metric", "rmse", "--fail-above", "max_abs=0.1",
+                 "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["failures"] == [] and report["masks"]["all"]["max_abs"] == 0.0
+
+
+def test_a_shading_mode_asked_twice_is_validated_once(tmp_path):
+    from harness.validate import validate
+
+    renderer = (f"{sys.executable} {ROOT / 'examples' / 'numpy_renderer.py'} {{scene}} {{out}} "
+                f"--shading {{shading}}")
+    cases = validate(renderer, ["ambient_sphere"], shadings=["phong", "phong"], out_dir=tmp_path / "v",
+                     size=(16, 12), output_format="npy", cache_dir=tmp_path / "cache")
+    assert [(c.scene, c.shading) for c in cases] == [("ambient_sphere", "phong")]

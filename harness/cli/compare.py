@@ -21,7 +21,8 @@ def cmd_compare(args) -> int:
 
     with translated(thresholds="--fail-above", metrics="--metric"):
         thresholds = parse_thresholds(args.fail_above)
-        metrics = list(dict.fromkeys(args.metric or list(IMAGE_METRICS) + [t[0] for t in thresholds]))
+        # A threshold's metric is computed even where --metric does not list it: the threshold asks for it.
+        metrics = list(dict.fromkeys((args.metric or list(IMAGE_METRICS)) + [t[0] for t in thresholds]))
         for name in metrics:
             check_metric(name)
     for path in (args.ref, args.test):

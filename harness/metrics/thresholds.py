@@ -13,7 +13,7 @@ from collections.abc import Iterable
 from harness.errors import ParameterError
 from harness.metrics.compare import DEFAULT_METRICS
 from harness.metrics.masks import is_mask_name
-from harness.registry import HIGHER_IS_BETTER, MASK_NAMES
+from harness.registry import HIGHER_IS_BETTER, MASK_NAMES, METRIC_INFO
 
 #: The metrics computed from two images alone (``z_test`` needs per-pixel variances as well).
 IMAGE_METRICS = DEFAULT_METRICS
@@ -43,6 +43,12 @@ def threshold(metric: str, mask: str, limit, parameter: str = "thresholds", *, l
         raise ParameterError(parameter, f"{label}: {limit!r} is not a number") from None
     if not math.isfinite(value):
         raise ParameterError(parameter, f"{label}: the limit must be a finite number, got {limit}")
+    info = METRIC_INFO.get(metric)  # the others are error magnitudes: never negative
+    low, high = (info.low, info.high) if info is not None else (0.0, math.inf)
+    if metric in HIGHER_IS_BETTER and value > high:
+        raise ParameterError(parameter, f"{label}: can never pass, {metric} is at most {high:g}")
+    if metric not in HIGHER_IS_BETTER and value < low:
+        raise ParameterError(parameter, f"{label}: can never pass, {metric} is at least {low:g}")
     return metric, mask, value
 
 

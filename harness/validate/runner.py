@@ -257,6 +257,7 @@ def validate(command: str, scenes: Sequence, *, shadings: Sequence[str] = SHADIN
     from harness.raster import render
     from harness.scene.catalog import resolve_scene, with_size
 
+    shadings = list(dict.fromkeys(shadings))  # a mode asked twice is one case
     argv = check_command(command, shadings)
     unknown = [s for s in shadings if s not in SHADINGS]
     if unknown or not shadings:
