@@ -105,6 +105,24 @@ def test_a_gltf_model_gets_one_material_to_edit_and_the_reason(tmp_path, capsys)
     assert "metallic-roughness, which has no Phong equivalent" in (tmp_path / "ball.toml").read_text()
 
 
+def test_a_plain_obj_without_usemtl_gets_one_grey_material_and_one_warning_line(tmp_path, capsys):
+    import trimesh
+
+    trimesh.creation.icosphere(subdivisions=2).export(tmp_path / "ball.obj")  # no mtllib, no usemtl
+    assert "usemtl" not in (tmp_path / "ball.obj").read_text()
+    assert main(["import", str(tmp_path / "ball.obj"), "--out", str(tmp_path / "ball.toml")]) == 0
+    err = capsys.readouterr().err
+    assert err == ("harness: warning: ball.obj: no usemtl, so no materials: it gets one grey material to edit in "
+                   "the scene\n")
+    scene = load_scene(tmp_path / "ball.toml")
+    assert list(scene.materials) == ["default"] and "the OBJ has no usemtl" in (tmp_path / "ball.toml").read_text()
+    assert main(["render", str(tmp_path / "ball.toml"), "--backend", "raster", "--size", "32x24", "--out",
+                 str(tmp_path / "ball.exr")]) == 0
+    from harness.imageio import read_image
+
+    assert read_image(tmp_path / "ball.exr")[0].max() > 0  # the grey ball is lit
+
+
 def test_unsupported_mtl_statements_are_warned_on_stderr_once_each(tmp_path, capsys):
     obj = write_sphere_obj(tmp_path, normals=False)
     assert main(["import", str(obj), "--out", str(tmp_path / "s.toml")]) == 0

@@ -5,8 +5,9 @@ sphere just fits the narrower of the two fields of view (with a margin), and cli
 light sits above and to the left of the camera, an optional fill light below and to its right, and a dim
 ambient light lets the MTL's ``Ka`` show. An OBJ's materials are copied into ``[materials]`` and mapped per
 ``usemtl`` name (``[objects.materials]``), so that editing the TOML changes them; the mesh is referenced by a
-path relative to the scene file. Other formats get one grey material to edit: their materials are not the
-seed's model (glTF's metallic-roughness is a microfacet model that no Phong coefficients reproduce).
+path relative to the scene file. Other formats, and an OBJ without ``usemtl``, get one grey material to edit:
+their materials are not the seed's model (glTF's metallic-roughness is a microfacet model that no Phong
+coefficients reproduce), or there are none.
 """
 
 from __future__ import annotations
@@ -87,10 +88,19 @@ def import_scene(model: str | os.PathLike, out: str | os.PathLike, *, view=DEFAU
     if too_large or min(size) < 1:
         raise ParameterError("size", too_large or f"width and height must be >= 1, got {size[0]}x{size[1]}")
     points, _, _ = load_mesh_file(model, "objects[0]")
-    groups = {}
+    groups, why = {}, "the file brings no Phong materials"
     if model.suffix.lower() == ".obj":
         obj = read_obj(model)
-        groups = obj_materials(obj, obj.groups)
+        if obj.groups == (None,):  # no usemtl at all (a plain mesh): one grey material, as other formats get
+            import warnings
+
+            from harness.errors import HarnessWarning
+
+            why = "the OBJ has no usemtl"
+            warnings.warn(f"{model.name}: no usemtl, so no materials: it gets one grey material to edit in the "
+                          "scene", HarnessWarning, stacklevel=2)
+        else:
+            groups = obj_materials(obj, obj.groups)
     center, radius = m.enclosing_sphere(points)
     radius = radius or 1.0  # a single point: frame a unit sphere around it
 
@@ -127,8 +137,8 @@ def import_scene(model: str | os.PathLike, out: str | os.PathLike, *, view=DEFAU
                   "[objects.materials]  # usemtl name in the file -> material above"]
         lines += [f"{_quoted(name)} = {_quoted(name)}" for name in groups]
     else:
-        why = ("its materials are metallic-roughness, which has no Phong equivalent" if model.suffix.lower() in
-               (".gltf", ".glb") else "the file brings no Phong materials")
+        if model.suffix.lower() in (".gltf", ".glb"):
+            why = "its materials are metallic-roughness, which has no Phong equivalent"
         lines += [f"[materials.default]  # {model.suffix or 'this'} file: {why}; set ka, kd, ks, n here",
                   f"kd = {_vector(m.Material.kd)}", "",
                   "[[objects]]", 'shape = "mesh"', f"file = {_quoted(mesh_path)}", 'material = "default"']
