@@ -376,8 +376,9 @@ def _read_npy(path: Path) -> np.ndarray:
         array = np.load(path, allow_pickle=False)
     except (OSError, ValueError) as error:
         raise UserError(f"{path}: cannot read as .npy ({error})") from error
-    if array.ndim != 3 or array.shape[-1] != 3 or not np.issubdtype(array.dtype, np.number):
-        raise UserError(f"{path}: expected a numeric (H, W, 3) array, got {array.dtype} {array.shape}")
+    real = np.issubdtype(array.dtype, np.integer) or np.issubdtype(array.dtype, np.floating)  # not complex
+    if array.ndim != 3 or array.shape[-1] != 3 or not real:
+        raise UserError(f"{path}: expected a real-valued (H, W, 3) array, got {array.dtype} {array.shape}")
     return array.astype(np.float64)
 
 

@@ -228,7 +228,9 @@ def test_read_image_npy_is_taken_as_is(tmp_path):
     ("name", "prepare", "message"),
     [
         ("image.tiff", lambda p: p.write_bytes(b"II*\x00"), "unsupported image type '.tiff'"),
-        ("grey.npy", lambda p: np.save(p, np.zeros((2, 2))), r"expected a numeric \(H, W, 3\)"),
+        ("grey.npy", lambda p: np.save(p, np.zeros((2, 2))), r"expected a real-valued \(H, W, 3\)"),
+        ("complex.npy", lambda p: np.save(p, np.zeros((2, 2, 3), np.complex64)),
+         r"expected a real-valued \(H, W, 3\) array, got complex64"),
         ("depth.exr", lambda p: imageio.write_exr(p, {"depth": np.zeros((2, 2), np.float32)}), "lack"),
         ("junk.png", lambda p: p.write_bytes(b"junk"), "cannot read as PNG"),
     ],

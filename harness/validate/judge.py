@@ -26,6 +26,9 @@ DEFAULT_CHECK_MASKS = CHECK_MASKS
 #: a wrong n exceed it many times over; in flat and Gouraud mode, whose own error is large, only gross
 #: ones do (which is why reflected images are recognised separately, by ORIENTATION_GAIN).
 BASELINE_FACTOR = 2.0
+#: Radiance is a sum of non-negative terms, which rounding keeps non-negative; below this (a millionth of white)
+#: a value is a sign error, not noise.
+NEGATIVE_TOLERANCE = 1e-6
 
 
 @dataclass
@@ -181,6 +184,10 @@ def judge(image: np.ndarray, reference: Reference, ours: np.ndarray, *, other: R
     bad = int(np.count_nonzero(~np.isfinite(image).all(axis=-1)))
     if bad:
         return Verdict(False, f"{bad} pixels are NaN or infinite")
+    negative = (image < -NEGATIVE_TOLERANCE).any(axis=-1)
+    if negative.any():  # a sum of non-negative terms: no rounding makes it negative
+        return Verdict(False, f"{int(negative.sum())} pixels have negative values (down to {image.min():.3g}): "
+                              "radiance is never negative")
     covered = reference.masks.get("covered", np.ones((height, width), dtype=bool))
     if display is None:
         display = display_for(image, ours, covered, png=ldr)

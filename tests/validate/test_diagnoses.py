@@ -302,3 +302,18 @@ def test_coverage_decided_otherwise_at_the_teapots_own_occlusion_edges_does_not_
     (limit,) = [c.limit for c in verdict.checks if c.key == "rmse@interior"]
     without_band = interior(object_ids(reference.aovs["object_id"]))
     assert rms(image - shown, without_band) > limit
+
+
+def test_an_image_with_negative_values_is_named_so_not_located_in_the_shading(sphere):
+    from pathlib import Path
+
+    from harness.validate import judge
+    from harness.validate.references import Reference
+
+    scene, ours, _ = sphere
+    reference = Reference(ours, render(scene).aovs, Path("-"), "mesh")
+    verdict = judge(-ours, reference, ours, scene=scene, shading="phong")
+    covered = int((ours > 0).any(axis=-1).sum())
+    assert not verdict.passed and verdict.location is None
+    assert verdict.problem == (f"{covered} pixels have negative values (down to {-ours.max():.3g}): radiance is "
+                               "never negative")
