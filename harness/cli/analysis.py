@@ -54,13 +54,18 @@ def cmd_artefacts(args) -> int:
     return EXIT_OK
 
 
+#: The most orientations a highlight sweep may average: 64 × the default 16's work (a standard error 8 times
+#: smaller); a million ran without end.
+MAX_ORIENTATIONS = 1024
+
+
 def add_commands(sub, Parser) -> None:
     a = sub.add_parser("artefacts", help="Mach bands, highlights and flat-shading errors of a scene")
     a.add_argument("scene", help="scene file or bundled scene name")
     a.add_argument("--out", required=True, help="folder for artefacts.json and the figures")
     a.add_argument("--shading", action="append", choices=SHADINGS)
-    a.add_argument("--orientations", type=int_option("--orientations", 1), default=None,
-                   help="sphere rotations averaged in the highlight sweep")
+    a.add_argument("--orientations", type=int_option("--orientations", 1, MAX_ORIENTATIONS), default=None,
+                   help=f"sphere rotations averaged in the highlight sweep (at most {MAX_ORIENTATIONS})")
     a.add_argument("--tessellation", dest="tessellations", type=int_option("--tessellation", 3, 4096),
                    action="append", help="tessellations of the highlight sweep (repeatable; default 4 to 64)")
     a.add_argument("--exponent", dest="exponents", type=float_option("--exponent", 0.0, lo_open=True),

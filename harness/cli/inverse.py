@@ -115,6 +115,8 @@ def cmd_photometric(args) -> int:
 
     check_output_dir(args.out)
     to_light = [_direction(t) for t in args.to_light] if args.to_light else None
+    if args.irradiance is not None and to_light is None:
+        raise UserError("--irradiance: only with --to-light (the scene's lights have their own intensities)")
     images, channels = _read_images(args.images)
     count, size = len(images), images.shape[1:3]
     if count < _UNKNOWNS["given"]:
@@ -122,7 +124,8 @@ def cmd_photometric(args) -> int:
     ambient = _ambient(args.ambient, size, count)
     scenes = _load_scenes(args.scene, size)
     try:
-        lights = lights_for_images(scenes, count, to_light=to_light, irradiance=args.irradiance)
+        lights = lights_for_images(scenes, count, to_light=to_light,
+                                   irradiance=1.0 if args.irradiance is None else args.irradiance)
     except ValueError as error:
         raise UserError(f"--scene/--to-light: {error}") from None
     positions = _optional_aov(channels[0], "position") if needs_positions(lights) else None
@@ -184,7 +187,9 @@ def cmd_fit(args) -> int:
                             "variant such as llvm_ad_rgb")
     targets, _ = _read_images(args.targets)
     scenes = _load_scenes(args.scene, targets.shape[1:3])
-    params = [p.strip() for p in args.params.split(",") if p.strip()]
+    params = [p.strip() for p in args.params.split(",")]
+    if not all(params):
+        raise UserError(f"--params: an empty name in {args.params!r} (a leading, trailing or doubled comma)")
     try:
         fit = fit_by_rendering(targets, scenes, params=params, method=args.method, material=args.material,
                                init=_assignments(args.init, "--init") or None,
@@ -251,8 +256,8 @@ def add_commands(subparsers, parser_class) -> None:
     ph.add_argument("--to-light", action="append", metavar="X,Y,Z",
                     help="direction from the surface to image k's light (once per image; directional lights); "
                     "write --to-light=-0.5,0.3,1 when it starts with a minus sign")
-    ph.add_argument("--irradiance", type=float_option("--irradiance", 0.0, lo_open=True), default=1.0,
-                    help="intensity of the --to-light lights")
+    ph.add_argument("--irradiance", type=float_option("--irradiance", 0.0, lo_open=True), default=None,
+                    help="intensity of the --to-light lights (default 1; the scene's lights have their own)")
     ph.add_argument("--ambient", default="0", help="ambient term ka·Ia: a number, an image file, or 'estimate'")
     ph.add_argument("--noise-sigma", type=float_option("--noise-sigma", 0.0), default=0.0,
                     help="image noise standard deviation, if known")

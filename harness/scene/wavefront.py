@@ -296,6 +296,11 @@ def _read_obj(path: Path, mtime_ns: int, size: int) -> ObjMesh:
         elif keyword == "mtllib":
             if not args:
                 raise SceneError(where, keyword, "names no file")
+            # Several files, space-separated, as the format says; but a single name with spaces in it (`mtllib my
+            # matérial.mtl`) is what a file beside the OBJ says it is.
+            joined = " ".join(args)
+            if len(args) > 1 and (path.parent / joined).is_file():
+                args = [joined]
             mtllibs += [(path.parent / name, line) for name in args]
         elif keyword in _OBJ_HARMLESS:
             continue

@@ -210,3 +210,21 @@ def test_gltf_geometry_and_normals_come_with_their_node_transforms(tmp_path):
 def test_the_sphere_model_writes_what_it_says(tmp_path):
     obj = read_obj(write_sphere_obj(tmp_path, normals=True))
     assert obj.groups == ("red", "blue") and obj.has_normals
+
+
+def test_an_mtllib_name_with_spaces_is_the_file_beside_the_obj(tmp_path):
+    from harness.scene.wavefront import obj_materials
+
+    (tmp_path / "my matérial.mtl").write_text(MTL_AB, encoding="utf-8")
+    (tmp_path / "m.obj").write_text("mtllib my matérial.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nusemtl a\nf 1 2 3\n",
+                                    encoding="utf-8")
+    obj = read_obj(tmp_path / "m.obj")
+    assert [p.name for p, _ in obj.mtllibs] == ["my matérial.mtl"]
+    assert obj_materials(obj, obj.groups)["a"].coefficients["kd"] == (0.5, 0.25, 0.125)
+
+
+def test_several_mtllib_files_on_one_line_are_each_read(tmp_path):
+    (tmp_path / "a.mtl").write_text("newmtl a\nKd 0.5\n")
+    (tmp_path / "b.mtl").write_text("newmtl b\nKd 0.3\n")
+    (tmp_path / "m.obj").write_text("mtllib a.mtl b.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nusemtl b\nf 1 2 3\n")
+    assert [p.name for p, _ in read_obj(tmp_path / "m.obj").mtllibs] == ["a.mtl", "b.mtl"]
