@@ -60,3 +60,15 @@ def test_bench_plans_reports_minimal_over_full_per_backend(scenes_dir, capsys):
 def test_bench_plans_rejects_a_malformed_size(capsys):
     assert main(["bench", "plans", "--size", "big"]) == 2
     assert "--size: expected WIDTHxHEIGHT" in capsys.readouterr().err
+
+
+def test_verify_of_a_build_interrupted_before_its_first_item_is_exit_1(tmp_path, capsys):
+    """A build's traces (its lock, its items folder) and no finished item: an interrupted build (1), not a folder
+    that holds no set (2)."""
+    from harness.refs.lock import LOCK
+    from harness.refs.manifest import ITEMS_DIR
+
+    (tmp_path / ITEMS_DIR).mkdir()
+    (tmp_path / LOCK).touch()
+    assert main(["refs", "verify", str(tmp_path)]) == 1
+    assert "the build was interrupted before any item finished" in capsys.readouterr().out

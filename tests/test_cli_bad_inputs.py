@@ -80,6 +80,9 @@ def inputs(tmp_path_factory) -> Path:
     write_exr_image(d / "test.exr", ref + 0.01)
     (d / "truncated.exr").write_bytes((d / "ref.exr").read_bytes()[:600])
     (d / "junk.npy").write_bytes(b"not an array at all, just text")
+    with_nan = np.full((HEIGHT, WIDTH, 3), 0.5)
+    with_nan[0, 0, 0] = np.nan
+    np.save(d / "nan.npy", with_nan)
     for k in range(3):
         np.save(d / f"lit{k}.npy", np.full((HEIGHT, WIDTH, 3), 0.2 + 0.1 * k))
     return d
@@ -292,6 +295,9 @@ ROWS = [
      "truncated.exr: cannot read as OpenEXR ("),
     ("compare-garbage-npy", ["compare", "{in}/ref.exr", "{in}/junk.npy"],
      "junk.npy: cannot read as .npy (not a NumPy .npy file"),
+    ("compare-nan-test", ["compare", "{in}/ref.exr", "{in}/nan.npy"], "nan.npy: has NaN or infinite values in 1 "
+                                                                      "pixels"),
+    ("compare-nan-reference", ["compare", "{in}/nan.npy", "{in}/ref.exr"], "nan.npy: has NaN or infinite values"),
     ("render-binary-junk-obj", ["render", "{in}/junk_mesh.toml", "--out", "{tmp}/a.exr"],
      "junk.obj: cannot load mesh (objects[0].file): it is not a text OBJ file"),
     ("render-png-named-obj", ["render", "{in}/image_mesh.toml", "--out", "{tmp}/a.exr"],

@@ -48,7 +48,7 @@ def cmd_compare(args) -> int:
         if args.error_maps:
             written = write_error_maps(Path(args.error_maps), Path(args.test).stem, ref, test)
     except ValueError as exc:
-        raise UserError(f"{args.test}: {exc}") from None
+        raise UserError(_located(str(exc), args.ref, args.test)) from None
     failures = check_thresholds(report, thresholds)
     if args.json:
         out = {"ref": args.ref, "test": args.test, "masks": report, "failures": failures}
@@ -76,3 +76,11 @@ def add_commands(sub, Parser) -> None:
     c.add_argument("--error-maps", metavar="DIR", help="write EXR + PNG heat maps of the error here")
     c.add_argument("--json", action="store_true")
     c.set_defaults(func=cmd_compare)
+
+
+def _located(message: str, ref: str, test: str) -> str:
+    """A metric's message about ``image_true`` / ``image_test`` (its parameters) as one about the file."""
+    for name, path in (("image_true", ref), ("image_test", test)):
+        if message.startswith(name + " "):
+            return f"{path}: {message[len(name) + 1:]}"
+    return f"{test}: {message}"

@@ -9,7 +9,7 @@ from pathlib import Path
 
 from harness.errors import UserError
 from harness.refs.judge import render_differences
-from harness.refs.lock import build_running, strays
+from harness.refs.lock import LOCK, build_running, strays
 from harness.refs.manifest import (
     ITEMS_DIR,
     MANIFEST,
@@ -39,7 +39,8 @@ def verify(out_dir: str | Path, *, check_scenes: bool = True, render: bool = Fal
     item's scene file now describes another scene, or no longer loads) and ``stray`` (a temporary left by a
     process killed while writing the set, when no build is running; the next build removes it). A scene
     file that is not there (a set copied to another machine) is not checked. A folder with finished items in
-    ``.items/`` but no manifest (an interrupted build) has one problem: the manifest is ``missing``.
+    ``.items/``, or a build's traces and none finished, but no manifest (an interrupted build) has one problem: the
+    manifest is ``missing``.
 
     With ``render``, each item whose EXR is readable and whose scene file is current is rendered again with
     the current code, in its record's geometry, mode, sample count and variant, and judged against its EXR by
@@ -60,6 +61,10 @@ def verify(out_dir: str | Path, *, check_scenes: bool = True, render: bool = Fal
         return {"items": {}}, [Problem(MANIFEST, "missing", f"the build was interrupted: {ITEMS_DIR}/ holds "
                                        f"{len(keys)} finished item(s) ({', '.join(keys)}) and no manifest "
                                        f"gathers them; run `harness refs build` again to finish the set")]
+    if not (out / MANIFEST).exists() and ((out / ITEMS_DIR).is_dir() or (out / LOCK).exists()):
+        # A build's traces and nothing finished: interrupted before its first item, not a folder of no set.
+        return {"items": {}}, [Problem(MANIFEST, "missing", "the build was interrupted before any item finished; "
+                                                            "run `harness refs build` again")]
     manifest = read_manifest(out)
     problems: list[Problem] = []
     scenes: dict[tuple, object] = {}  # (scene file, size) -> its scene, or the UserError of loading it
