@@ -198,7 +198,7 @@ def cmd_fit(args) -> int:
                                progress=None if args.json or not sys.stderr.isatty()
                                else lambda i, loss: print(f"\r{i + 1}: loss {loss:.4g}", end="", file=sys.stderr))
     except ValueError as error:
-        raise UserError(str(error)) from None
+        raise UserError(_flagged(str(error))) from None
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     files = ["fit.json", "convergence.png"]
@@ -240,6 +240,15 @@ def _fraction(option: str):
         return value
 
     return parse
+
+
+def _flagged(message: str) -> str:
+    """The fit's message about its parameters (``init['kd']: …``, ``params: …``) as one about the options that
+    set them (``--init kd: …``, ``--params: …``)."""
+    import re
+
+    message = re.sub(r"^(init|truth)\['(\w+)'\]", r"--\1 \2", message)
+    return re.sub(r"^(init|truth|params|material|method|iterations|geometry):", r"--\1:", message)
 
 
 def add_commands(subparsers, parser_class) -> None:
