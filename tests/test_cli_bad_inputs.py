@@ -224,6 +224,8 @@ ROWS = [
      "--init n: the exponent is fitted as log n and must start > 0, got 0.0"),
     ("fit-params-trailing-comma", ["inverse", "fit", "{in}/test.exr", "--scene", "{in}/scene.toml", "--params",
                                    "kd,", "--out", "{tmp}/f"], "--params: an empty name in 'kd,'"),
+    ("photometric-to-light-count", [*PHOTOMETRIC, *TO_LIGHTS[:2], "--out", "{tmp}/p"],
+     "--to-light: given 2 times for 3 images; give one direction per image"),
     ("photometric-irradiance-without-to-light", [*PHOTOMETRIC, "--irradiance", "2", "--out", "{tmp}/p"],
      "--irradiance: only with --to-light"),
     ("validate-timeout-nan", [*VALIDATE, "--timeout", "nan", "--out", "{tmp}/v"],

@@ -123,6 +123,16 @@ def test_a_plain_obj_without_usemtl_gets_one_grey_material_and_one_warning_line(
     assert read_image(tmp_path / "ball.exr")[0].max() > 0  # the grey ball is lit
 
 
+def test_a_tiny_view_vector_is_a_direction_like_any_other(tmp_path, capsys):
+    """(1e-300, 1e-300, 1e-300) points where (1, 1, 1) does: its norm underflowed, the camera went to infinity."""
+    obj = write_sphere_obj(tmp_path, normals=False)
+    scenes = {}
+    for name, view in (("tiny", "1e-300"), ("unit", "1")):
+        _import(capsys, obj, "--out", tmp_path / f"{name}.toml", "--view", view, view, view)
+        scenes[name] = load_scene(tmp_path / f"{name}.toml")
+    np.testing.assert_allclose(scenes["tiny"].camera.origin, scenes["unit"].camera.origin, rtol=1e-12)
+
+
 def test_unsupported_mtl_statements_are_warned_on_stderr_once_each(tmp_path, capsys):
     obj = write_sphere_obj(tmp_path, normals=False)
     assert main(["import", str(obj), "--out", str(tmp_path / "s.toml")]) == 0

@@ -121,6 +121,8 @@ def cmd_photometric(args) -> int:
     count, size = len(images), images.shape[1:3]
     if count < _UNKNOWNS["given"]:
         raise UserError(f"images: photometric stereo needs at least {_UNKNOWNS['given']} images, got {count}")
+    if to_light is not None and len(to_light) != count:
+        raise UserError(f"--to-light: given {len(to_light)} times for {count} images; give one direction per image")
     ambient = _ambient(args.ambient, size, count)
     scenes = _load_scenes(args.scene, size)
     try:

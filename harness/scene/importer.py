@@ -33,6 +33,7 @@ KEY_INTENSITY, FILL_INTENSITY, AMBIENT_INTENSITY = 0.9, 0.3, 0.15
 
 def _unit(v) -> np.ndarray:
     v = np.asarray(v, dtype=np.float64)
+    v = v / np.abs(v).max()  # first to the order of 1: the norm of (1e-300, …) underflows to 0
     return v / np.linalg.norm(v)
 
 
