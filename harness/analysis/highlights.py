@@ -233,6 +233,11 @@ def highlight_sweep(scene: m.Scene, *, shadings: Sequence[str] = INTERPOLATED_SH
     for n in exponents:
         variant = with_exponent(scene, n)
         reference_specular = render_scene(variant, geometry="analytic").aovs["specular"]
+        if not np.any(reference_specular > 0):
+            from harness.errors import ParameterError
+
+            raise ParameterError("exponents", f"{n:g}: the highlight underflows to 0 at every pixel of the reference, "
+                                 "so there is none to measure; use a smaller exponent")
         for shading in shadings:
             if progress:
                 progress(f"highlights: n = {n:g}, {shading}")

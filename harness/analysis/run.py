@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import os
+import shutil
+import tempfile
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
@@ -73,9 +75,6 @@ def run_artefacts(scene_path: str | os.PathLike, out_dir: str | os.PathLike, *,
         raise ValueError(f"tessellations: need one or more integers >= 1, got {list(tessellations)}")
     if not exponents:
         raise ValueError("exponents: need at least one exponent")
-    from harness.mitsuba.render import render_scene
-    from harness.raster import render
-
     def say(message: str) -> None:
         if progress:
             progress(message)
@@ -83,8 +82,28 @@ def run_artefacts(scene_path: str | os.PathLike, out_dir: str | os.PathLike, *,
     from harness.scene.catalog import with_size
 
     scene = with_size(load_scene(scene_path), size)
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    final = Path(out_dir)
+    # Every file is written in a folder beside out_dir (in its nearest existing ancestor) and moved in at the end:
+    # a stage that fails (an exponent whose highlight underflows, an interrupt) leaves nothing half-written.
+    ancestor = next(p for p in (final, *final.parents) if p.is_dir())
+    out = Path(tempfile.mkdtemp(prefix=f".{final.name}.partial-", dir=ancestor))
+    try:
+        result = _run(scene, out, final, shadings, say, tessellations, exponents, orientations, viewing, study,
+                      progress)
+        final.mkdir(parents=True, exist_ok=True)
+        for written in out.iterdir():
+            os.replace(written, final / written.name)
+    finally:
+        shutil.rmtree(out, ignore_errors=True)
+    return result
+
+
+def _run(scene, out: Path, final: Path, shadings, say, tessellations, exponents, orientations, viewing, study,
+         progress) -> dict:
+    """The stages of :func:`run_artefacts`, writing into ``out`` (the files will live in ``final``)."""
+    from harness.mitsuba.render import render_scene
+    from harness.raster import render
+
     say("rendering the analytic reference")
     reference = render_scene(scene, geometry="analytic")
     say(f"rasterizing: {', '.join(shadings)}")
@@ -104,7 +123,7 @@ def run_artefacts(scene_path: str | os.PathLike, out_dir: str | os.PathLike, *,
     files = ["mach.json", *mach["figures"], "highlights.json", *highlights["figures"]]
     if flat is not None:
         files += ["flat.json", *flat["figures"]]
-    result = jsonable({"scene": scene.name, "scene_file": os.path.relpath(Path(scene.file).resolve(), out.resolve()),
+    result = jsonable({"scene": scene.name, "scene_file": os.path.relpath(Path(scene.file).resolve(), final.resolve()),
                        "width": scene.camera.width, "height": scene.camera.height, "shadings": shadings,
                        "reference": {"geometry": "analytic", "variant": reference.variant},
                        "mach": mach, "highlights": highlights, "flat": flat,

@@ -14,6 +14,7 @@ from harness.cli.console import (
     print_json,
     size_options,
     table,
+    translated,
 )
 from harness.errors import UserError
 from harness.text import fmt
@@ -34,9 +35,10 @@ def cmd_artefacts(args) -> int:
         if getattr(args, name) is not None:
             kwargs[name] = getattr(args, name)
     try:
-        result = run_artefacts(scene, args.out, shadings=args.shading or SHADINGS,
-                               progress=None if args.json else (lambda msg: print(msg, file=sys.stderr)),
-                               study=not args.no_study, **kwargs)
+        with translated(exponents="--exponent", tessellations="--tessellation", orientations="--orientations"):
+            result = run_artefacts(scene, args.out, shadings=args.shading or SHADINGS,
+                                   progress=None if args.json else (lambda msg: print(msg, file=sys.stderr)),
+                                   study=not args.no_study, **kwargs)
     except ValueError as exc:
         raise UserError(str(exc)) from None
     if args.json:
