@@ -96,12 +96,10 @@ def _renderer():
 def change_of(switched: np.ndarray, untouched: np.ndarray, reference, display) -> tuple[float, float]:
     """(trimmed RMS of the switch's change over the interior off the clipped pixels, the display's rounding
     there): what identification can see, and what it cannot."""
-    from harness.validate.diagnose import rms
-    from harness.validate.judge import display_rounding
+    from harness.validate.judge import shading_region
     from harness.validate.methods import trimmed_rms
 
-    mask = reference.masks.get("interior", reference.masks["covered"]) & ~display.clipped(reference.rgb)
-    floor = rms(display_rounding(display.apply(reference.rgb), display), mask) if mask.any() else 0.0
+    mask, floor = shading_region(reference, display)
     return trimmed_rms(display.apply(switched), display.apply(untouched), mask), floor
 
 

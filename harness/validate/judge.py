@@ -247,17 +247,22 @@ def judge(image: np.ndarray, reference: Reference, ours: np.ndarray, *, other: R
     return verdict
 
 
-def _identify(image, reference: Reference, display: Display, scene, shading: str, renders) -> Identification:
-    """The renderer's pipeline (:func:`harness.validate.methods.identify`), judged where shading decides: inside
-    the objects, off the pixels the display clipped."""
-    from harness.validate.methods import identify
-
+def shading_region(reference: Reference, display: Display) -> tuple[np.ndarray, float]:
+    """Where shading decides, (H, W): inside the objects, off the pixels the display clipped; and the display's
+    rounding there (RMS), what no comparison of shading can see."""
     mask = reference.masks.get("interior", reference.masks.get("covered"))
     if mask is None:
         mask = np.ones(reference.rgb.shape[:2], dtype=bool)
     mask = mask & ~display.clipped(reference.rgb)
-    shown = display.apply(reference.rgb)
-    floor = rms(display_rounding(shown, display), mask) if mask.any() else 0.0
+    floor = rms(display_rounding(display.apply(reference.rgb), display), mask) if mask.any() else 0.0
+    return mask, floor
+
+
+def _identify(image, reference: Reference, display: Display, scene, shading: str, renders) -> Identification:
+    """The renderer's pipeline (:func:`harness.validate.methods.identify`), over :func:`shading_region`."""
+    from harness.validate.methods import identify
+
+    mask, floor = shading_region(reference, display)
     return identify(image, scene, shading, mask, display=display, floor=floor, renders=renders)
 
 
