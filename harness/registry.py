@@ -234,7 +234,6 @@ CONVENTIONS = _by_factor(
                "with glProvokingVertex(GL_FIRST_VERTEX_CONVENTION))"),
     Convention("gating", "ungated", "ungated specular",
                "adds the specular term where N·L <= 0 (the light is behind the surface)"),
-
 )
 
 #: Mitsuba's integrator modes, the default first: the seed's local model (direct light only, deterministic at
