@@ -250,9 +250,10 @@ def _what(factor: str, found: Identification) -> str:
 class _Search:
     """The coordinate descent of :func:`identify`: distances of (pipeline, display) pairs, memoised."""
 
-    def __init__(self, image, mask, renders: PipelineRenders, own: str, floor: float):
-        self.image, self.mask, self.renders, self.own, self.floor = image, mask, renders, own, floor
+    def __init__(self, image, mask, renders: PipelineRenders, own: str):
+        self.image, self.mask, self.renders, self.own = image, mask, renders, own
         self.distances: dict[str, float] = {}
+        self._stored: dict[bool, np.ndarray] = {}  # the image's stored values over the mask, by sRGB codes or not
         self._memo: dict[tuple[Pipeline, Display], float] = {}
         self._limits: dict[tuple[Pipeline, Display], float | None] = {}
 
@@ -297,7 +298,9 @@ class _Search:
         :data:`GAMMA_FIT_RANGE`; None where that is no display's γ (:data:`GAMMA_RANGE`) or nothing is there."""
         linear = np.clip(self.renders.image(pipeline), display.low if display.low is not None else 0.0,
                          display.high if display.high is not None else np.inf)[self.mask]
-        stored = display.stored(self.image)[self.mask]
+        if display.srgb not in self._stored:  # the same for every curve tried: the file is read one way
+            self._stored[display.srgb] = display.stored(self.image)[self.mask]
+        stored = self._stored[display.srgb]
         use = (linear > GAMMA_FIT_RANGE[0]) & (linear < GAMMA_FIT_RANGE[1]) & (stored > 0)
         if use.sum() < 3:
             return None
@@ -366,7 +369,7 @@ def identify(image: np.ndarray, scene: m.Scene, shading: str, mask: np.ndarray, 
     own = scene_model(scene)
     asked = asked_pipeline(scene, shading)
     lit = mask & ~renders.frame.shadowed_pixels()
-    search = _Search(image, lit if lit.any() else mask, renders, own, floor)
+    search = _Search(image, lit if lit.any() else mask, renders, own)
     pipeline, shown = asked, dataclasses.replace(display, curve=None, gamma=None)
     path = [(pipeline, shown)]
     for _ in range(MAX_STEPS):
