@@ -50,6 +50,7 @@ class Frame:
     geometry: object
     fragments: object
     _shadows: dict = field(default_factory=dict, repr=False)
+    _points: dict = field(default_factory=dict, repr=False)
 
     @staticmethod
     def of(scene: m.Scene) -> Frame:
@@ -73,15 +74,19 @@ class Frame:
 
     def points(self, name: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Positions, their own normals (face normals at the pixels) and object indices of the points ``name``:
-        ``pixels`` (the covered ones), ``vertices`` and ``centroids`` (of the faces some pixel sees)."""
-        g, fr = self.geometry, self.fragments
-        if name == "pixels":
-            return fr.position, g.face_normal[fr.face], g.face_object[fr.face]
-        if name == "vertices":
-            seen = self.seen_vertices
-            return g.p_world[seen], g.n_world[seen], g.vertex_object[seen]
-        seen = self.seen_faces
-        return g.centroid[seen], g.face_normal[seen], g.face_object[seen]
+        ``pixels`` (the covered ones), ``vertices`` and ``centroids`` (of the faces some pixel sees); gathered
+        once, as every pipeline and light reads them."""
+        if name not in self._points:
+            g, fr = self.geometry, self.fragments
+            if name == "pixels":
+                self._points[name] = fr.position, g.face_normal[fr.face], g.face_object[fr.face]
+            elif name == "vertices":
+                seen = self.seen_vertices
+                self._points[name] = g.p_world[seen], g.n_world[seen], g.vertex_object[seen]
+            else:
+                seen = self.seen_faces
+                self._points[name] = g.centroid[seen], g.face_normal[seen], g.face_object[seen]
+        return self._points[name]
 
     def lit_by(self, name: str, k: int) -> np.ndarray:
         """Whether light k reaches each of the points ``name`` (True for a light without shadows): the oracle's
