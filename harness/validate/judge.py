@@ -203,11 +203,11 @@ def judge(image: np.ndarray, reference: Reference, ours: np.ndarray, *, other: R
         display, clamp = method.display, method.pipeline.clamp
     refs = [r for r in (reference, other) if r is not None]
     scene_referred_ours = ours
+    note = display.describe(reference.rgb)  # what the scene-referred reference reaches, before any clamp
     if clamp != "none":  # a clamp of the terms, where the model is evaluated: the references' from their AOVs
         refs = [clamped(r, clamp) for r in refs]
-        ours = ours + (renders.image(dataclasses.replace(method.pipeline, clamp=clamp))
+        ours = ours + (renders.image(method.pipeline)
                        - renders.image(dataclasses.replace(method.pipeline, clamp="none")))
-    note = display.describe(refs[0].rgb)
     if not display.linear:
         ours = display.apply(ours)
         refs = [_displayed(r, display) for r in refs]
