@@ -99,11 +99,6 @@ class Display:
         if self.low is not None or self.high is not None:
             out = np.clip(out, self.low if self.low is not None else -np.inf,
                           self.high if self.high is not None else np.inf)
-        if self.curve is None and not self.srgb:  # linear levels, and no curve to apply
-            if self.bits is not None:
-                levels = 2**self.bits - 1
-                out = np.round(out * levels) / levels
-            return out
         stored = self.encode(np.clip(out, 0.0, 1.0) if self.srgb else out)
         if self.bits is not None:
             levels = 2**self.bits - 1
