@@ -27,15 +27,20 @@ Core, in the order data flows through it:
 - :mod:`harness.scene`        TOML scene files -> a validated, typed model (the single source of truth)
 - :mod:`harness.plan`         what a scene needs rendered (colour flavour, lights, terms, shadow rays, samples)
 - :mod:`harness.shading`      the seed's illumination model in float64 NumPy (the oracle) and its error model
-- :mod:`harness.mitsuba`      scene model -> Mitsuba 3 scene with our ``plugins/`` -> reference images;
+- :mod:`harness.mitsuba`      scene model -> Mitsuba 3 scene with :mod:`harness.plugins` -> reference images;
                                :mod:`harness.environment` records versions, machine and the libLLVM in use
 - :mod:`harness.raster`       scene model -> software rasterizer (flat / Gouraud / Phong)
 - :mod:`harness.imageio`      EXR images with AOVs, sRGB PNG previews
 - :mod:`harness.metrics`      image comparison: metrics, masks, error maps, thresholds
 
-The model, at the bottom, importable by ``plugins/`` too: :mod:`harness.registry` (specular models, shading
-methods, terms, integrator modes, masks and metrics: one descriptor each; the spot cone's edge). Only the Mitsuba
-layer and the applications that load Mitsuba scenes import ``plugins/`` itself.
+The Mitsuba plugins are the repository's ``plugins/`` folder, imported as :mod:`harness.plugins` (the link
+``harness/plugins``; a wheel ships them there). The model, at the bottom, importable by them too:
+:mod:`harness.registry` (specular models, shading methods, terms, integrator modes, masks and metrics: one
+descriptor each; the spot cone's edge). Only the Mitsuba layer and the applications that load Mitsuba scenes
+import the plugins.
+
+The bundled scenes and the canonical references are the repository's ``scenes/`` and ``reference/``, found by
+the leaf :mod:`harness.bundled` (links there in a checkout, package data in a wheel).
 
 Shared leaves, importable from anywhere: :mod:`harness.vocabulary` (the harness's words, defined once),
 :mod:`harness.errors` (errors and warnings a user can act on), :mod:`harness.jsonio` (the one JSON writer),

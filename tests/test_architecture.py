@@ -11,18 +11,21 @@ import re
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-PACKAGES = ("harness", "plugins")
+#: The source folders and the package each is imported as: the Mitsuba plugins are the repository's ``plugins/``
+#: (the project's layout), imported as ``harness.plugins`` (the link ``harness/plugins``, which ``rglob`` does
+#: not follow: each module is counted once).
+PACKAGES = {"harness": "harness", "plugins": "harness.plugins"}
 
 
 def module_name(path: Path) -> str:
-    parts = list(path.relative_to(ROOT).with_suffix("").parts)
-    if parts[-1] == "__init__":
+    folder, *parts = path.relative_to(ROOT).with_suffix("").parts
+    if parts and parts[-1] == "__init__":
         parts.pop()
-    return ".".join(parts)
+    return ".".join([PACKAGES[folder], *parts])
 
 
 def modules() -> dict[str, Path]:
-    return {module_name(p): p for package in PACKAGES for p in sorted((ROOT / package).rglob("*.py"))}
+    return {module_name(p): p for folder in PACKAGES for p in sorted((ROOT / folder).rglob("*.py"))}
 
 
 def imports_of(name: str, path: Path, known: set[str]) -> set[str]:
@@ -104,12 +107,12 @@ MAY_PRINT = {"harness.interrupts", "harness.errors", "harness.report.screenshot"
 LAYERS = (
     ("the model", 0, ("harness.registry",)),
     ("leaves", 1, ("harness", "harness.vocabulary", "harness.errors", "harness.jsonio", "harness.figures",
-                   "harness.text", "harness.paths", "harness.interrupts", "harness.atomic")),
+                   "harness.text", "harness.paths", "harness.interrupts", "harness.atomic", "harness.bundled")),
     ("core: scene", 2, ("harness.scene",)),
     ("core: plan", 3, ("harness.plan",)),
     ("core: oracle", 4, ("harness.shading",)),
     ("core: rasterizer", 5, ("harness.raster",)),
-    ("core: mitsuba", 5, ("harness.mitsuba", "plugins", "harness.environment")),
+    ("core: mitsuba", 5, ("harness.mitsuba", "harness.plugins", "harness.environment")),
     ("core: images", 6, ("harness.imageio",)),
     ("core: metrics", 7, ("harness.metrics",)),
     ("applications", 8, ("harness.demo", "harness.report", "harness.analysis", "harness.sweep", "harness.stability",
@@ -147,7 +150,7 @@ def test_the_readmes_picture_names_every_package_and_module_of_the_layers():
     text = (ROOT / "README.md").read_text()
     picture = text[text.index("## Architecture"):text.index("## Commands")]
     names = {name.split(".")[1] for name in modules() if name.startswith("harness.")}
-    for package in ("harness.raster", "harness.refs", "plugins"):
+    for package in ("harness.raster", "harness.refs", "harness.plugins"):
         names |= {name.rpartition(".")[2] for name in modules() if name.startswith(package + ".")}
     missing = sorted(name for name in names if not name.startswith("_") and not re.search(rf"\b{name}\b", picture))
     assert missing == []
@@ -159,19 +162,22 @@ def test_no_module_outside_the_cli_package_imports_the_cli():
 
 
 def test_plugins_import_nothing_from_the_harness_but_the_registry():
-    offenders = {name: sorted(d for d in deps if d.startswith("harness") and d not in ("harness", "harness.registry"))
-                 for name, deps in graph().items() if name.startswith("plugins")}
+    offenders = {name: sorted(d for d in deps if d.startswith("harness") and not d.startswith("harness.plugins")
+                              and d not in ("harness", "harness.registry"))
+                 for name, deps in graph().items() if name.startswith("harness.plugins")}
     assert {k: v for k, v in offenders.items() if v} == {}
 
 
-#: The harness modules that may import ``plugins``: the Mitsuba layer, and the applications that load Mitsuba scenes.
+#: The harness modules that may import ``harness.plugins``: the Mitsuba layer, and the applications that load
+#: Mitsuba scenes.
 PLUGIN_USERS = ("harness.mitsuba", "harness.inverse.optimize", "harness.stability.backends")
 
 
 def test_only_the_mitsuba_layer_and_the_applications_that_load_scenes_import_plugins():
-    offenders = {name: sorted(d for d in deps if d == "plugins" or d.startswith("plugins."))
+    offenders = {name: sorted(d for d in deps if d == "harness.plugins" or d.startswith("harness.plugins."))
                  for name, deps in graph().items()
-                 if name.startswith("harness") and not any(name == u or name.startswith(f"{u}.") for u in PLUGIN_USERS)}
+                 if not name.startswith("harness.plugins")
+                 and not any(name == u or name.startswith(f"{u}.") for u in PLUGIN_USERS)}
     assert {k: v for k, v in offenders.items() if v} == {}
 
 

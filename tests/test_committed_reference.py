@@ -19,9 +19,15 @@ ROOT = Path(__file__).resolve().parent.parent
 COMMITTED = ROOT / "reference" / "canonical"
 
 
-def test_committed_reference_set_verifies_against_current_scenes(monkeypatch):
-    monkeypatch.chdir(ROOT)  # the manifest names scene files relative to the repository root
-    manifest, problems = refs.verify("reference/canonical")
+def test_the_bundled_reference_set_is_the_committed_one():
+    from harness.bundled import CANONICAL_REFERENCES, SCENES_DIR
+
+    assert CANONICAL_REFERENCES == COMMITTED and SCENES_DIR == ROOT / "scenes"
+
+
+def test_committed_reference_set_verifies_against_current_scenes_from_any_folder(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # the manifest names scene files relative to the set's folder
+    manifest, problems = refs.verify(COMMITTED)
     assert problems == []
     expected = {name for scene in CANONICAL_SCENES for name in (scene, f"{scene}@mesh")}
     assert set(manifest["items"]) == expected
@@ -29,20 +35,19 @@ def test_committed_reference_set_verifies_against_current_scenes(monkeypatch):
 
 def test_every_committed_item_renders_the_same_with_the_current_plugins(monkeypatch):
     require_llvm()  # verify renders each item in its record's variant: llvm_ad_rgb
-    monkeypatch.chdir(ROOT)
-    _, problems = refs.verify("reference/canonical", render=True)
+    _, problems = refs.verify(COMMITTED, render=True)
     assert problems == []
 
 
 def _scale_specular(monkeypatch, factor: float) -> None:
-    from plugins import phong  # imports Mitsuba: only once select_variant has configured LLVM
+    from harness.plugins import phong  # imports Mitsuba: only once select_variant has configured LLVM
 
     original = phong.specular_factor
     monkeypatch.setattr(phong, "specular_factor", lambda wi, wo, n: original(wi, wo, n) * factor)
 
 
 def _scale_point_light(monkeypatch, factor: float) -> None:
-    from plugins import point_light  # as above
+    from harness.plugins import point_light  # as above
 
     light = point_light.plugin_class()  # of the variant selected
     original = light._radiance_at
@@ -68,8 +73,8 @@ def test_render_check_reports_a_small_plugin_change_as_differs(tmp_path, monkeyp
     for record in manifest["items"].values():
         for name in record["files"]:
             shutil.copy(COMMITTED / name, out / name)
+        record["item"]["scene"] = str(COMMITTED / record["item"]["scene"])  # the committed scenes, from the copy
     (out / refs.MANIFEST).write_text(json.dumps(manifest))
-    monkeypatch.chdir(ROOT)
     select_variant(manifest["items"][changed]["variant"])  # the variant verify renders in
     change(monkeypatch, factor)
 

@@ -75,6 +75,11 @@ def cmd_refs_build(args) -> int:
 def cmd_refs_verify(args) -> int:
     from harness import refs
 
+    if args.set is None:  # the set the harness ships, wherever it is installed
+        from harness.bundled import CANONICAL_REFERENCES
+        from harness.scene.catalog import relative_to_cwd
+
+        args.set = str(relative_to_cwd(CANONICAL_REFERENCES))
     manifest, problems = refs.verify(args.set, render=args.render)
     ok = not problems
     if args.json:
@@ -110,7 +115,7 @@ def add_commands(sub, Parser) -> None:
     b.add_argument("--json", action="store_true")
     b.set_defaults(func=cmd_refs_build)
     v = refs.add_parser("verify", help="check a reference set against its manifest")
-    v.add_argument("set")
+    v.add_argument("set", nargs="?", help="the set's folder (default: the canonical references the harness ships)")
     v.add_argument("--render", action="store_true",
                    help="also render each item again with the current code and compare the images (float32 "
                         "rounding tolerance; a difference is a problem 'differs')")

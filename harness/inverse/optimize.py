@@ -20,8 +20,8 @@ class RenderedScenes:
         import mitsuba as mi
 
         from harness.mitsuba.scene import scene_dict
-        from plugins.loading import load_dict
-        from plugins.phong_integrator import channel_names
+        from harness.plugins.loading import load_dict
+        from harness.plugins.phong_integrator import channel_names
 
         def build(scene, aovs: bool):
             description = scene_dict(scene, geometry=geometry)

@@ -144,7 +144,7 @@ def _load(scene: m.Scene, *, geometry: str, mode: str, spp: int, variant: str, m
         flavour = "mono" if mi.is_monochromatic else "rgb"
         resolved = replace(resolved, mono=mi.is_monochromatic,
                            reasons=resolved.reasons + (f"{flavour}: rendered in {chosen} ({why})",))
-    from plugins.loading import load_dict
+    from harness.plugins.loading import load_dict
 
     with interruptible():  # Ctrl-C in a plugin's constructor
         mi_scene = load_dict(scene_dict(scene, geometry=geometry, mode=mode, spp=spp, plan=resolved))

@@ -62,7 +62,7 @@ def mesh_object(name: str, tri, bsdf: dict):
     import drjit as dr
     import mitsuba as mi
 
-    from plugins.loading import load_dict
+    from harness.plugins.loading import load_dict
 
     props = mi.Properties()
     props["bsdf"] = load_dict(bsdf)

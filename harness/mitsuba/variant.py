@@ -176,7 +176,7 @@ def _select_variant(requested: str, *, mono: bool) -> str:
         chosen = requested
     if mi.variant() != chosen:
         mi.set_variant(chosen)
-    from plugins import register
+    from harness.plugins import register
 
     register()
     return chosen

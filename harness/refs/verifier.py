@@ -27,25 +27,25 @@ class Problem:
     """One thing wrong with a reference set."""
 
     file: str
-    kind: str  # missing | changed | corrupt | stale | stray | differs
+    kind: str  # missing | changed | corrupt | stale | unchecked | stray | differs
     detail: str
 
 
-def verify(out_dir: str | Path, *, check_scenes: bool = True, render: bool = False) -> tuple[dict, list[Problem]]:
+def verify(out_dir: str | Path, *, render: bool = False) -> tuple[dict, list[Problem]]:
     """Check every file of a set against its manifest, and with ``render`` every image against the code.
 
     Kinds of problem: ``missing`` (a listed file is not there), ``corrupt`` (an image that cannot be read,
     e.g. truncated), ``changed`` (readable, but its SHA-256 differs from the manifest's), ``stale`` (the
     item's scene file now describes another scene, or no longer loads) and ``stray`` (a temporary left by a
-    process killed while writing the set, when no build is running; the next build removes it). A scene
-    file that is not there (a set copied to another machine) is not checked. A folder with finished items in
+    process killed while writing the set, when no build is running; the next build removes it), and
+    ``unchecked`` (the item's scene file is not there, e.g. a set copied without its scenes: whether the item is
+    current cannot be told, and a check not made is never reported as passed). A folder with finished items in
     ``.items/``, or a build's traces and none finished, but no manifest (an interrupted build) has one problem: the
     manifest is ``missing``.
 
     With ``render``, each item whose EXR is readable and whose scene file is current is rendered again with
     the current code, in its record's geometry, mode, sample count and variant, and judged against its EXR by
     the error model (:mod:`harness.refs.judge`): ``differs`` names the item, the quantity and how it differs.
-    An item whose scene file is not there is ``missing`` then (it cannot be rendered).
 
     Returns
     -------
@@ -86,11 +86,12 @@ def verify(out_dir: str | Path, *, check_scenes: bool = True, render: bool = Fal
                 problems.append(Problem(name, "changed",
                                         f"sha256 {actual[:12]}… != manifest {digest[:12]}…"))
         scene_file = recorded_scene_file(out, record)
-        present = bool(scene_file) and os.path.isfile(scene_file)
-        if render and not present:
-            problems.append(Problem(str(scene_file), "missing",
-                                    f"scene file of item {key} is not there: cannot render it again"))
-        if not (check_scenes and present):
+        if not (scene_file and os.path.isfile(scene_file)):
+            # Whether the images are still those of their scene is unknown: never "ok" for a check not made.
+            again = " nor rendered again" if render else ""
+            problems.append(Problem(str(scene_file or key), "unchecked",
+                                    f"not checked: the scene file of item {key} is not there, so the item was not "
+                                    f"compared with its scene{again}"))
             continue
         size = recorded_size(record)
         if (scene_file, size) not in scenes:

@@ -11,11 +11,10 @@ import dataclasses
 import math
 from pathlib import Path
 
+from harness.bundled import SCENES_DIR
 from harness.errors import ParameterError, UserError
 from harness.scene import model as m
 
-#: The repository's folder of bundled scenes.
-SCENES_DIR = Path(__file__).resolve().parent.parent.parent / "scenes"
 #: The seed's figures, in the order the demo and the report show them.
 CANONICAL_SCENES = ("ambient_sphere", "diffuse_sphere", "specular_sphere", "teapot", "spot_floor",
                     "lowpoly_sphere", "mach_cylinder", "directional_scene")

@@ -57,7 +57,7 @@ def mitsuba_terms(scene: m.Scene, targets: np.ndarray) -> dict[str, np.ndarray]:
     import drjit as dr
     import mitsuba as mi
 
-    from plugins.loading import load_dict
+    from harness.plugins.loading import load_dict
 
     if not dr.is_jit_v(mi.Float):
         raise RuntimeError(f"mitsuba_terms needs a JIT variant, got {variant!r}")

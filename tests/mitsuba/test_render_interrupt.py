@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-import plugins
+from harness import plugins
 from harness.mitsuba import render as mitsuba_render
 from harness.scene import load_scene
 

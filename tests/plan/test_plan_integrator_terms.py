@@ -40,7 +40,7 @@ def test_no_terms_render_black(scene):
 
 
 def _integrator(**params):
-    from plugins.loading import load_dict
+    from harness.plugins.loading import load_dict
 
     select_variant("auto")
     return load_dict({"type": "phong_integrator", **params})

@@ -18,7 +18,7 @@ LLVM = configure_llvm()
 
 import mitsuba as mi  # noqa: E402  (configure_llvm must run before the import)
 
-import plugins  # noqa: E402
+from harness import plugins  # noqa: E402
 
 #: image side per variant: scalar variants run the Python integrator once per pixel
 RESOLUTION = {"llvm_ad_rgb": 48, "scalar_rgb": 12, "llvm_ad_mono": 48}
@@ -124,7 +124,7 @@ def render_phong():
 
     Returns the channels by name (``channel_names`` order checked against the tensor) as float64.
     """
-    from plugins.phong_integrator import channel_names
+    from harness.plugins.phong_integrator import channel_names
 
     def render(scene_dict: dict, **params) -> dict[str, np.ndarray]:
         scene_dict = dict(scene_dict, integrator=dict({"type": "phong_integrator"}, **params))

@@ -21,7 +21,7 @@ from test_phong_bsdf import (
     sample_weights,
 )
 
-import plugins.loading
+import harness.plugins.loading
 from harness.shading import error_model as E
 
 #: The BSDF's roundings after cos^n(beta) (the error model's power_interval): classic as for Phong (kd cos(theta),
@@ -299,7 +299,7 @@ def test_model_phong_is_the_default_and_unchanged(variant):
 @pytest.mark.parametrize("value", ["blinn", "Blinn-Phong", 1])
 def test_unknown_model_is_rejected(variant, value):
     with pytest.raises(ValueError, match=r"phong: parameter 'model' must be one of 'phong', 'blinn-phong', got"):
-        plugins.loading.load_dict({"type": "phong", "model": value})
+        harness.plugins.loading.load_dict({"type": "phong", "model": value})
 
 
 def test_a_registered_model_without_a_kernel_is_refused_in_words(variant):
@@ -310,6 +310,6 @@ def test_a_registered_model_without_a_kernel_is_refused_in_words(variant):
     try:
         message = "phong: parameter model: this BSDF has no kernel for the specular model 'toy'"
         with pytest.raises(ValueError, match=message):
-            plugins.loading.load_dict({"type": "phong", "model": "toy"})
+            harness.plugins.loading.load_dict({"type": "phong", "model": "toy"})
     finally:
         registry.unregister_specular_model("toy")

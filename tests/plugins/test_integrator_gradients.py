@@ -15,7 +15,7 @@ def test_gradient_of_image_wrt_ks_is_nonzero_at_ks_zero(aovs):
     import drjit as dr
     import mitsuba as mi
 
-    from plugins.loading import load_dict
+    from harness.plugins.loading import load_dict
 
     scene = load_dict({
         "type": "scene", "integrator": {"type": "phong_integrator", "aovs": aovs},

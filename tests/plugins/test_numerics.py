@@ -5,8 +5,8 @@ from __future__ import annotations
 import mitsuba as mi
 import numpy as np
 
+from harness.plugins.numerics import cos_power, expm1, log1p
 from harness.shading import error_model as E
-from plugins.numerics import cos_power, expm1, log1p
 
 U32 = E.UNIT_ROUNDOFF["float32"]
 

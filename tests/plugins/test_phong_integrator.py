@@ -14,10 +14,10 @@ import mitsuba as mi
 import numpy as np
 import pytest
 
+from harness.plugins.phong_integrator import aov_names, channel_names
 from harness.scene import model as m
 from harness.shading import error_model as E
 from harness.shading.visibility import uncertain_visibility
-from plugins.phong_integrator import aov_names, channel_names
 
 #: The film is the sum of the three terms in float32: two more roundings of the total.
 SUM_ROUNDING = 1 + 2 * E.UNIT_ROUNDOFF["float32"]

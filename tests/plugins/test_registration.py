@@ -7,8 +7,8 @@ from pathlib import Path
 import mitsuba as mi
 import pytest
 
-import plugins
-from plugins import directional_light, phong, phong_integrator, point_light, spot_light
+from harness import plugins
+from harness.plugins import directional_light, phong, phong_integrator, point_light, spot_light
 
 MODULES = (phong, point_light, spot_light, directional_light, phong_integrator)
 

@@ -7,8 +7,8 @@ import math
 import mitsuba as mi
 import pytest
 
-import plugins
-import plugins.loading
+import harness.plugins.loading
+from harness import plugins
 
 INVALID = [
     ({"type": "phong", "roughness": 0.1}, r"phong: unknown parameter 'roughness'; valid parameters are ka, kd"),
@@ -46,34 +46,34 @@ INVALID = [
 @pytest.mark.parametrize(("spec", "message"), INVALID, ids=lambda x: x["type"] if isinstance(x, dict) else "")
 def test_invalid_parameters_raise_value_error_naming_plugin_and_parameter(variant, spec, message):
     with pytest.raises(ValueError, match=message):
-        plugins.loading.load_dict(spec)
+        harness.plugins.loading.load_dict(spec)
 
 
 @pytest.mark.parametrize("name", plugins.NAMES)
 def test_every_plugin_of_ours_reports_its_errors_as_value_error(variant, name):
     """load_dict finds a message by its plugin's name (:data:`plugins.NAMES`), in a scene too."""
     with pytest.raises(ValueError, match=rf"^{name}: unknown parameter 'no_such_key'"):
-        plugins.loading.load_dict({"type": name, "no_such_key": 1.0})
+        harness.plugins.loading.load_dict({"type": name, "no_such_key": 1.0})
     with pytest.raises(ValueError, match=rf"^{name}: unknown parameter .* \(scene node 'child'\)"):
-        plugins.loading.load_dict({"type": "scene", "child": {"type": name, "no_such_key": 1.0}})
+        harness.plugins.loading.load_dict({"type": "scene", "child": {"type": name, "no_such_key": 1.0}})
 
 
 def test_errors_inside_a_scene_name_the_scene_node(variant):
     scene = {"type": "scene", "ball": {"type": "sphere", "bsdf": {"type": "phong", "n": -3.0}}}
     with pytest.raises(ValueError, match=r"phong: parameter 'n' .* \(scene node 'ball.bsdf'\)"):
-        plugins.loading.load_dict(scene)
-    # what plugins.loading.load_dict exists for: Mitsuba reports the plugin's ValueError as a RuntimeError
+        harness.plugins.loading.load_dict(scene)
+    # what harness.plugins.loading.load_dict exists for: Mitsuba reports the plugin's ValueError as a RuntimeError
     with pytest.raises(RuntimeError, match=r"ValueError: phong: parameter 'n'"):
         mi.load_dict(scene)
 
 
 def test_other_loading_errors_pass_through_unchanged(variant):
     with pytest.raises(RuntimeError, match="no_such_plugin"):
-        plugins.loading.load_dict({"type": "no_such_plugin"})
+        harness.plugins.loading.load_dict({"type": "no_such_plugin"})
 
 
 def test_valid_edge_values_are_accepted(variant):
     for spec in ({"type": "phong", "n": 0.0, "kd": 0.0}, {"type": "phong", "mode": "normalized", "kd": 0.4, "ks": 0.6},
                  {"type": "spot_light", "cutoff": 0.0}, {"type": "spot_light", "cutoff": 180.0},
                  {"type": "point_light", "attenuation": [0, 0, 1e-9]}, {"type": "phong_integrator", "max_depth": 1}):
-        assert plugins.loading.load_dict(spec) is not None
+        assert harness.plugins.loading.load_dict(spec) is not None

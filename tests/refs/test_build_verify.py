@@ -240,6 +240,31 @@ def test_set_moved_with_its_scenes_verifies_from_anywhere_against_the_moved_scen
     assert _problems("../set") == [(os.path.join("..", "scenes", "diffuse_sphere.toml"), "stale")] * 2
 
 
+@pytest.mark.parametrize("render", [False, True])
+def test_set_moved_without_its_scenes_is_never_reported_ok(built, tmp_path, render):
+    """Whether an item is still its scene's cannot be told without the scene file: each is "unchecked"."""
+    import shutil
+
+    out, manifest = built
+    moved = shutil.copytree(out, tmp_path / "elsewhere" / "set")
+    problems = refs.verify(moved, render=render)[1]
+    assert sorted((p.kind, p.detail.split(":")[0]) for p in problems) == [("unchecked", "not checked")] * len(
+        manifest["items"])
+
+
+def test_cli_verify_of_a_set_without_its_scenes_exits_1_saying_not_checked(built, tmp_path, capsys):
+    import shutil
+
+    from harness.cli import main
+
+    out, manifest = built
+    moved = shutil.copytree(out, tmp_path / "elsewhere" / "set")
+    assert main(["refs", "verify", str(moved), "--json"]) == 1
+    report = json.loads(capsys.readouterr().out)
+    assert report["ok"] is False
+    assert [p["kind"] for p in report["problems"]] == ["unchecked"] * len(manifest["items"])
+
+
 @pytest.mark.parametrize("spelling", ["absolute", "from the working directory"])
 def test_old_manifest_naming_scene_files_as_given_still_verifies(built, tiny_scenes, tmp_path, monkeypatch,
                                                                   spelling):

@@ -143,7 +143,7 @@ def phong_bsdf():
     require_llvm()
     import mitsuba as mi
 
-    import plugins
+    from harness import plugins
 
     mi.set_variant("llvm_ad_rgb")
     plugins.register()

@@ -84,7 +84,7 @@ def test_point_light_at_the_hit_point_sends_nothing_in_mitsuba(mitsuba):
     import drjit as dr
     import mitsuba as mi
 
-    from plugins.loading import load_dict
+    from harness.plugins.loading import load_dict
 
     light = load_dict({"type": "point_light", "position": [0.25, 0.25, 0.0], "attenuation": [0.0, 0.0, 1.0]})
     it = dr.zeros(mi.Interaction3f, 2)

@@ -57,7 +57,7 @@ def test_mitsuba_refuses_a_zero_light_direction_naming_the_plugin_and_node():
 
     require_llvm()
     select_variant("llvm_ad_rgb")
-    from plugins.loading import load_dict
+    from harness.plugins.loading import load_dict
 
     with pytest.raises(ValueError, match=r"directional_light: parameter 'direction' must be a non-zero.*'light'"):
         load_dict({"type": "scene", "light": {"type": "directional_light", "direction": [0.0, 0.0, 0.0]}})
