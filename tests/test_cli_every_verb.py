@@ -116,6 +116,12 @@ def test_refs_build_and_verify(reference_sets, capsys, name):
     run_ok(capsys, "refs", "verify", out)
 
 
+def test_refs_verify_without_a_set_checks_the_shipped_canonical_references(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)  # from any folder
+    out, _ = run_ok(capsys, "refs", "verify", "--json")
+    assert json.loads(out) == {"ok": True, "items": 2 * len(CANONICAL_SCENES), "problems": []}  # both geometries
+
+
 @pytest.mark.parametrize("name", CANONICAL_SCENES)
 def test_refs_build_path_mode_and_verify(small, tmp_path, capsys, name):
     out = tmp_path / "set"
