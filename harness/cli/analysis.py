@@ -8,6 +8,7 @@ from pathlib import Path
 from harness.cli.console import (
     EXIT_OK,
     add_size_options,
+    announce_raster_compiling,
     check_output_dir,
     float_option,
     int_option,
@@ -34,6 +35,7 @@ def cmd_artefacts(args) -> int:
     for name in ("orientations", "tessellations", "exponents"):
         if getattr(args, name) is not None:
             kwargs[name] = getattr(args, name)
+    announce_raster_compiling()
     try:
         with translated(exponents="--exponent", tessellations="--tessellation", orientations="--orientations"):
             result = run_artefacts(scene, args.out, shadings=args.shading or SHADINGS,

@@ -4,7 +4,15 @@ from __future__ import annotations
 
 import re
 
-from harness.cli.console import EXIT_OK, int_option, parse_size, print_json, scene_args, table
+from harness.cli.console import (
+    EXIT_OK,
+    announce_raster_compiling,
+    int_option,
+    parse_size,
+    print_json,
+    scene_args,
+    table,
+)
 from harness.errors import UserError
 from harness.text import fmt
 from harness.vocabulary import SHADINGS
@@ -29,6 +37,8 @@ def cmd_bench_mitsuba(args) -> int:
 
 def cmd_bench_raster(args) -> int:
     from harness.bench.raster import bench_raster
+
+    announce_raster_compiling()
 
     records = bench_raster(args.triangles or (1_000, 10_000, 100_000, 1_000_000), args.size or (512, 1024),
                            args.shading or SHADINGS, repeats=args.repeats,

@@ -2,7 +2,15 @@
 
 from __future__ import annotations
 
-from harness.cli.console import EXIT_OK, add_size_options, check_output_dir, print_json, size_options, table
+from harness.cli.console import (
+    EXIT_OK,
+    add_size_options,
+    announce_raster_compiling,
+    check_output_dir,
+    print_json,
+    size_options,
+    table,
+)
 from harness.text import fmt
 
 
@@ -36,6 +44,7 @@ def cmd_demo(args) -> int:
     size, scale = size_options(args)
     scene_sizes(size, scale)  # a bad size or scale is one line before the progress bars start
     check_output_dir(args.out)
+    announce_raster_compiling()
     with StageBars(quiet=args.json) as bars:
         summary = run_demo(args.out, progress=bars, size=size, scale=scale)
     if args.json:

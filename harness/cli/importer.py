@@ -20,7 +20,8 @@ def cmd_import(args) -> int:
     if out.suffix.lower() != ".toml":
         raise UserError(f"--out: must end in .toml, got {args.out}")
     size = parse_size(args.size) if args.size else DEFAULT_SIZE
-    text = import_scene(model, out, view=args.view, fov=args.fov, size=size, fill=args.fill)
+    text = import_scene(model, out, view=args.view, fov=args.fov, size=size, fill=args.fill,
+                        progress=None if args.json else lambda message: print(message, file=sys.stderr))
     scene = loads(text, out)  # the scene must load as written before anything is written
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(text)

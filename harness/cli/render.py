@@ -9,6 +9,7 @@ from pathlib import Path
 from harness.cli.console import (
     EXIT_OK,
     add_size_options,
+    announce_raster_compiling,
     check_output_file,
     int_option,
     print_json,
@@ -167,6 +168,7 @@ def cmd_render(args) -> int:
     else:
         from harness.raster import render
 
+        announce_raster_compiling()
         result = render(scene, shading=args.shading, interp=args.interp, ssaa=args.ssaa, dtype=args.dtype)
         seconds = result.timings["total"]  # the stages' sum (the other entries are its parts)
         meta = {"backend": "raster", "shading": args.shading, "interp": args.interp, "ssaa": args.ssaa,

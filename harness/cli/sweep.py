@@ -5,7 +5,16 @@ from __future__ import annotations
 import math
 import sys
 
-from harness.cli.console import EXIT_FAILED, EXIT_OK, check_output_dir, int_option, plural, print_json, table
+from harness.cli.console import (
+    EXIT_FAILED,
+    EXIT_OK,
+    announce_raster_compiling,
+    check_output_dir,
+    int_option,
+    plural,
+    print_json,
+    table,
+)
 from harness.errors import UserError
 from harness.scene.catalog import SCENES_DIR
 from harness.sweep import CLOCKS, DEFAULT_SCENES, MASKS, METRICS, PRESETS
@@ -44,6 +53,7 @@ def cmd_sweep(args) -> int:
         raise UserError("--clock cpu: times the rendering thread only; it needs --threads 1")
     scenes = [str(scene_path(s)) for s in args.scenes] or [str(SCENES_DIR / f"{name}.toml") for name in DEFAULT_SCENES]
     check_output_dir(args.out)
+    announce_raster_compiling()
     with Progress(disable=args.json or not sys.stderr.isatty(), transient=True) as bar:
         task = bar.add_task("sweep", total=None)
 

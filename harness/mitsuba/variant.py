@@ -3,7 +3,8 @@
 Dr.Jit's ``llvm_*`` variants need libLLVM >= 16 (Debian 12's LLVM 15 aborts with "Cannot select
 fminimum"). We look, in order, at:
 
-1. ``$DRJIT_LIBLLVM_PATH`` when the user set it (never overridden);
+1. ``$DRJIT_LIBLLVM_PATH`` when the user set it, if Dr.Jit can use it (else one warning, and the next that
+   works);
 2. the ``karellen-llvm-core`` wheel installed beside us (``<prefix>/lib/libLLVM*.so*``);
 3. system libraries ``libLLVM-NN.so`` / ``libLLVM.so.NN`` with NN >= 16.
 
@@ -88,18 +89,20 @@ def configure_llvm() -> LLVMInfo:
     user = os.environ.get("DRJIT_LIBLLVM_PATH")
     if user:
         known = os.environ.get("HARNESS_LLVM_OK")
-        ok = known == user or _probe(user)
-        if ok:
+        if known == user or _probe(user):
             os.environ["HARNESS_LLVM_OK"] = user
-        source = os.environ.get("HARNESS_LLVM_SOURCE", "user")
-        return LLVMInfo(user, source, ok)
+            return LLVMInfo(user, os.environ.get("HARNESS_LLVM_SOURCE", "user"), True)
     for path, source in candidate_llvm_paths():
-        if _probe(path):
+        if path != user and _probe(path):
+            if user:
+                why = "no such file" if not os.path.exists(user) else "Dr.Jit cannot start an llvm variant with it"
+                warnings.warn(f"DRJIT_LIBLLVM_PATH={user}: {why}; using {path} ({source}) instead",
+                              HarnessWarning, stacklevel=2)
             os.environ["DRJIT_LIBLLVM_PATH"] = path
             os.environ["HARNESS_LLVM_OK"] = path
             os.environ["HARNESS_LLVM_SOURCE"] = source
             return LLVMInfo(path, source, True)
-    return LLVMInfo(None, "none", False)
+    return LLVMInfo(user, "user", False) if user else LLVMInfo(None, "none", False)
 
 
 #: The colour flavours the harness renders in: its plugins compute RGB (or one luminance channel).

@@ -266,6 +266,23 @@ shadows = true
 """
 
 
+def kernels_cached() -> bool:
+    """Whether numba's on-disk cache holds a compiled version of every kernel of the rasterizer for this
+    source (an index that names the source's current stamp). When it does not, the first render compiles
+    them, which takes minutes; a kernel inlined into others (``inline="always"``) has no cache of its own."""
+    import sys
+
+    from numba.core.registry import CPUDispatcher
+
+    for module in [loaded for name, loaded in sys.modules.items() if name.startswith("harness.raster.")]:
+        for kernel in vars(module).values():
+            if (isinstance(kernel, CPUDispatcher) and kernel.__module__ == module.__name__
+                    and kernel.targetoptions.get("inline") != "always" and kernel._cache._enabled
+                    and not kernel._cache._cache_file._load_index()):  # empty: no index, or one for older source
+                return False
+    return True
+
+
 def compile() -> float:
     """Compile (or load from numba's on-disk cache) every kernel; returns the seconds it took.
 

@@ -232,10 +232,11 @@ def _not_a_mesh(path) -> str | None:
     return None
 
 
-def load_mesh_file(file: Path, key: str) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+def load_mesh_file(file: Path, key: str, progress=None) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
     """Positions, faces and the file's own vertex normals (None when the file has none; a NaN row where an
     OBJ gave some corners a ``vn`` and not this one), of every face of the mesh file of the scene file's
-    object ``key`` (``objects[2]``, for messages)."""
+    object ``key`` (``objects[2]``, for messages). A large OBJ reports its progress to ``progress``
+    (:func:`harness.scene.wavefront.read_obj`)."""
     where = f"{key}.file"
     problem = _not_a_mesh(file)
     if problem:
@@ -244,7 +245,7 @@ def load_mesh_file(file: Path, key: str) -> tuple[np.ndarray, np.ndarray, np.nda
         from harness.scene.wavefront import read_obj
 
         try:
-            wavefront = read_obj(file)
+            wavefront = read_obj(file, progress)
         except SceneError as exc:
             raise SceneError(exc.file, exc.key, f"{exc.message} ({where})") from None
         p, faces = wavefront.positions, wavefront.faces

@@ -51,7 +51,7 @@ def _vector(v) -> str:
 
 
 def import_scene(model: str | os.PathLike, out: str | os.PathLike, *, view=DEFAULT_VIEW, fov: float = DEFAULT_FOV,
-                 size: tuple[int, int] = DEFAULT_SIZE, fill: bool = False) -> str:
+                 size: tuple[int, int] = DEFAULT_SIZE, fill: bool = False, progress=None) -> str:
     """The TOML text of a scene at ``out`` that renders the mesh file ``model``.
 
     Parameters
@@ -67,6 +67,8 @@ def import_scene(model: str | os.PathLike, out: str | os.PathLike, *, view=DEFAU
     size : (width, height)
     fill : bool
         Add a fill light.
+    progress : callable(str), optional
+        Told what a large OBJ's reading is doing, a line at a time.
 
     Raises
     ------
@@ -88,7 +90,7 @@ def import_scene(model: str | os.PathLike, out: str | os.PathLike, *, view=DEFAU
     too_large = check_resolution(*size)
     if too_large or min(size) < 1:
         raise ParameterError("size", too_large or f"width and height must be >= 1, got {size[0]}x{size[1]}")
-    points, _, _ = load_mesh_file(model, "objects[0]")
+    points, _, _ = load_mesh_file(model, "objects[0]", progress)
     groups, why = {}, "the file brings no Phong materials"
     if model.suffix.lower() == ".obj":
         obj = read_obj(model)
