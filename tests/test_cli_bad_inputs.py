@@ -69,6 +69,7 @@ def inputs(tmp_path_factory) -> Path:
     (d / "junk.obj").write_bytes(np.random.default_rng(0).integers(0, 256, 3000, dtype=np.uint8).tobytes())
     write_png_preview(d / "image.obj", np.zeros((4, 4, 3)))
     (d / "huge.obj").write_text("v 0 0 0\nv 1e39 0 0\nv 0 1 0\nf 1 2 3\n")
+    (d / "bowtie.obj").write_text("v 0 0 0\nv 1 1 0\nv 1 0 0\nv 0 1 0\nf 1 2 3 4\n")
     for stem in ("junk", "image", "huge"):
         (d / f"{stem}_mesh.toml").write_text(_mesh_scene(f"{stem}.obj"))
     rng = np.random.default_rng(1)
@@ -313,6 +314,8 @@ ROWS = [
      "junk.obj: cannot load mesh (objects[0].file): it is not a text OBJ file"),
     ("render-png-named-obj", ["render", "{in}/image_mesh.toml", "--out", "{tmp}/a.exr"],
      "image.obj: cannot load mesh (objects[0].file): it is a PNG image, not a mesh"),
+    ("import-face-crossing-itself", ["import", "{in}/bowtie.obj", "--out", "{tmp}/s.toml"],
+     "bowtie.obj:5: f: the polygon crosses itself (its edge from corner 1 to 2 crosses the edge from corner 3 to 4)"),
     ("render-vertex-beyond-float32", ["render", "{in}/huge_mesh.toml", "--out", "{tmp}/a.exr"],
      "huge.obj: vertex 1 has x = 1e+39, beyond the float32 range"),
     # -- unwritable outputs (C8)
