@@ -269,17 +269,21 @@ shadows = true
 def kernels_cached() -> bool:
     """Whether numba's on-disk cache holds a compiled version of every kernel of the rasterizer for this
     source (an index that names the source's current stamp). When it does not, the first render compiles
-    them, which takes minutes; a kernel inlined into others (``inline="always"``) has no cache of its own."""
+    them, which takes minutes. Only the kernels called from Python count: one called by other kernels (or
+    inlined, ``inline="always"``) is compiled into its callers and cached with them, never on its own."""
     import sys
 
     from numba.core.registry import CPUDispatcher
 
-    for module in [loaded for name, loaded in sys.modules.items() if name.startswith("harness.raster.")]:
-        for kernel in vars(module).values():
-            if (isinstance(kernel, CPUDispatcher) and kernel.__module__ == module.__name__
-                    and kernel.targetoptions.get("inline") != "always" and kernel._cache._enabled
-                    and not kernel._cache._cache_file._load_index()):  # empty: no index, or one for older source
-                return False
+    kernels = [kernel for name, module in list(sys.modules.items()) if name.startswith("harness.raster.")
+               for kernel in vars(module).values()
+               if isinstance(kernel, CPUDispatcher) and kernel.__module__ == module.__name__]
+    callees = {name for kernel in kernels for name in kernel.py_func.__code__.co_names}
+    for kernel in kernels:
+        if (kernel.__name__ not in callees and kernel.targetoptions.get("inline") != "always"
+                and kernel._cache._enabled
+                and not kernel._cache._cache_file._load_index()):  # empty: no index, or one for older source
+            return False
     return True
 
 
