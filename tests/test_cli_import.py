@@ -175,7 +175,9 @@ def test_fov_is_along_the_width(tmp_path, capsys):
     half_vertical = math.atan(math.tan(math.radians(30)) * 100 / 400)
     distance = np.linalg.norm(np.subtract(camera.origin, camera.target))
     radius = 1.0  # the unit sphere's bounding sphere
-    assert distance == pytest.approx(1.1 * radius / math.sin(half_vertical), rel=1e-5)
+    # The silhouette (tan of its half-angle r / sqrt(d² - r²)) spans 1/1.1 of the narrow half-side on the image
+    # plane: d = r·sqrt(1 + (1.1 / tan(half_vertical))²).
+    assert distance == pytest.approx(radius * math.sqrt(1 + (1.1 / math.tan(half_vertical))**2), rel=1e-5)
 
 
 @pytest.mark.parametrize("argv", [
@@ -195,3 +197,89 @@ def test_every_scene_verb_runs_on_a_scene_whose_materials_come_from_an_mtl(tmp_p
         code = main([a.format(scene=scene, tmp=tmp_path) for a in argv])
     err = capsys.readouterr().err
     assert code == 0 and "Traceback" not in err, err
+
+
+def _scaled_obj(folder: Path, scale: float) -> Path:
+    """:func:`write_sphere_obj`'s sphere (its MTL too), every coordinate times ``scale``."""
+    folder.mkdir(parents=True, exist_ok=True)
+    obj = write_sphere_obj(folder, normals=False)
+    lines = [" ".join(["v", *(f"{float(x) * scale:.17g}" for x in line.split()[1:])]) if line.startswith("v ")
+             else line for line in obj.read_text().splitlines()]
+    obj.write_text("\n".join(lines) + "\n")
+    return obj
+
+
+def _render_both(capsys, scene: Path, folder: Path) -> dict:
+    from harness.imageio import read_exr
+
+    images = {}
+    for backend in ("mitsuba", "raster"):
+        extra = ["--geometry", "mesh"] if backend == "mitsuba" else ["--interp", "perspective"]
+        code = main(["render", str(scene), "--backend", backend, *extra, "--out", str(folder / f"{backend}.exr")])
+        assert code == 0, capsys.readouterr().err
+        capsys.readouterr()
+        images[backend] = read_exr(folder / f"{backend}.exr")
+    return images
+
+
+#: What changes between the sphere at scale 1 and at another: only the rounding of its coordinates (written
+#: with 17 digits, so float64's 2^-53 of them) and the camera's (9 digits, 5e-10 of them), which the float32
+#: renderers round again to 2^-24: each pixel's colour moves by a few float32 ulps of values <= 1, and a
+#: pixel centre would have to lie within that of a silhouette to change coverage. 1e-5 is about 100 ulps.
+SCALE_TOLERANCE = 1e-5
+
+
+@pytest.mark.parametrize("scale", [1e15, 1e30, 1e-15, 1e-30])
+def test_a_model_of_any_scale_renders_as_at_scale_1_in_both_backends(tmp_path, capsys, scale):
+    """Mitsuba rendered these black (its intersections overflowed or underflowed in float32): both backends now
+    render each in its power-of-two length unit, and give the picture of the unit sphere."""
+    from harness.imageio import aov, rgb
+
+    images = {}
+    for name, factor in (("unit", 1.0), ("scaled", scale)):
+        obj = _scaled_obj(tmp_path / name, factor)
+        _import(capsys, obj, "--out", tmp_path / name / "s.toml", "--size", "24x18")
+        images[name] = _render_both(capsys, tmp_path / name / "s.toml", tmp_path / name)
+    for backend in ("mitsuba", "raster"):
+        unit, scaled = images["unit"][backend], images["scaled"][backend]
+        assert rgb(scaled).max() > 0.1  # lit, not black
+        np.testing.assert_array_equal(aov(scaled, "object_id"), aov(unit, "object_id"))
+        np.testing.assert_allclose(rgb(scaled), rgb(unit), atol=SCALE_TOLERANCE)
+        np.testing.assert_allclose(aov(scaled, "position"), aov(unit, "position") * scale, rtol=1e-5,
+                                   atol=1e-5 * scale)
+    # ... so the backends agree at any scale exactly as they agree on the unit sphere.
+    for key in ("mitsuba", "raster"):
+        np.testing.assert_allclose(rgb(images["scaled"][key]) - rgb(images["scaled"]["raster"]),
+                                   rgb(images["unit"][key]) - rgb(images["unit"]["raster"]), atol=2 * SCALE_TOLERANCE)
+
+
+@pytest.mark.parametrize(("fov", "message"), [
+    ("1e-6", "--fov: must be >= 0.00341 degrees at width 24, got 1e-06: narrower, float32 rounding of the "
+             "camera's rays (2^-24 of their length) moves them by"),
+    ("179.99", "--fov: 179.99 degrees frames the model from 8.19e-09 off its bounding sphere, less than 100 "
+               "float32 roundings of the camera's coordinates"),
+])
+def test_a_fov_float32_cannot_frame_is_refused_in_one_line(tmp_path, capsys, fov, message):
+    """Mitsuba rendered --fov 1e-6 black (every ray rounded to one direction); 179.99 was black in both (the
+    model framed by its angle shrank to a dot): refused, naming the flag and the float32 reason."""
+    obj = write_sphere_obj(tmp_path, normals=False)
+    assert main(["import", str(obj), "--out", str(tmp_path / "s.toml"), "--size", "24x18", "--fov", fov]) == 2
+    err = capsys.readouterr().err
+    errors = [line for line in err.splitlines() if not line.startswith("harness: warning:")]  # the MTL's map_Kd
+    assert "Traceback" not in err and len(errors) == 1 and message in errors[0], err
+    assert not (tmp_path / "s.toml").exists()
+
+
+@pytest.mark.parametrize("fov", ["0.1", "170"])
+def test_the_narrowest_and_widest_fov_that_frame_render_the_model_in_both_backends(tmp_path, capsys, fov):
+    from harness.imageio import aov, rgb
+
+    obj = write_sphere_obj(tmp_path, normals=False)
+    _import(capsys, obj, "--out", tmp_path / "s.toml", "--size", "24x18", "--fov", fov)
+    images = _render_both(capsys, tmp_path / "s.toml", tmp_path)
+    ids = {k: aov(v, "object_id") for k, v in images.items()}
+    covered = (ids["mitsuba"] > 0) & (ids["raster"] > 0)
+    assert covered.mean() > 0.05 and (ids["mitsuba"] > 0).sum() == pytest.approx((ids["raster"] > 0).sum(), abs=3)
+    # Same bound as test_an_imported_model_renders_in_both_backends_alike: the same picture.
+    difference = np.abs(rgb(images["mitsuba"]) - rgb(images["raster"])).max(-1).reshape(-1)
+    assert np.median(difference[covered.reshape(-1)]) < 1e-5

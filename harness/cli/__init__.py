@@ -1,7 +1,8 @@
 """The ``harness`` command line: ``harness VERB [NOUN] …``, the only top layer (nothing below imports it).
 
 Exit status: 0 = ok, 1 = a threshold or a check failed, 2 = bad input or usage (standard output closed or
-unwritable included), 130 = interrupted (Ctrl-C),
+unwritable included, and running out of memory: one line saying what to make smaller), 130 = interrupted
+(Ctrl-C),
 143 = terminated (SIGTERM, handled like Ctrl-C: worker processes stopped, temporaries removed; see
 :mod:`harness.interrupts`). User mistakes are printed as one line on stderr, without a traceback, and so is
 an interrupt ("harness: interrupted", "harness: terminated"), and a library's
@@ -50,6 +51,13 @@ def main(argv: list[str] | None = None) -> int:
             return args.func(args)
     except UserError as exc:
         print(reported(exc, getattr(args, "parser", None)), file=sys.stderr)
+        return EXIT_USAGE
+    except MemoryError as exc:
+        # Exit 2, as for bad input: the work asked is what the user changes (a size within the caps can still
+        # exceed a small machine's memory), and 1 would read as a failed check, a result.
+        detail = f" ({exc})" if str(exc) else ""
+        print(f"harness: out of memory{detail}; give a smaller --size or --scale (or fewer --ssaa, --spp samples), "
+              "or free memory", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:
         print(f"harness: {interrupts.describe()}", file=sys.stderr)

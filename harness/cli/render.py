@@ -134,7 +134,11 @@ def _write_render(out: Path, rgb, aovs, metadata: dict) -> None:
     out.parent.mkdir(parents=True, exist_ok=True)
     write_exr_image(out, rgb, aovs, metadata={k: json.dumps(v) if isinstance(v, dict) else str(v)
                                               for k, v in metadata.items()})
-    write_png_preview(out.with_suffix(".png"), rgb)
+    try:
+        write_png_preview(out.with_suffix(".png"), rgb)
+    except BaseException:  # e.g. out of memory: no EXR without its preview (each write is atomic)
+        out.unlink(missing_ok=True)
+        raise
 
 
 def cmd_render(args) -> int:

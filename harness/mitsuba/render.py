@@ -84,11 +84,19 @@ def render_array(mi_scene, *, spp: int, seed: int = 0) -> np.ndarray:
     while done < spp:
         count = min(per_call, spp - done)
         with interruptible():  # one block a call: an interrupt is raised between two calls
-            # np.array evaluates the kernel.
-            image = np.array(mi.render(mi_scene, spp=count, seed=_call_seed(seed, call)), dtype=np.float64)
-        total = image * count if total is None else total + image * count
+            # np.asarray evaluates the kernel, into float32 as rendered: a one-call render is returned as it is
+            # (a float64 copy of a 4096² film and its 17 AOV channels was 2.5 GiB more).
+            image = np.asarray(mi.render(mi_scene, spp=count, seed=_call_seed(seed, call)))
+        if count == spp:
+            return image
+        # Several calls: their weighted sum in float64, so that averaging many calls loses nothing.
+        if total is None:
+            total = np.zeros(image.shape, dtype=np.float64)
+        total += image * np.float64(count)
+        del image
         done, call = done + count, call + 1
-    return (total / spp).astype(np.float32)
+    total /= spp
+    return total.astype(np.float32)
 
 
 @dataclass
@@ -111,12 +119,21 @@ class MitsubaResult:
 
 
 def _group(names: list[str], data: np.ndarray) -> dict[str, np.ndarray]:
-    """Split channels named ``R, G, B, name.X, name.Y, name`` into arrays keyed by ``name``."""
-    out: dict[str, list] = {}
+    """Split channels named ``R, G, B, name.X, name.Y, name`` into arrays keyed by ``name``.
+
+    A name's channels are adjacent, so each array is a view of ``data`` (float32 as rendered), not a copy: at
+    4096² the film's 20 channels are 1.25 GiB.
+    """
+    out: dict[str, list[int]] = {}
     for i, name in enumerate(names):
-        key = name.split(".")[0] if "." in name else name
-        out.setdefault(key, []).append(data[..., i])
-    return {k: (v[0] if len(v) == 1 else np.stack(v, axis=-1)).astype(np.float32) for k, v in out.items()}
+        out.setdefault(name.split(".")[0] if "." in name else name, []).append(i)
+    grouped = {}
+    for key, index in out.items():
+        if index != list(range(index[0], index[0] + len(index))):
+            raise ValueError(f"channels of {key!r} are not adjacent in {names}")
+        view = data[..., index[0]] if len(index) == 1 else data[..., index[0]:index[-1] + 1]
+        grouped[key] = view.astype(np.float32, copy=False)
+    return grouped
 
 
 def load(scene: m.Scene, *, geometry: str = "analytic", mode: str = "direct", spp: int = 1,
@@ -179,20 +196,28 @@ def render_scene(scene: m.Scene, *, geometry: str = "analytic", mode: str = "dir
     channels = _group(names, data)
     rgb = channels.pop("<root>", None)
     if rgb is None:
-        rgb = np.stack([channels.pop(c) for c in ("R", "G", "B")], -1) if "R" in channels else channels.pop("Y")
+        if names[:3] == ["R", "G", "B"]:  # the film's first three channels: a view, not a copy
+            rgb = data[..., :3]
+            for c in names[:3]:
+                channels.pop(c)
+        else:
+            rgb = np.stack([channels.pop(c) for c in ("R", "G", "B")], -1) if "R" in channels else channels.pop("Y")
     channels.pop("A", None)
     if rgb.ndim == 2:  # mono variant: one luminance channel, and one per term
         rgb = np.repeat(rgb[..., None], 3, axis=-1)
         for term in TERMS:
             if term in channels:
                 channels[term] = np.repeat(channels[term][..., None], 3, axis=-1)
+    unit = scene.length_unit()
+    if "position" in channels and unit != 1:  # rendered in units of the scene's length unit (scene_dict)
+        channels["position"] = channels["position"] * np.float32(unit)
     aovs = _finish_aovs(scene.camera, channels)
     if mode == "path" and spp > 1:
         # Averaged over a pixel's samples, ids and positions of edge pixels are blends that belong to no
         # surface: take the geometry AOVs from one deterministic sample at each pixel centre instead.
         centre = render_scene(scene, geometry=geometry, mode="direct", variant=chosen, mono=mono)
         aovs = {k: v for k, v in centre.aovs.items() if k not in TERMS}
-    return MitsubaResult(rgb=rgb.astype(np.float32), aovs=aovs, variant=chosen, render_s=render_s,
+    return MitsubaResult(rgb=rgb.astype(np.float32, copy=False), aovs=aovs, variant=chosen, render_s=render_s,
                          params={"geometry": geometry, "mode": mode, "spp": spp}, plan=rendered_plan)
 
 

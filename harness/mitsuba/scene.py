@@ -113,11 +113,15 @@ def scene_dict(scene: m.Scene, *, geometry: str = "analytic", mode: str = "direc
 
     ``plan`` (:class:`harness.plan.Plan`) keeps only its lights, its shadow rays and its terms (the
     integrator's ``terms``); ``None`` models everything the scene describes.
+
+    Lengths are in units of :meth:`harness.scene.model.Scene.length_unit` (1 for any scene of ordinary
+    extent): Mitsuba's float32 intersection and ray offsets hold only for coordinates of about that size.
     """
     if geometry not in GEOMETRIES:
         raise ValueError(f"geometry: must be one of {GEOMETRIES}, got {geometry!r}")
     if mode not in MODES:
         raise ValueError(f"mode: must be one of {MODES}, got {mode!r}")
+    scene = scene.scaled(1 / scene.length_unit())
     bsdf_mode = "classic" if mode == "direct" else "normalized"
     integrator = {"type": "phong_integrator", "ambient": _rgb(scene.ambient), "mode": mode}
     if mode == "path":

@@ -40,7 +40,8 @@ class ShadingInputs:
 
     ``materials`` (O, :data:`~harness.raster.layout.MATERIAL_FIELDS`): each object's material row, with its
     specular model's code (:data:`~harness.raster.layout.MODEL_CODES`); ``lights`` (L,
-    :data:`~harness.raster.layout.LIGHT_FIELDS`); ``ambient`` (3,); ``eye`` (3,); ``consts`` = (0, ½, 1, 2);
+    :data:`~harness.raster.layout.LIGHT_FIELDS`); ``ambient`` (3,); ``eye`` (3,); ``consts`` = (0, ½, 1, 2, the scene's
+    length unit, :meth:`~harness.scene.model.Scene.length_unit`, a power of two);
     ``bvh`` for lights with shadows (None when no light casts shadows).
     """
 
@@ -92,4 +93,4 @@ def shading_inputs(scene: m.Scene, dtype, bvh: BVH | None) -> ShadingInputs:
         row[M_N], row[M_MODEL] = mat.n, kernel_for("the rasterizer", MODEL_CODES, mat.model)
     return ShadingInputs(materials.astype(dtype), pack_lights(scene.lights, dtype),
                          np.asarray(scene.ambient, dtype=dtype), np.asarray(scene.camera.origin, dtype=dtype),
-                         np.array([0.0, 0.5, 1.0, 2.0], dtype=dtype), bvh)
+                         np.array([0.0, 0.5, 1.0, 2.0, scene.length_unit()], dtype=dtype), bvh)

@@ -71,11 +71,15 @@ FLAT, GOURAUD, PHONG = 0, 1, 2
 
 
 @nb.njit(cache=True)
-def _visible(lights, k, px, py, pz, ngx, ngy, ngz, lx, ly, lz, bvh, stack):
-    """Mitsuba's shadow ray from p (offset along the geometric normal ng) towards light k."""
+def _visible(lights, k, px, py, pz, ngx, ngy, ngz, lx, ly, lz, bvh, stack, unit):
+    """Mitsuba's shadow ray from p (offset along the geometric normal ng) towards light k.
+
+    ``unit`` is the scene's length unit (:meth:`harness.scene.model.Scene.length_unit`), in which Mitsuba
+    renders it: its offset (1 + max|p|)·RAY_EPSILON in those units is (unit + max|p|)·RAY_EPSILON here.
+    """
     px, py, pz = float(px), float(py), float(pz)
     ngx, ngy, ngz, lx, ly, lz = float(ngx), float(ngy), float(ngz), float(lx), float(ly), float(lz)
-    mag = (1.0 + max(abs(px), abs(py), abs(pz))) * RAY_EPSILON
+    mag = (unit + max(abs(px), abs(py), abs(pz))) * RAY_EPSILON
     if ngx * lx + ngy * ly + ngz * lz < 0:
         mag = -mag
     ox, oy, oz = px + mag * ngx, py + mag * ngy, pz + mag * ngz
@@ -150,7 +154,7 @@ def _illuminate(px, py, pz, n0, n1, n2, ngx, ngy, ngz, obj, materials, lights, a
         if not cos_theta > zero:
             continue
         if use_bvh and lights[k, L_SHADOWS] > zero and not _visible(lights, k, px, py, pz, ngx, ngy, ngz, lx, ly,
-                                                                        lz, bvh, stack):
+                                                                        lz, bvh, stack, float(consts[4])):
             continue
         if blinn:
             # H = unit(L + V); |N − H|²/2 = 1 − cosβ without cancellation; no half vector where L = −V.

@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from harness.errors import ParameterError
-from harness.scene.load import check_resolution
+from harness.scene.load import FLOAT32_ROUNDOFF, camera_precision_problem, check_resolution
 
 #: The default view: from the front (+z), a little to the right and above, looking at the model's centre.
 DEFAULT_VIEW = (-0.35, -0.35, -1.0)
@@ -42,12 +42,31 @@ def _quoted(text: str) -> str:
     return json.dumps(text, ensure_ascii=False)
 
 
-def _number(x: float) -> str:
-    return f"{float(x):.6g}"
+#: Significant digits of the camera's position and target: 9 round-trip a float32, so that writing them adds no
+#: error to what the renderers hold (a wide fov frames the model from just outside its bounding sphere).
+CAMERA_DIGITS = 9
+#: How much nearer than the model's bounding sphere the camera must stay, in float32 roundings of its
+#: coordinates: 100, so that rounding moves the model's nearest points by at most 1% of their depth.
+GAP_ROUNDINGS = 100
 
 
-def _vector(v) -> str:
-    return "[" + ", ".join(_number(x) for x in v) + "]"
+def _number(x: float, digits: int = 6) -> str:
+    return f"{float(x):.{digits}g}"
+
+
+def _vector(v, digits: int = 6) -> str:
+    return "[" + ", ".join(_number(x, digits) for x in v) + "]"
+
+
+def _check_gap(gap: float, magnitude: float, fov: float) -> None:
+    """Refuse a ``fov`` so wide that the framing camera sits nearer to the bounding sphere than
+    :data:`GAP_ROUNDINGS` float32 roundings of its coordinates (of ``magnitude``)."""
+    least = GAP_ROUNDINGS * math.sqrt(3) * FLOAT32_ROUNDOFF * magnitude
+    if gap < least:
+        raise ParameterError("fov", f"{fov:g} degrees frames the model from {gap:.3g} off its bounding sphere, "
+                                    f"less than {GAP_ROUNDINGS} float32 roundings of the camera's coordinates "
+                                    f"({least:.3g}: rounding would decide what lies in front of the camera); "
+                                    "give a narrower field of view")
 
 
 def import_scene(model: str | os.PathLike, out: str | os.PathLike, *, view=DEFAULT_VIEW, fov: float = DEFAULT_FOV,
@@ -73,7 +92,8 @@ def import_scene(model: str | os.PathLike, out: str | os.PathLike, *, view=DEFAU
     harness.errors.SceneError
         For a model file that cannot be used (located at file and line for OBJ/MTL).
     harness.errors.ParameterError
-        For a zero ``view``, a ``fov`` outside (0, 180) or a ``size`` beyond the caps.
+        For a zero ``view``, a ``fov`` outside (0, 180) or too narrow or too wide for float32 to frame the
+        model faithfully, or a ``size`` beyond the caps.
     """
     from harness.scene import model as m
     from harness.scene.geometry import load_mesh_file
@@ -112,8 +132,17 @@ def import_scene(model: str | os.PathLike, out: str | os.PathLike, *, view=DEFAU
     width, height = size
     half_width = math.radians(fov) / 2
     half_narrow = min(half_width, math.atan(math.tan(half_width) * height / width))
-    distance = FRAME_MARGIN * radius / math.sin(half_narrow)
+    # The sphere's silhouette, seen from the distance d, has tan(half-angle) = r / sqrt(d² - r²); on the image
+    # plane it spans 1 / FRAME_MARGIN of the narrower half-side: d = r·sqrt(1 + 1/t²). (The sphere's angle
+    # would not do: at a wide fov the plane's edge is at tan → ∞, and the model shrank to a dot.)
+    silhouette = math.tan(half_narrow) / FRAME_MARGIN
+    distance = radius * math.sqrt(1 + 1 / silhouette**2)
+    _check_gap(distance - radius, np.abs(center).max() + distance, fov)
     origin = center - distance * forward
+    imprecise = camera_precision_problem(m.Camera(origin=tuple(origin), target=tuple(center), up=tuple(up_hint),
+                                                  fov=fov, width=width, height=height))
+    if imprecise and imprecise[0] == "fov":
+        raise ParameterError("fov", imprecise[1])
     to_camera = -forward
     key = center + 2 * distance * _unit(to_camera + 0.8 * up - 0.6 * right)
     fill_at = center + 2 * distance * _unit(to_camera - 0.3 * up + 0.9 * right)
@@ -122,10 +151,9 @@ def import_scene(model: str | os.PathLike, out: str | os.PathLike, *, view=DEFAU
              f"name = {_quoted(model.stem)}", "",
              "[camera]  # frames the model's bounding sphere "
              f"(centre {_vector(center)}, radius {_number(radius)})",
-             f"origin = {_vector(origin)}", f"target = {_vector(center)}", f"up = {_vector(up_hint)}",
-             f"fov = {_number(fov)}", f"width = {width}", f"height = {height}",
-             f"near = {_number(max(distance - radius, distance * 1e-3) / 2)}",
-             f"far = {_number(2 * (distance + radius))}", "",
+             f"origin = {_vector(origin, CAMERA_DIGITS)}", f"target = {_vector(center, CAMERA_DIGITS)}",
+             f"up = {_vector(up_hint)}", f"fov = {_number(fov)}", f"width = {width}", f"height = {height}",
+             f"near = {_number((distance - radius) / 2)}", f"far = {_number(2 * (distance + radius))}", "",
              "[ambient]", f"intensity = {_number(AMBIENT_INTENSITY)}", ""]
     mesh_path = Path(os.path.relpath(model, out.parent)).as_posix()
     if groups:

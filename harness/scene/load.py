@@ -106,6 +106,41 @@ def check_resolution(width: int, height: int) -> str | None:
     return None
 
 
+#: float32's unit roundoff: a coordinate as the renderers hold it (Mitsuba's rays and shapes are float32) is off
+#: by up to this much of its magnitude, and so is each component of a unit ray direction.
+FLOAT32_ROUNDOFF = 2.0**-24
+#: How far that rounding may move a camera ray at the scene, in pixels: an eighth keeps every pixel's sample
+#: well inside the pixel, so that both renderers still see the scene at the pixel centres they are compared at.
+MAX_RAY_ERROR_PX = 1 / 8
+
+
+def camera_precision_problem(camera: m.Camera) -> tuple[str, str] | None:
+    """(key, why) when float32 rounding moves the camera's rays by more than :data:`MAX_RAY_ERROR_PX`, or None.
+
+    A ray from the origin ``o`` to a point near the target ``p`` at distance D is off by up to √3·u·(|o| + D)
+    (the rounded origin, and the rounded direction over D) and meets a surface rounded by √3·u·|p| (u =
+    :data:`FLOAT32_ROUNDOFF`); a pixel is D·2·tan(fov/2)/width wide there. The key is ``fov`` where its pixels
+    alone are too narrow (the error with |o|, |p| <= D), else ``origin`` (the coordinates are too large for
+    the distance they are seen from).
+    """
+    origin, target = np.asarray(camera.origin, dtype=np.float64), np.asarray(camera.target, dtype=np.float64)
+    distance = float(np.linalg.norm(target - origin))
+    pixel = 2 * math.tan(math.radians(camera.fov) / 2) / camera.width  # at unit depth
+    bound = math.sqrt(3) * FLOAT32_ROUNDOFF
+    error = bound * (float(np.linalg.norm(origin) + np.linalg.norm(target)) + distance) / (distance * pixel)
+    if error <= MAX_RAY_ERROR_PX:
+        return None
+    if 3 * bound / pixel > MAX_RAY_ERROR_PX:
+        least = 2 * math.degrees(math.atan(3 * bound / MAX_RAY_ERROR_PX * camera.width / 2))
+        return "fov", (f"must be >= {least:.3g} degrees at width {camera.width}, got {camera.fov:g}: narrower, "
+                       f"float32 rounding of the camera's rays (2^-24 of their length) moves them by "
+                       f"{error:.3g} pixels, more than {MAX_RAY_ERROR_PX:g}")
+    return "origin", (f"coordinates of magnitude {max(np.abs(origin).max(), np.abs(target).max()):.3g} hold "
+                      f"positions to 2^-24 of that in float32, {error:.3g} pixels at the {distance:.3g} from the "
+                      f"camera to its target (at most {MAX_RAY_ERROR_PX:g}); move the scene and its camera nearer "
+                      "to the world's origin")
+
+
 def _finite(value: Any) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise _Invalid(f"must be a number, got {_kind(value)} {value!r}")
@@ -217,6 +252,9 @@ def _camera(t: _Table) -> m.Camera:
         raise t.error("height", too_large)
     if cam.far <= cam.near:
         raise t.error("far", f"must be > camera.near = {cam.near:g}, got {cam.far:g}")
+    imprecise = camera_precision_problem(cam)
+    if imprecise:
+        raise t.error(*imprecise)
     return cam
 
 

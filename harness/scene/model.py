@@ -351,6 +351,22 @@ OBJECT_TYPES = {cls.shape: cls for cls in (Sphere, Rectangle, Cylinder, Teapot, 
 LIGHT_TYPES = {cls.type: cls for cls in (PointLight, SpotLight, DirectionalLight)}
 
 
+#: The largest coordinate E of a scene (camera and objects) that the float32 backends take as written.
+#:
+#: - Below 1, a shadow ray's start, offset (1 + max|p|)·RAY_EPSILON off the surface (Mitsuba's
+#:   ``spawn_ray``, and the rasterizer's), is no longer relative to the scene: at E = 1e-15 it starts 10¹¹
+#:   scene sizes away.
+#: - Above 2⁴⁰, Embree's watertight ray-triangle test (Mitsuba's meshes on the CPU) overflows: it takes
+#:   T = Ng·v0, a product of three coordinates relative to the ray's origin (each at most 2E), summed over
+#:   three terms of two-product sums, |T| <= 3·2·(2E)²·2E = 48 E³, which must stay below float32's largest
+#:   2¹²⁸: E < 2^((128 − log2 48)/3) = 2^40.8. (The same product of three underflows to 0 below
+#:   2^(−126/3) = 2⁻⁴²: every ray misses. Mitsuba rendered a model 10¹⁵ or 10⁻¹⁵ across black.)
+#:
+#: Outside, both backends render the scene with its lengths divided by :meth:`Scene.length_unit`, a power of
+#: two (exact), and give positions and depths back in the scene's own units.
+UNSCALED_EXTENT = (1.0, 2.0**40)
+
+
 @dataclass(frozen=True)
 class Scene:
     """A validated scene: the single source of truth for the Mitsuba and the raster backend."""
@@ -377,6 +393,54 @@ class Scene:
             points.append(obj.triangulate().p_world)
         center, radius = enclosing_sphere(np.concatenate(points))
         return center, radius * 1.01 + 1e-6
+
+    def length_unit(self) -> float:
+        """The power of two the float32 backends measure this scene's lengths in (see :data:`UNSCALED_EXTENT`).
+
+        1 where the scene's largest coordinate (camera and objects) lies within :data:`UNSCALED_EXTENT`, so that
+        such scenes render as written; else ``2^⌊log2 E⌋``, which brings that coordinate into [1, 2) exactly.
+        """
+        points = [np.asarray(self.camera.origin, dtype=np.float64)[None]]
+        points += [obj.hull_points() for obj in self.objects]
+        extent = float(np.abs(np.concatenate(points)).max())
+        low, high = UNSCALED_EXTENT
+        return 1.0 if low <= extent <= high else 2.0 ** math.floor(math.log2(extent))
+
+    def scaled(self, factor: float) -> Scene:
+        """This scene with every length multiplied by ``factor`` (a power of two keeps it exact): positions,
+        sizes, clip distances, and the light attenuation's c1 and c2 divided by factor and factor², so that
+        every pixel's colour stays the same."""
+        if factor == 1:
+            return self
+
+        def times(v):
+            return tuple(float(x) * factor for x in v)
+
+        def transformed(t: Transform) -> Transform:
+            # factor·(R S x + t) = R (factor S) x + factor t
+            return replace(t, translate=times(t.translate), scale=times(t.scale))
+
+        camera = replace(self.camera, origin=times(self.camera.origin), target=times(self.camera.target),
+                         near=self.camera.near * factor, far=self.camera.far * factor)
+        objects = []
+        for obj in self.objects:
+            if isinstance(obj, Sphere):
+                obj = replace(obj, center=times(obj.center), radius=obj.radius * factor)
+            elif isinstance(obj, Rectangle):
+                obj = replace(obj, center=times(obj.center), size=times(obj.size))
+            elif isinstance(obj, Cylinder):
+                obj = replace(obj, p0=times(obj.p0), p1=times(obj.p1), radius=obj.radius * factor)
+            else:  # Teapot, Mesh
+                obj = replace(obj, transform=transformed(obj.transform))
+            objects.append(obj)
+        lights = []
+        for light in self.lights:
+            if isinstance(light, PointLight):  # and SpotLight
+                c0, c1, c2 = light.attenuation
+                light = replace(light, position=times(light.position),
+                                attenuation=(c0, c1 / factor, c2 / factor / factor))
+            lights.append(light)
+        return replace(self, camera=camera, objects=tuple(objects), lights=tuple(lights))
 
     def to_dict(self) -> dict:
         """A JSON-serialisable description (types and every parameter), the input of :meth:`content_hash`."""

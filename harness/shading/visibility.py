@@ -28,8 +28,8 @@ SHADOW_EPSILON = 10.0 * RAY_EPSILON
 #: surface does not shadow itself through rounding.
 ORACLE_RAY_OFFSET = 1e-5
 #: A float32 backend's shadow ray starts up to this many float32 ulps of (1 + max|p|) off the surface, along
-#: its normal: RAY_EPSILON, doubled for the float32 rounding of the point it starts from and of its
-#: direction over the ray.
+#: its normal (the 1 is the scene's length unit, :meth:`~harness.scene.model.Scene.length_unit`): RAY_EPSILON,
+#: doubled for the float32 rounding of the point it starts from and of its direction over the ray.
 SPAWN_ULPS = 2.0 * RAY_EPSILON / _U32
 #: How much an occluder may appear grown or shrunk to a float32 intersection routine, in float32 ulps of the
 #: scene's extent (1 + its largest coordinate): the ray's origin and direction and the shape's parameters are
@@ -169,7 +169,9 @@ class UncertainVisibility:
         center, radius = scene.bounding_sphere()
         self.scene, self.geometry = scene, geometry
         self.eps = ORACLE_RAY_OFFSET * radius
-        self.grow = INTERSECT_ULPS * _U32 * (1.0 + float(np.abs(center).max() + radius))
+        # The backends render in units of the scene's length unit: its "1 +" is that unit here.
+        self.unit = scene.length_unit()
+        self.grow = INTERSECT_ULPS * _U32 * (self.unit + float(np.abs(center).max() + radius))
         self._oracle = scene_visibility(scene, geometry=geometry)
 
     def __call__(self, light: m.Light, p_world, to_light, dist):
@@ -184,7 +186,7 @@ class UncertainVisibility:
         o, d, tmax = _segments(p_world, to_light, dist, self.eps)
         n = np.asarray(normal, dtype=np.float64).reshape(-1, 3)
         n = n * np.where(np.einsum("ij,ij->i", n, d) < 0, -1.0, 1.0)[:, None]
-        offset = SPAWN_ULPS * _U32 * (1.0 + np.abs(o).max(axis=1))
+        offset = SPAWN_ULPS * _U32 * (self.unit + np.abs(o).max(axis=1))
         surely_lit, surely_blocked = lit.copy(), ~lit
         for start in (o + offset[:, None] * n, o + offset[:, None] * (n + 2 * d)):
             reach = tmax - np.einsum("ij,ij->i", start - o, d)
