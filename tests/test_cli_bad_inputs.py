@@ -446,3 +446,47 @@ def test_safe_name_is_one_visible_path_component(name, safe):
     from harness.paths import safe_name
 
     assert safe_name(name) == safe
+
+
+@pytest.mark.parametrize("backend", ["mitsuba", "raster"])
+@pytest.mark.parametrize("failing", ["write_exr_image", "write_png_preview"])
+def test_running_out_of_memory_is_one_line_exit_2_and_leaves_no_half_output(inputs, tmp_path, monkeypatch, capsys,
+                                                                            backend, failing):
+    """A 4096² render within the caps ran out of memory on a small machine with a traceback: now one line that
+    says what to make smaller, and neither the EXR nor its preview without the other."""
+    import harness.imageio
+
+    def out_of_memory(*args, **kwargs):
+        raise MemoryError("Unable to allocate 2.50 GiB for an array with shape (4096, 4096, 20)")
+
+    monkeypatch.setattr(harness.imageio, failing, out_of_memory)
+    code = main(["render", str(inputs / "ambient.toml"), "--backend", backend, "--out", str(tmp_path / "a.exr")])
+    err = capsys.readouterr().err
+    assert code == 2 and "Traceback" not in err and err.count("\n") == 1, err
+    assert err.startswith("harness: out of memory (Unable to allocate 2.50 GiB") and "smaller --size" in err
+    assert not (tmp_path / "a.exr").exists() and not (tmp_path / "a.png").exists()
+
+
+def test_a_one_call_mitsuba_render_holds_its_film_once_in_float32(inputs):
+    """What bounds Mitsuba's peak memory at 4096²: the film as rendered (float32, 20 channels) is the only
+    copy; the RGB and every AOV are views of it (a float64 copy and per-AOV copies were 2.5 GiB and 1.25 GiB
+    more)."""
+    require_llvm()
+    from harness.mitsuba import render as mitsuba_render
+    from harness.scene import load_scene
+
+    arrays = []
+    keep = mitsuba_render.render_array
+
+    def recorded(*args, **kwargs):
+        arrays.append(keep(*args, **kwargs))
+        return arrays[-1]
+
+    import unittest.mock
+
+    with unittest.mock.patch.object(mitsuba_render, "render_array", recorded):
+        result = mitsuba_render.render_scene(load_scene(inputs / "ambient.toml"))
+    (film,) = arrays
+    assert film.dtype == np.float32 and film.shape == (HEIGHT, WIDTH, 20)
+    views = [result.rgb, *(v for k, v in result.aovs.items() if k not in ("object_id", "depth"))]
+    assert all(np.shares_memory(view, film) for view in views)
