@@ -81,9 +81,10 @@ FLOAT32_MAX = float(np.finfo(np.float32).max)
 #:
 #: - MAX_SIDE: pixels along the width or the height (EXR and Mitsuba's film take far more; a cap keeps a
 #:   typo such as 16384 * 10 from reaching them).
-#: - MAX_PIXELS: width × height. Mitsuba keeps about 500 bytes per pixel while rendering (the RGB film and
-#:   the 17 AOV channels in float32, and its wavefront: 2.2 GB at 2048², 4.3 GB at 4096 × 2048), so 4096²
-#:   takes about 8.5 GB; 16384² would need 130 GB, and Mitsuba stops with "Tensor(): invalid size".
+#: - MAX_PIXELS: width × height. Mitsuba keeps about 420 bytes per pixel while rendering (the RGB film and
+#:   the 17 AOV channels in float32, and its wavefront): `harness render ambient_sphere` peaks at 1.85 GB
+#:   RSS at 2048² and 7.1 GB at 4096² (`/usr/bin/time -v`); 16384² would need 110 GB, and Mitsuba stops
+#:   with "Tensor(): invalid size".
 #: - MAX_TRIANGLES: triangles of the scene's tessellated objects. Triangulating (welding, vertex normals)
 #:   and rendering take about 650 bytes and 13 µs per triangle (10⁶: 0.7 GB, 13 s); a sphere of
 #:   tessellation 4096 (1.7·10⁷ triangles) took 9.5 GB and two minutes, a teapot of tessellation 4096
