@@ -65,6 +65,8 @@ def inputs(tmp_path_factory) -> Path:
     (d / "ambient.toml").write_text(_small("ambient_sphere"))
     (d / "big.toml").write_text(_small("specular_sphere", width=16384, height=16384))
     (d / "fine_sphere.toml").write_text(_small("specular_sphere", tessellation=4096))
+    (d / "narrow.toml").write_text(_small("specular_sphere", fov="1e-6"))
+    (d / "far_off.toml").write_text(_small("specular_sphere", origin="[1e7, 0.0, 5.0]", target="[1e7, 0.0, 0.0]"))
     (d / "fine_teapot.toml").write_text(_small("teapot", tessellation=4096))
     (d / "junk.obj").write_bytes(np.random.default_rng(0).integers(0, 256, 3000, dtype=np.uint8).tobytes())
     write_png_preview(d / "image.obj", np.zeros((4, 4, 3)))
@@ -157,6 +159,12 @@ ROWS = [
      "--size: width must be <= 16384, got 20000"),
     ("render-16384-square", ["render", "{in}/big.toml", "--out", "{tmp}/a.exr"],
      "big.toml: camera.height: 16384 x 16384 = 268435456 pixels; at most 16777216"),
+    # -- cameras float32 cannot hold to within a pixel: refused for both backends
+    *[(f"render-{backend}-fov-1e-6", ["render", "{in}/narrow.toml", "--backend", backend, "--out", "{tmp}/a.exr"],
+       "narrow.toml: camera.fov: must be >= 0.00227 degrees at width 16, got 1e-06")
+      for backend in ("mitsuba", "raster")],
+    ("render-camera-1e7-from-the-origin", ["render", "{in}/far_off.toml", "--out", "{tmp}/a.exr"],
+     "far_off.toml: camera.origin: coordinates of magnitude 1e+07 hold positions to 2^-24 of that"),
     ("render-sphere-tessellation-4096", ["render", "{in}/fine_sphere.toml", "--out", "{tmp}/a.exr"],
      "fine_sphere.toml: objects[0].tessellation: 4096 makes 16769024 triangles of this sphere"),
     ("render-teapot-tessellation-4096", ["render", "{in}/fine_teapot.toml", "--out", "{tmp}/a.exr"],
@@ -441,3 +449,47 @@ def test_safe_name_is_one_visible_path_component(name, safe):
     from harness.paths import safe_name
 
     assert safe_name(name) == safe
+
+
+@pytest.mark.parametrize("backend", ["mitsuba", "raster"])
+@pytest.mark.parametrize("failing", ["write_exr_image", "write_png_preview"])
+def test_running_out_of_memory_is_one_line_exit_2_and_leaves_no_half_output(inputs, tmp_path, monkeypatch, capsys,
+                                                                            backend, failing):
+    """A 4096² render within the caps ran out of memory on a small machine with a traceback: now one line that
+    says what to make smaller, and neither the EXR nor its preview without the other."""
+    import harness.imageio
+
+    def out_of_memory(*args, **kwargs):
+        raise MemoryError("Unable to allocate 2.50 GiB for an array with shape (4096, 4096, 20)")
+
+    monkeypatch.setattr(harness.imageio, failing, out_of_memory)
+    code = main(["render", str(inputs / "ambient.toml"), "--backend", backend, "--out", str(tmp_path / "a.exr")])
+    err = capsys.readouterr().err
+    assert code == 2 and "Traceback" not in err and err.count("\n") == 1, err
+    assert err.startswith("harness: out of memory (Unable to allocate 2.50 GiB") and "smaller --size" in err
+    assert not (tmp_path / "a.exr").exists() and not (tmp_path / "a.png").exists()
+
+
+def test_a_one_call_mitsuba_render_holds_its_film_once_in_float32(inputs):
+    """What bounds Mitsuba's peak memory at 4096²: the film as rendered (float32, 20 channels) is the only
+    copy; the RGB and every AOV are views of it (a float64 copy and per-AOV copies were 2.5 GiB and 1.25 GiB
+    more)."""
+    require_llvm()
+    from harness.mitsuba import render as mitsuba_render
+    from harness.scene import load_scene
+
+    arrays = []
+    keep = mitsuba_render.render_array
+
+    def recorded(*args, **kwargs):
+        arrays.append(keep(*args, **kwargs))
+        return arrays[-1]
+
+    import unittest.mock
+
+    with unittest.mock.patch.object(mitsuba_render, "render_array", recorded):
+        result = mitsuba_render.render_scene(load_scene(inputs / "ambient.toml"))
+    (film,) = arrays
+    assert film.dtype == np.float32 and film.shape == (HEIGHT, WIDTH, 20)
+    views = [result.rgb, *(v for k, v in result.aovs.items() if k not in ("object_id", "depth"))]
+    assert all(np.shares_memory(view, film) for view in views)
