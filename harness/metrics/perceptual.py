@@ -3,6 +3,9 @@
 Each one computes a per-pixel map and reports its mean over the mask, so a mask restricts *which pixels are
 averaged*, never the neighbourhoods the maps are computed from (SSIM windows and FLIP filters see the whole
 image).
+
+FLIP runs in a child process (:mod:`harness.metrics._in_child`): its native evaluation takes tens of seconds on
+a large image, and Ctrl-C could not take effect until it returned.
 """
 
 from __future__ import annotations
@@ -13,6 +16,7 @@ import numpy as np
 from skimage.metrics import structural_similarity
 
 from harness.imageio import srgb_encode
+from harness.metrics import _in_child
 from harness.metrics._core import PixelValues, evaluate, luminance, reference_peak, require_channels
 
 #: Side of SSIM's square window (scikit-image's default, as in Wang et al. 2004 with uniform weights).
@@ -99,7 +103,8 @@ def _prepare_flip(
         raise ValueError(f"exposure must be finite, got {exposure}")
     scale = 2.0**exposure
     reference, candidate = (np.ascontiguousarray(srgb_encode(x * scale), dtype=np.float32) for x in (true, test))
-    error_map, _, _ = flip_evaluator.evaluate(
+    error_map, _, _ = _in_child.call(
+        flip_evaluator.evaluate,
         reference,
         candidate,
         "LDR",
@@ -158,7 +163,8 @@ def _prepare_flip_hdr(true: np.ndarray, test: np.ndarray, *, ppd: float | None =
     # FLIP derives its exposure range from the reference's luminance and aborts the process when it is all 0.
     if not luminance(true).max() > 0.0:
         raise ValueError("image_true is black everywhere, so HDR-FLIP has no exposure range")
-    error_map, _, _ = flip_evaluator.evaluate(
+    error_map, _, _ = _in_child.call(
+        flip_evaluator.evaluate,
         np.ascontiguousarray(true, dtype=np.float32),
         np.ascontiguousarray(test, dtype=np.float32),
         "HDR",
