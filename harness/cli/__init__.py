@@ -16,6 +16,7 @@ handlers take the parsed ``args`` and return an exit status; what they share is 
 from __future__ import annotations
 
 import argparse
+import gc
 import importlib
 import sys
 
@@ -55,6 +56,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"harness: {interrupts.describe()}", file=sys.stderr)
         if interrupts.signal_received():  # a real Ctrl-C: the process is ending, let its exit handlers finish
             interrupts.ignore_further_signals()
+            # ... but not the collection of every object at exit, which would delay the end by a second (more
+            # under load) once SciPy and colour are imported: the objects go with the process.
+            gc.freeze()
         return interrupts.exit_status()
     except BrokenPipeError:  # e.g. `harness … --json | head`
         sys.stderr.close()
