@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
 import re
 import shlex
@@ -16,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from harness.errors import ParameterError, UserError
+from harness.interrupts import deferred
 from harness.paths import safe_name
 from harness.validate.display import Display, given_display
 from harness.validate.judge import Verdict, clamped, judge
@@ -32,6 +34,9 @@ STDERR_TAIL = 8
 
 
 DEFAULT_TIMEOUT = 120.0
+#: Seconds an interrupted renderer has after SIGTERM to exit before its process group is killed: time to remove
+#: its temporaries, short enough that Ctrl-C is not kept waiting.
+STOP_GRACE_S = 1.0
 
 
 @dataclass
@@ -85,25 +90,48 @@ def check_command(template: str, shadings: Sequence[str]) -> list[str]:
 
 
 def run_command(argv: Sequence[str], values: dict[str, str], case_dir: Path, timeout: float) -> Run:
-    """Run the renderer with the placeholders filled in; its stdout and stderr go to files in ``case_dir``."""
+    """Run the renderer with the placeholders filled in; its stdout and stderr go to files in ``case_dir``.
+
+    The renderer runs in a session of its own (a Ctrl-C at the terminal reaches only us); on an interrupt
+    (``KeyboardInterrupt``) its whole process group is stopped (:func:`_stop_group`) before the interrupt goes on.
+    """
     filled = [arg.format_map(values) for arg in argv]
     stdout, stderr = case_dir / "stdout.txt", case_dir / "stderr.txt"
     start = time.perf_counter()
+    process = None
     with open(stdout, "wb") as out, open(stderr, "wb") as err:
         try:
-            process = subprocess.Popen(filled, stdin=subprocess.DEVNULL, stdout=out, stderr=err,
-                                       start_new_session=True)
+            with deferred():  # an interrupt inside Popen would leave a renderer started that no one stops
+                process = subprocess.Popen(filled, stdin=subprocess.DEVNULL, stdout=out, stderr=err,
+                                           start_new_session=True)
+            returncode = process.wait(timeout=timeout)
+            timed_out = False
         except OSError as exc:
             problem = f"could not start {filled[0]!r}: {exc.strerror}"
             return Run(filled, None, 0.0, stdout, stderr, start_error=problem)
-        try:
-            returncode = process.wait(timeout=timeout)
-            timed_out = False
         except subprocess.TimeoutExpired:
             os.killpg(process.pid, signal.SIGKILL)  # the whole group: a wrapper's children too
             process.wait()
             returncode, timed_out = None, True
+        except KeyboardInterrupt:
+            if process is not None:
+                _stop_group(process)
+            raise
     return Run(filled, returncode, time.perf_counter() - start, stdout, stderr, timed_out=timed_out)
+
+
+def _stop_group(process: subprocess.Popen) -> None:
+    """Stop the renderer's process group: SIGTERM, then SIGKILL to what is left after :data:`STOP_GRACE_S` (at
+    once at a second interrupt); returns once the renderer itself has exited."""
+    with contextlib.suppress(ProcessLookupError):
+        os.killpg(process.pid, signal.SIGTERM)
+    with contextlib.suppress(subprocess.TimeoutExpired, KeyboardInterrupt):
+        process.wait(timeout=STOP_GRACE_S)
+    # Also when the renderer has exited: children of a wrapper that ignore SIGTERM are still in its group (the
+    # group's id is not reused while it has members; once it has none, this finds nothing).
+    with contextlib.suppress(ProcessLookupError):
+        os.killpg(process.pid, signal.SIGKILL)
+    process.wait()
 
 
 def _exit_description(code: int) -> str:
@@ -122,8 +150,7 @@ def read_output(path: Path) -> tuple[np.ndarray | None, Path | None, str | None]
     """
     from harness.imageio import read_image
 
-    candidates = [path] + [path.with_suffix(f".{ext}") for ext in OUTPUT_FORMATS if f".{ext}" != path.suffix]
-    found = next((p for p in candidates if p.is_file()), None)
+    found = next((p for p in _accepted_outputs(path) if p.is_file()), None)
     if found is None:
         return None, None, f"wrote no image at {path}"
     try:
@@ -131,6 +158,11 @@ def read_output(path: Path) -> tuple[np.ndarray | None, Path | None, str | None]
     except UserError as exc:
         return None, found, f"unreadable image: {exc}"
     return image, found, None
+
+
+def _accepted_outputs(path: Path) -> list[Path]:
+    """``path``, then the same name in the other accepted formats."""
+    return [path] + [path.with_suffix(f".{ext}") for ext in OUTPUT_FORMATS if f".{ext}" != path.suffix]
 
 
 @dataclass
@@ -309,7 +341,12 @@ def _run_case(argv, scene, scene_json: Path, shading: str, out: Path, refs: dict
     values = {"scene": str(scene_json), "scene_dir": str(scene_json.parent), "out": str(target),
               "shading": shading, "width": str(scene.camera.width), "height": str(scene.camera.height),
               "name": scene.name, "python": sys.executable}
-    run = run_command(argv, values, case_dir, timeout)
+    try:
+        run = run_command(argv, values, case_dir, timeout)
+    except KeyboardInterrupt:  # the renderer was stopped mid-run: an image it had begun is no image to read later
+        for partial in _accepted_outputs(target):
+            partial.unlink(missing_ok=True)
+        raise
 
     def failed(diagnosis: str, **extra) -> Case:
         return Case(scene.name, shading, False, diagnosis, run.seconds, case_dir, run.argv, **extra)
