@@ -1,0 +1,96 @@
+"""Ctrl-C or SIGTERM in ``harness compare`` of a large pair, while HDR-FLIP runs: it exits 130 or 143 at once with
+one line, writes no file and leaves no process behind (FLIP runs in a child process that it kills).
+
+The signals are real, sent to a real process group; the images are generated here, 2048x2048 like the
+tester's, large enough that HDR-FLIP alone takes over ten seconds.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import psutil
+import pytest
+
+from harness.imageio import write_exr_image
+
+ROOT = Path(__file__).resolve().parent.parent
+#: Side of the generated images: the size the interrupt was found to take minutes at.
+SIDE = 2048
+#: How long the CLI may take to start and read both images (imports, 2 x 50 MB of EXR) on a shared machine.
+START_TIMEOUT_S = 120.0
+#: After both images are read, how long until HDR-FLIP surely runs: before it come only the checks of the pair
+#: and the start of FLIP's process, about a second here; FLIP itself then runs for over ten.
+INTO_THE_METRIC_S = 2.0
+#: How long the CLI may take to exit after the signal: the issue asks for 1 s. What remains to do then is to
+#: kill FLIP's process and exit, 0.1 to 0.3 s measured here with both cores shared by several test runs;
+#: before the fix it was the rest of the FLIP call, seconds to minutes. A responsiveness bound, not a timing.
+EXIT_BOUND_S = 1.0
+#: How long to wait for the exit at all: long enough that a failure says how long the exit took.
+EXIT_TIMEOUT_S = 60.0
+
+
+@pytest.fixture(scope="module")
+def large_pair(tmp_path_factory) -> tuple[Path, Path]:
+    """A 2048x2048 reference and a noisy copy of it, as float32 EXRs."""
+    folder = tmp_path_factory.mktemp("large-pair")
+    rng = np.random.default_rng(26)
+    reference = rng.random((SIDE, SIDE, 3), dtype=np.float32)
+    test = reference + np.float32(0.05) * rng.random((SIDE, SIDE, 3), dtype=np.float32)
+    paths = folder / "ref.exr", folder / "test.exr"
+    for path, image in zip(paths, (reference, test), strict=True):
+        write_exr_image(path, image)
+    return paths
+
+
+def _wait_until_read(process: psutil.Process, path: Path) -> None:
+    """Return once ``process`` has had ``path`` open and closed it again (it reads the reference, then it)."""
+    seen_open = False
+    deadline = time.monotonic() + START_TIMEOUT_S
+    while time.monotonic() < deadline:
+        is_open = any(Path(f.path) == path for f in process.open_files())
+        if seen_open and not is_open:
+            return
+        seen_open |= is_open
+        time.sleep(0.02)
+    pytest.fail(f"compare did not read {path} within {START_TIMEOUT_S} s")
+
+
+@pytest.mark.parametrize(("signum", "status", "word"), [(signal.SIGINT, 130, "interrupted"),
+                                                        (signal.SIGTERM, 143, "terminated")])
+def test_signal_during_hdr_flip_of_a_large_pair_ends_compare_at_once_with_nothing_left(large_pair, tmp_path,
+                                                                                      signum, status, word):
+    ref, test = large_pair
+    maps = tmp_path / "maps"
+    run = subprocess.Popen([sys.executable, "-m", "harness.cli", "compare", str(ref), str(test), "--metric",
+                            "flip_hdr", "--error-maps", str(maps)],
+                           cwd=ROOT, env={**os.environ, "PYTHONPATH": str(ROOT)}, stdout=subprocess.PIPE,
+                           stderr=subprocess.PIPE, text=True, start_new_session=True)
+    compare = psutil.Process(run.pid)
+    _wait_until_read(compare, test.resolve())
+    time.sleep(INTO_THE_METRIC_S)
+    children = compare.children(recursive=True)
+    if signum == signal.SIGINT:
+        os.killpg(run.pid, signum)  # Ctrl-C: to the terminal's whole foreground group
+    else:
+        run.send_signal(signum)  # kill PID: to the process alone
+    sent = time.monotonic()
+    try:
+        # Until every holder of its stderr (FLIP's process included) is gone.
+        stdout, stderr = run.communicate(timeout=EXIT_TIMEOUT_S)
+    except subprocess.TimeoutExpired:
+        os.killpg(run.pid, signal.SIGKILL)
+        run.communicate()
+        pytest.fail(f"compare still ran {EXIT_TIMEOUT_S} s after the signal")
+    took = time.monotonic() - sent
+    assert (run.returncode, stdout, stderr) == (status, "", f"harness: {word}\n")
+    assert took < EXIT_BOUND_S, f"exited {took:.2f} s after the signal"
+    assert children, "no FLIP process ran: the signal did not come during HDR-FLIP"
+    assert not [c.pid for c in children if c.is_running() and c.status() != psutil.STATUS_ZOMBIE]
+    assert not maps.exists() or not any(maps.iterdir())
