@@ -17,6 +17,7 @@ import psutil
 import pytest
 from validate_support import ROOT, SIZE, SIZE_ARG
 
+from harness.raster import render
 from harness.scene.catalog import resolve_scene, with_size
 from harness.validate import load_reference
 from harness.validate.runner import STOP_GRACE_S
@@ -33,10 +34,13 @@ EXIT_TIMEOUT_S = STOP_GRACE_S + 10.0
 
 @pytest.fixture
 def cached_references(reference_cache) -> Path:
-    """The reference cache, holding the scene's references at the tests' size (so that validate renders none)."""
+    """The reference cache, holding the scene's references at the tests' size (so that validate renders none),
+    and the rasterizer's kernels in numba's cache after our render here (validate's process would otherwise
+    compile them before it starts the renderer: minutes on a shared machine)."""
     scene = with_size(resolve_scene(SCENE), SIZE)
     for geometry in GEOMETRIES:
         load_reference(scene, geometry, cache_dir=reference_cache)
+    render(scene, shading="phong")
     return reference_cache
 
 
