@@ -1,6 +1,7 @@
 """Errors a user can fix, and warnings. The CLI prints either on one line, without a traceback; errors exit
 with status 2."""
 
+import functools
 import sys
 
 
@@ -16,6 +17,9 @@ class SceneError(UserError, ValueError):
         where = f"{self.file}: {key}: " if key else f"{self.file}: "
         super().__init__(where + message)
 
+    def __reduce__(self):  # rebuilt from its fields, not from str(), when pickled back from a worker process
+        return type(self), (self.file, self.key, self.message)
+
 
 class ParameterError(UserError, ValueError):
     """A bad value for a parameter of a library function: ``str()`` is ``PARAMETER: problem`` (or
@@ -28,6 +32,9 @@ class ParameterError(UserError, ValueError):
     def __init__(self, parameter: str, message: str, *, value: str | None = None):
         self.parameter, self.message, self.value = parameter, message, value
         super().__init__(self.under(parameter))
+
+    def __reduce__(self):  # rebuilt from its fields, not from str(), when pickled back from a worker process
+        return functools.partial(type(self), value=self.value), (self.parameter, self.message)
 
     def under(self, name: str) -> str:
         """The error as reported under ``name`` (the parameter's, or a flag's)."""

@@ -282,6 +282,42 @@ def _stop_workers(pool: ProcessPoolExecutor) -> None:
 
 # -- dask.distributed ---------------------------------------------------------------------------------------
 
+def _import_distributed() -> None:
+    try:
+        import distributed  # noqa: F401
+    except ImportError:
+        raise ParameterError("executor", "needs dask.distributed: pip install 'dask[distributed]'", value="dask") \
+            from None
+
+
+def _connect(scheduler: str):
+    """A ``distributed.Client`` of the scheduler at ``scheduler``, or a ParameterError naming the address.
+
+    It waits for the scheduler as long as dask's ``distributed.comm.timeouts.connect`` says (30 s unless
+    configured, e.g. ``DASK_DISTRIBUTED__COMM__TIMEOUTS__CONNECT=5s``): a refused connection is retried.
+    """
+    from distributed import Client
+
+    try:
+        return Client(scheduler)
+    except (OSError, ValueError) as exc:  # unreachable, or not an address (ValueError: no port, unknown scheme)
+        raise ParameterError("scheduler", f"cannot reach a dask scheduler there ({exc})", value=scheduler) \
+            from None
+
+
+def scheduler_threads(scheduler: str) -> int:
+    """How many tasks the cluster of the scheduler at ``scheduler`` runs at once (its workers' threads, now).
+
+    Raises
+    ------
+    harness.errors.ParameterError
+        Naming ``scheduler`` when it cannot be reached, or ``executor`` without dask.distributed.
+    """
+    _import_distributed()
+    with _connect(scheduler) as client:
+        return sum(client.nthreads().values())
+
+
 def run_dask(fn: Callable[..., Any], items: Sequence[ItemT], *, workers: int = 1,
              scheduler: str | None = None, attempts: int = ATTEMPTS,
              **kwargs) -> Iterator[tuple[ItemT, Any]]:
@@ -320,20 +356,13 @@ def run_dask(fn: Callable[..., Any], items: Sequence[ItemT], *, workers: int = 1
         After every other item is finished, when some were given up.
     """
     _check(workers, attempts)
-    try:
-        import dask
-        from distributed import Client, KilledWorker, LocalCluster, as_completed
-    except ImportError:
-        raise ParameterError("executor", "needs dask.distributed: pip install 'dask[distributed]'", value="dask") \
-            from None
+    _import_distributed()
+    import dask
+    from distributed import Client, KilledWorker, LocalCluster, as_completed
 
     with contextlib.ExitStack() as stack:
         if scheduler:
-            try:
-                client = stack.enter_context(Client(scheduler, timeout="20s"))
-            except OSError as exc:
-                raise ParameterError("scheduler", f"cannot reach the dask scheduler at {scheduler} ({exc})") \
-                    from None
+            client = stack.enter_context(_connect(scheduler))
         else:
             # The scheduler runs in this process and reads allowed-failures when it starts.
             with dask.config.set({"distributed.scheduler.allowed-failures": 0}):

@@ -90,12 +90,15 @@ def cmd_bench_plans(args) -> int:
 def cmd_bench_refs(args) -> int:
     from harness.bench.refs import bench_refs
 
-    try:
-        workers = [int(w) for w in args.workers.split(",")]
-    except ValueError:
-        raise UserError(f"--workers: expected a comma-separated list of integers, got {args.workers!r}") from None
-    if min(workers) < 1:
-        raise UserError(f"--workers: each count must be >= 1, got {args.workers}")
+    workers = None
+    if args.workers is not None:
+        try:
+            workers = [int(w) for w in args.workers.split(",")]
+        except ValueError:
+            raise UserError(f"--workers: expected a comma-separated list of integers, got {args.workers!r}") \
+                from None
+        if min(workers) < 1:
+            raise UserError(f"--workers: each count must be >= 1, got {args.workers}")
     result = bench_refs(scene_args(args.scenes), workers=workers, executor=args.executor,
                         scheduler=args.scheduler, repeat=args.repeat)
     if args.json:
@@ -145,9 +148,10 @@ def add_commands(sub, Parser) -> None:
     bp.set_defaults(func=cmd_bench_plans)
     br = bench.add_parser("refs", help="reference-set build speed for 1, 2, … workers")
     br.add_argument("scenes", nargs="*", help="scene files or bundled scene names (default: the canonical scenes)")
-    br.add_argument("--workers", default="1,2")
+    br.add_argument("--workers", help="comma-separated worker counts (default 1,2; none with --scheduler)")
     br.add_argument("--executor", choices=("local", "dask"), default="local")
-    br.add_argument("--scheduler", default=None)
+    br.add_argument("--scheduler", default=None,
+                    help="dask scheduler address: its cluster, as many workers as it has threads, is timed once")
     br.add_argument("--repeat", type=int_option("--repeat", 1), default=1)
     br.add_argument("--json", action="store_true")
     br.set_defaults(func=cmd_bench_refs)

@@ -5,7 +5,8 @@ interrupted build loses at most the items in flight: :func:`build` skips every i
 scene hash are intact (:func:`harness.refs.manifest.complete_record`), and merges the records into the manifest
 once at the end. It holds the set's build lock while it runs and removes the set's stray temporaries
 (:mod:`harness.refs.lock`). Ctrl-C or SIGTERM stops the workers (:mod:`harness.executors`) before that, so a
-set interrupted in any way but SIGKILL is left without temporaries, and any set is left resumable.
+set interrupted in any way but SIGKILL is left without temporaries or lock file, and any set is left
+resumable; a build that fails before its first item leaves nothing, not even the folder it created.
 
 Items are rendered one after the other in this process, in a pool of spawned processes, or on a
 dask.distributed cluster (:mod:`harness.executors`); each worker writes its item's files and record
@@ -24,7 +25,7 @@ from pathlib import Path
 from harness.errors import ParameterError, UserError
 from harness.executors import ATTEMPTS
 from harness.jsonio import write_json
-from harness.refs.lock import build_lock, remove_strays
+from harness.refs.lock import building
 from harness.refs.manifest import FORMAT_VERSION, MANIFEST, Item, complete_record, read_manifest
 from harness.refs.worker import render_item
 from harness.registry import DEFAULT_INTEGRATOR_MODE
@@ -68,7 +69,7 @@ def build(items: list[Item], out_dir: str | Path, *, variant: str = "auto", work
     items
         What to render (:func:`reference_items`); their keys must be unique.
     out_dir
-        The set's folder (created if needed).
+        The set's folder (created if needed, and removed again when the build fails and leaves it empty).
     variant
         Mitsuba variant.
     workers
@@ -88,8 +89,8 @@ def build(items: list[Item], out_dir: str | Path, *, variant: str = "auto", work
     ------
     harness.errors.UserError
         For two items of one key, a scene that does not load (a :class:`~harness.errors.SceneError`
-        naming the file), a bad executor, scheduler or worker count, or when another build is writing the
-        set (it holds :data:`harness.refs.lock.LOCK`).
+        naming the file), a bad executor, worker count or scheduler (one that cannot be reached), or when
+        another build is writing the set (it holds :data:`harness.refs.lock.LOCK`).
     harness.executors.WorkerLostError
         When an item's worker died ``attempts`` times. The items finished are kept for the next build.
     KeyboardInterrupt
@@ -99,16 +100,9 @@ def build(items: list[Item], out_dir: str | Path, *, variant: str = "auto", work
     check_executor(executor, scheduler, workers)
     check_keys(items)
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    with build_lock(out):
-        remove_strays(out)  # of an earlier build that was killed
-        try:
-            return _build(items, out, variant=variant, workers=workers, executor=executor,
-                          scheduler=scheduler, progress=progress, attempts=attempts)
-        finally:
-            # Interrupted, failed or done: our workers have stopped, so any temporary left is a stray. (A task
-            # that a remote dask cluster still runs finds its temporary gone, and fails.)
-            remove_strays(out)
+    with building(out):
+        return _build(items, out, variant=variant, workers=workers, executor=executor, scheduler=scheduler,
+                      progress=progress, attempts=attempts)
 
 
 def _build(items: list[Item], out: Path, *, variant: str, workers: int, executor: str, scheduler: str | None,
