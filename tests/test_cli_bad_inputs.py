@@ -212,6 +212,24 @@ ROWS = [
     ("bench-plans-repeats-0", ["bench", "plans", "--repeats", "0"], "--repeats: must be >= 1, got 0"),
     ("bench-refs-workers-0", ["bench", "refs", "--workers", "0"], "--workers: each count must be >= 1, got 0"),
     ("bench-refs-repeat-0", ["bench", "refs", "--repeat", "0"], "--repeat: must be >= 1, got 0"),
+    ("bench-refs-workers-with-scheduler", ["bench", "refs", "{in}/scene.toml", "--executor", "dask", "--scheduler",
+                                           "tcp://127.0.0.1:1", "--workers", "2"],
+     "--workers: a dask scheduler's cluster has the workers it was started with"),
+    ("bench-refs-scheduler-not-an-address", ["bench", "refs", "{in}/scene.toml", "--executor", "dask",
+                                             "--scheduler", "nonsense"],
+     "--scheduler nonsense: cannot reach a dask scheduler there (missing port number"),
+    ("refs-build-scheduler-not-an-address", ["refs", "build", "{in}/scene.toml", "--executor", "dask", "--scheduler",
+                                             "nonsense", "--out", "{tmp}/r"],
+     "--scheduler nonsense: cannot reach a dask scheduler there (missing port number"),
+    # -- an option of one value given twice: either could be the one meant
+    ("refs-build-workers-twice", ["refs", "build", "{in}/scene.toml", "--workers", "1", "--workers", "2", "--out",
+                                  "{tmp}/r"], "--workers: given twice (1, 2)"),
+    ("refs-build-out-twice", ["refs", "build", "{in}/scene.toml", "--out", "{tmp}/r", "--out", "{tmp}/s"],
+     "--out: given twice ({tmp}/r, {tmp}/s)"),
+    ("bench-refs-workers-twice", ["bench", "refs", "--workers", "1", "--workers", "2"],
+     "--workers: given twice (1, 2)"),
+    ("render-size-twice", ["render", "{in}/scene.toml", "--size", "8x6", "--size=4x3", "--out", "{tmp}/a.exr"],
+     "--size: given twice (8x6, 4x3)"),
     ("artefacts-orientations-0", ["artefacts", "{in}/scene.toml", "--orientations", "0", "--out", "{tmp}/a"],
      "--orientations: must be >= 1, got 0"),
     ("artefacts-exponent-underflows", ["artefacts", "{in}/scene.toml", "--exponent", "1e30", "--tessellation", "8",
@@ -354,6 +372,15 @@ def test_row_ids_are_unique():
 
 
 # -- reported with the bad inputs, but not bad input ----------------------------------------------------------
+
+def test_options_meant_to_repeat_keep_every_value_and_the_namespace_no_bookkeeping():
+    from harness.cli import build_parser
+
+    args = build_parser().parse_args(["validate", "--cmd", "r", "--shading", "flat", "--shading", "phong",
+                                      "--fail-above", "rmse=0.1", "--fail-above", "ssim=0.5"])
+    assert args.shading == ["flat", "phong"] and args.fail_above == ["rmse=0.1", "ssim=0.5"]
+    assert not [name for name in vars(args) if name.startswith("_")]
+
 
 def test_scene_with_a_byte_order_mark_loads_as_without(tmp_path):
     from harness.scene import load_scene

@@ -26,16 +26,47 @@ EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
 
 class Parser(argparse.ArgumentParser):
     """argparse with one-line errors (exit 2, no usage block) that remembers which (sub)command parsed the
-    arguments, so that a library's :class:`~harness.errors.ParameterError` can be reported under its flag."""
+    arguments, so that a library's :class:`~harness.errors.ParameterError` can be reported under its flag, and
+    that refuses an option of one value given twice (:class:`_StoreOnce`)."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.register("action", None, _StoreOnce)  # argparse's default action, an option of one value
+        self.register("action", "store", _StoreOnce)
 
     def error(self, message: str):
         raise UserError(f"{self.prog}: {message}")
 
     def parse_known_args(self, args=None, namespace=None):
         namespace, rest = super().parse_known_args(args, namespace)
+        vars(namespace).pop(_StoreOnce.GIVEN, None)  # bookkeeping of this parse, not an argument
         if getattr(namespace, "parser", None) is None:  # the innermost subcommand's parser runs first
             namespace.parser = self
         return namespace, rest
+
+
+class _StoreOnce(argparse.Action):
+    """argparse's ``store``, refusing a second value for the same option as bad input: argparse would keep
+    the last one silently (``--workers 1 --workers 2``), and either could be the one meant. Options meant to
+    repeat say ``action="append"``."""
+
+    #: The attribute of the namespace being parsed that holds the dests given so far.
+    GIVEN = "_options_given"
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        if option_string is not None:
+            given = vars(namespace).setdefault(self.GIVEN, set())
+            if self.dest in given:
+                raise UserError(f"{max(self.option_strings, key=len)}: given twice "
+                                f"({_as_typed(getattr(namespace, self.dest))}, {_as_typed(values)})")
+            given.add(self.dest)
+        setattr(namespace, self.dest, values)
+
+
+def _as_typed(value) -> str:
+    """An option's parsed value as it reads on the command line: a size ``(64, 48)`` as ``64x48``, the only
+    tuples the options parse to."""
+    return "x".join(map(str, value)) if isinstance(value, tuple) else str(value)
 
 
 def flag_for(parser: argparse.ArgumentParser | None, parameter: str) -> str | None:
