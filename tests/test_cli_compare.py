@@ -74,3 +74,16 @@ def test_error_maps_are_written_on_request(pair, tmp_path):
 def test_malformed_threshold_is_usage_error(pair, arg, capsys):
     assert main(["compare", str(pair[0]), str(pair[1]), "--fail-above", arg]) == 2
     assert "--fail-above" in capsys.readouterr().err
+
+
+def test_hdr_flip_states_the_exposure_range_it_used_and_its_pixels(tmp_path, capsys):
+    ref = np.zeros((12, 16, 3), np.float32)
+    ref[3:9, 4:12] = np.random.default_rng(2).uniform(0.1, 2.0, size=(6, 8, 3))  # 48 lit pixels on black
+    write_exr_image(tmp_path / "ref.exr", ref)
+    write_exr_image(tmp_path / "test.exr", ref * 1.1)
+    assert main(["compare", str(tmp_path / "ref.exr"), str(tmp_path / "test.exr"), "--metric", "flip_hdr",
+                 "--json"]) == 0
+    stated = json.loads(capsys.readouterr().out)["flip_hdr_exposures"]
+    assert stated["pixels"] == 48 and 0 < stated["stopExposure"] - stated["startExposure"] < 8
+    assert main(["compare", str(tmp_path / "ref.exr"), str(tmp_path / "test.exr"), "--metric", "flip_hdr"]) == 0
+    assert "from the 48 pixels of" in capsys.readouterr().out

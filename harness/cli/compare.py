@@ -17,6 +17,7 @@ def _available(masks) -> str:
 def cmd_compare(args) -> int:
     from harness.imageio import read_image
     from harness.metrics import compare, standard_masks, write_error_maps
+    from harness.metrics.perceptual import hdr_exposures
     from harness.metrics.thresholds import IMAGE_METRICS, check_metric, check_thresholds, parse_thresholds
 
     with translated(thresholds="--fail-above", metrics="--metric"):
@@ -45,6 +46,7 @@ def cmd_compare(args) -> int:
         if args.mask:
             masks = {k: v for k, v in masks.items() if k in args.mask}
         report = compare(ref, test, metrics=metrics, masks=masks)
+        exposures = hdr_exposures(ref) if "flip_hdr" in metrics else None
         if args.error_maps:
             written = write_error_maps(Path(args.error_maps), Path(args.test).stem, ref, test)
     except ValueError as exc:
@@ -52,6 +54,8 @@ def cmd_compare(args) -> int:
     failures = check_thresholds(report, thresholds)
     if args.json:
         out = {"ref": args.ref, "test": args.test, "masks": report, "failures": failures}
+        if exposures:
+            out["flip_hdr_exposures"] = exposures
         if args.error_maps:
             out["error_maps"] = {k: {f: str(p) for f, p in v.items()} for k, v in written.items()}
         print_json(out)
@@ -60,6 +64,10 @@ def cmd_compare(args) -> int:
         rows = [["pixels", *(row["count"] for row in report.values())]]
         rows += [[m, *(fmt(row.get(m)) for row in report.values())] for m in metrics]
         table(f"{args.test} vs {args.ref}", ["metric", *report], rows)
+        if exposures:
+            print(f"flip_hdr: exposures {exposures['startExposure']:.2f} to {exposures['stopExposure']:.2f} stops "
+                  f"({exposures['numExposures']}), from the {exposures['pixels']} pixels of {args.ref} that are not "
+                  "black")
         for f in failures:
             print(f"FAIL {f}", file=sys.stderr)
     return EXIT_FAILED if failures else EXIT_OK

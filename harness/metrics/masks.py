@@ -94,12 +94,19 @@ def _pairs(array: np.ndarray, dy: int, dx: int) -> tuple[np.ndarray, np.ndarray]
     return array[: height - dy, columns], array[dy:, max(0, dx) : width + min(0, dx)]
 
 
+#: The most pixels :func:`_eye` fits the camera's position to.
+EYE_FIT_PIXELS = 4096
+
+
 def _eye(position: np.ndarray, depth: np.ndarray) -> np.ndarray:
     """The point every camera ray starts from: least squares of ``|position - eye| = depth`` over the pixels.
 
     Started from the linear solution of ``|x|^2 - depth^2 = 2 x.eye - |eye|^2``, which points on one sphere
-    leave underdetermined.
+    leave underdetermined. Three unknowns: at most :data:`EYE_FIT_PIXELS` pixels, evenly spaced, determine them
+    (a 1920x1080 render's every pixel took seconds for the same point).
     """
+    stride = max(1, len(position) // EYE_FIT_PIXELS)
+    position, depth = position[::stride], depth[::stride]
     design = np.concatenate([2.0 * position, -np.ones((len(position), 1))], axis=1)
     linear, *_ = np.linalg.lstsq(design, (position**2).sum(axis=1) - depth**2, rcond=None)
     return least_squares(lambda eye: np.linalg.norm(position - eye, axis=1) - depth, linear[:3]).x

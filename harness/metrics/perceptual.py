@@ -160,9 +160,7 @@ def _prepare_flip_hdr(true: np.ndarray, test: np.ndarray, *, ppd: float | None =
         negative = np.count_nonzero((image < 0).any(axis=-1))
         if negative:
             raise ValueError(f"{name} has negative values in {negative} pixels; HDR-FLIP needs radiance >= 0")
-    # FLIP derives its exposure range from the reference's luminance and aborts the process when it is all 0.
-    if not luminance(true).max() > 0.0:
-        raise ValueError("image_true is black everywhere, so HDR-FLIP has no exposure range")
+    exposures = hdr_exposures(true)
     error_map, _, _ = _in_child.call(
         flip_evaluator.evaluate,
         np.ascontiguousarray(true, dtype=np.float32),
@@ -170,9 +168,48 @@ def _prepare_flip_hdr(true: np.ndarray, test: np.ndarray, *, ppd: float | None =
         "HDR",
         applyMagma=False,
         computeMeanError=False,
-        parameters=_flip_parameters(ppd),
+        parameters={**_flip_parameters(ppd), **{key: exposures[key] for key in FLIP_EXPOSURE_KEYS}},
     )
     return PixelValues(error_map[..., 0].astype(np.float64), _mean)
+
+
+#: The parameters of FLIP's exposure range (``flip_evaluator.evaluate``'s ``parameters``).
+FLIP_EXPOSURE_KEYS = ("startExposure", "stopExposure", "numExposures")
+
+
+def hdr_exposures(image_true: np.ndarray) -> dict:
+    """HDR-FLIP's exposure range for a reference, from the pixels that carry the image.
+
+    FLIP starts at the exposure that maps the largest luminance to its tone mapper's top and stops at the one
+    that maps the median there, one exposure per stop between. A background of exact zeros (a render's empty
+    sky; most of every canonical scene) pulls the median to 0 and the stop to FLIP's floor of about 24 stops:
+    some 20 extra exposures, each an overexposed view that costs as much as the useful ones (47 s instead of a
+    few at 1024x768) and weighs in the error. The median is therefore taken over the pixels of non-zero
+    luminance. The range itself is FLIP's own: FLIP computes it on a 1x3 image of the brightest pixel and
+    twice the median one, whose largest and median luminance are those.
+
+    Returns
+    -------
+    dict
+        ``startExposure``, ``stopExposure`` (stops), ``numExposures`` (as FLIP's ``parameters`` take them)
+        and ``pixels``: the number of non-black pixels the median is taken over.
+
+    Raises
+    ------
+    ValueError
+        If ``image_true`` is black everywhere (FLIP has no exposure range then, and aborts the process).
+    """
+    brightness = luminance(image_true).ravel()
+    lit = np.flatnonzero(brightness > 0.0)
+    if not lit.size:
+        raise ValueError("image_true is black everywhere, so HDR-FLIP has no exposure range")
+    image, values = np.asarray(image_true, dtype=np.float32).reshape(-1, 3), brightness[lit]
+    order = np.argpartition(values, [lit.size // 2, lit.size - 1])  # FLIP's median: the element at n/2
+    brightest, median = image[lit[order[-1]]], image[lit[order[lit.size // 2]]]
+    probe = np.ascontiguousarray(np.stack([brightest, median, median])[None])
+    _, _, used = _in_child.call(flip_evaluator.evaluate, probe, probe, "HDR", applyMagma=False,
+                                computeMeanError=False)
+    return {**{key: used[key] for key in FLIP_EXPOSURE_KEYS}, "pixels": int(lit.size)}
 
 
 def flip_hdr(
@@ -186,7 +223,9 @@ def flip_hdr(
     """Mean HDR-FLIP error of two linear RGB images (FLIP tone-maps over the reference's exposure range).
 
     The call is ``flip_evaluator.evaluate(reference, test, "HDR", applyMagma=False, computeMeanError=False,
-    parameters={} or {"ppd": ppd})`` on float32 copies; the value is the mean of its error map over the mask.
+    parameters=...)`` on float32 copies, with ``{"ppd": ppd}`` if given and the exposure range of
+    :func:`hdr_exposures` (FLIP's own, over the pixels that are not black); the value is the mean of its error
+    map over the mask.
 
     Parameters
     ----------

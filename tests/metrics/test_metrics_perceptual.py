@@ -92,6 +92,28 @@ def test_flip_hdr_equals_a_direct_hdr_flip_call(pair, mask):
     assert_allclose(perceptual.flip_hdr(true, test, mask=mask), error_map[mask].mean(), rtol=FLIP_RTOL)
 
 
+def _flip_own_exposures(image):
+    """The exposure range FLIP computes itself for ``image``."""
+    image = np.ascontiguousarray(image, dtype=np.float32)
+    used = flip_evaluator.evaluate(image, image, "HDR", applyMagma=False)[2]
+    return {k: v for k, v in used.items() if k in perceptual.FLIP_EXPOSURE_KEYS}
+
+
+def test_hdr_flip_takes_its_exposure_range_from_the_pixels_that_are_not_black(pair):
+    """On a black background the range is FLIP's own for the lit pixels alone, not one stretched to FLIP's
+    floor by a median of 0; the error map is FLIP's over that range."""
+    true, test = pair
+    framed_true, framed_test = (np.zeros((60, 40, 3)) for _ in range(2))
+    framed_true[5:29, 7:27], framed_test[5:29, 7:27] = true, test  # 480 lit pixels of 2400
+    exposures = perceptual.hdr_exposures(framed_true)
+    lit_alone = _flip_own_exposures(true.reshape(1, -1, 3))
+    assert {k: exposures[k] for k in lit_alone} == lit_alone and exposures["pixels"] == true.shape[0] * true.shape[1]
+    assert _flip_own_exposures(framed_true)["numExposures"] > exposures["numExposures"]  # FLIP's own, stretched
+    expected, _, _ = flip_evaluator.evaluate(framed_true.astype(np.float32), framed_test.astype(np.float32), "HDR",
+                                             applyMagma=False, computeMeanError=False, parameters=lit_alone)
+    assert_allclose(perceptual.flip_hdr(framed_true, framed_test), expected[..., 0].mean(), rtol=FLIP_RTOL)
+
+
 def test_flip_of_identical_images_is_zero(pair):
     assert perceptual.flip(pair[0], pair[0]) == 0.0
     assert perceptual.flip_hdr(pair[0], pair[0]) == 0.0
@@ -129,3 +151,14 @@ def test_delta_e_of_white_against_black_is_100_and_of_identical_images_is_0(pair
 def test_delta_e_full_map_averaged_over_the_mask_is_the_value(pair, mask):
     value, pixel_map = perceptual.delta_e(*pair, mask=mask, full=True)
     assert_allclose(value, pixel_map[mask].mean(), rtol=SAME_SUM_RTOL)
+
+
+def test_the_readmes_hdr_flip_exposure_counts_on_the_specular_sphere():
+    """README (`harness compare`): 3 exposures over the lit pixels, 24 over the whole image with its black
+    background."""
+    from harness.bundled import CANONICAL_REFERENCES
+    from harness.imageio import read_image
+
+    reference, _ = read_image(CANONICAL_REFERENCES / "specular_sphere.exr")
+    assert perceptual.hdr_exposures(reference)["numExposures"] == 3
+    assert _flip_own_exposures(reference)["numExposures"] == 24
