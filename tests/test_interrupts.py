@@ -146,3 +146,24 @@ def test_a_second_ctrl_c_during_the_clis_shutdown_lets_it_exit_with_130(tmp_path
     sys.exit(cli.main(["doctor"]))
     """, tmp_path)
     assert (result.returncode, result.stderr) == (130, "harness: interrupted\n")
+
+
+def test_python_m_exits_with_mains_status_after_a_keyboard_interrupt_an_extension_saw(tmp_path):
+    """CPython ends a ``-m`` run by SIGINT when a KeyboardInterrupt was raised in code run through PyRun_*,
+    however handled since; ``harness.cli.__main__`` clears that, so the status is the one main returned."""
+    (tmp_path / "sitecustomize.py").write_text(textwrap.dedent("""\
+        import ctypes
+        import harness.cli
+
+        def main(run=harness.cli.main):  # main, then such a KeyboardInterrupt
+            status = run()
+            ctypes.pythonapi.PyRun_SimpleString(b"raise KeyboardInterrupt")
+            return status
+
+        harness.cli.main = main
+        """))
+    environment = {**os.environ, "PYTHONPATH": os.pathsep.join([str(tmp_path), str(ROOT)])}
+    done = subprocess.run([sys.executable, "-m", "harness.cli", "plan", "ambient_sphere", "--json"], env=environment,
+                          capture_output=True, text=True)
+    assert "KeyboardInterrupt" in done.stderr  # the interrupt happened
+    assert done.returncode == 0

@@ -36,10 +36,8 @@ CONNECT_TIMEOUT = "1s"
 LOCK_TAKEN_TIMEOUT_S = 60.0
 #: How long the interrupted build may take to unwind and exit: its render in this process ends first.
 EXIT_TIMEOUT_S = 60.0
-#: The ``harness`` command as its installed entry point runs it (a script calling ``main``). Not ``python -m
-#: harness.cli``: interpreted with ``-m``, a run that caught Ctrl-C and returned 130 sometimes still ends by
-#: SIGINT (-2): CPython remembers a KeyboardInterrupt seen inside code that an extension ran, and kills itself
-#: at exit after ``-m`` only.
+#: The ``harness`` command as its installed entry point runs it (a script calling ``main``; ``python -m
+#: harness.cli`` exits another way, tested in tests/test_interrupts.py).
 HARNESS = "import sys; from harness.cli import main; sys.exit(main())"
 
 
