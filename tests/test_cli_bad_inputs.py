@@ -66,7 +66,6 @@ def inputs(tmp_path_factory) -> Path:
     (d / "big.toml").write_text(_small("specular_sphere", width=16384, height=16384))
     (d / "fine_sphere.toml").write_text(_small("specular_sphere", tessellation=4096))
     (d / "narrow.toml").write_text(_small("specular_sphere", fov="1e-6"))
-    (d / "far_off.toml").write_text(_small("specular_sphere", origin="[1e7, 0.0, 5.0]", target="[1e7, 0.0, 0.0]"))
     (d / "fine_teapot.toml").write_text(_small("teapot", tessellation=4096))
     (d / "junk.obj").write_bytes(np.random.default_rng(0).integers(0, 256, 3000, dtype=np.uint8).tobytes())
     write_png_preview(d / "image.obj", np.zeros((4, 4, 3)))
@@ -159,12 +158,10 @@ ROWS = [
      "--size: width must be <= 16384, got 20000"),
     ("render-16384-square", ["render", "{in}/big.toml", "--out", "{tmp}/a.exr"],
      "big.toml: camera.height: 16384 x 16384 = 268435456 pixels; at most 16777216"),
-    # -- cameras float32 cannot hold to within a pixel: refused for both backends
+    # -- pixels narrower than float32 can aim a ray at: refused for both backends
     *[(f"render-{backend}-fov-1e-6", ["render", "{in}/narrow.toml", "--backend", backend, "--out", "{tmp}/a.exr"],
        "narrow.toml: camera.fov: must be >= 0.00227 degrees at width 16, got 1e-06")
       for backend in ("mitsuba", "raster")],
-    ("render-camera-1e7-from-the-origin", ["render", "{in}/far_off.toml", "--out", "{tmp}/a.exr"],
-     "far_off.toml: camera.origin: coordinates of magnitude 1e+07 hold positions to 2^-24 of that"),
     ("render-sphere-tessellation-4096", ["render", "{in}/fine_sphere.toml", "--out", "{tmp}/a.exr"],
      "fine_sphere.toml: objects[0].tessellation: 4096 makes 16769024 triangles of this sphere"),
     ("render-teapot-tessellation-4096", ["render", "{in}/fine_teapot.toml", "--out", "{tmp}/a.exr"],

@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from harness.errors import ParameterError
-from harness.scene.load import FLOAT32_ROUNDOFF, camera_precision_problem, check_resolution
+from harness.scene.load import FLOAT32_ROUNDOFF, check_resolution, fov_precision_problem
 
 #: The default view: from the front (+z), a little to the right and above, looking at the model's centre.
 DEFAULT_VIEW = (-0.35, -0.35, -1.0)
@@ -141,10 +141,9 @@ def import_scene(model: str | os.PathLike, out: str | os.PathLike, *, view=DEFAU
     distance = radius * math.sqrt(1 + 1 / silhouette**2)
     _check_gap(distance - radius, np.abs(center).max() + distance, fov)
     origin = center - distance * forward
-    imprecise = camera_precision_problem(m.Camera(origin=tuple(origin), target=tuple(center), up=tuple(up_hint),
-                                                  fov=fov, width=width, height=height))
-    if imprecise and imprecise[0] == "fov":
-        raise ParameterError("fov", imprecise[1])
+    imprecise = fov_precision_problem(fov, width)
+    if imprecise:
+        raise ParameterError("fov", imprecise)
     to_camera = -forward
     key = center + 2 * distance * _unit(to_camera + 0.8 * up - 0.6 * right)
     fill_at = center + 2 * distance * _unit(to_camera - 0.3 * up + 0.9 * right)

@@ -115,31 +115,24 @@ FLOAT32_ROUNDOFF = 2.0**-24
 MAX_RAY_ERROR_PX = 1 / 8
 
 
-def camera_precision_problem(camera: m.Camera) -> tuple[str, str] | None:
-    """(key, why) when float32 rounding moves the camera's rays by more than :data:`MAX_RAY_ERROR_PX`, or None.
+def fov_precision_problem(fov: float, width: int) -> str | None:
+    """Why float32 cannot aim camera rays at pixels as narrow as ``fov`` over ``width`` gives, or None.
 
     A ray from the origin ``o`` to a point near the target ``p`` at distance D is off by up to √3·u·(|o| + D)
     (the rounded origin, and the rounded direction over D) and meets a surface rounded by √3·u·|p| (u =
-    :data:`FLOAT32_ROUNDOFF`); a pixel is D·2·tan(fov/2)/width wide there. The key is ``fov`` where its pixels
-    alone are too narrow (the error with |o|, |p| <= D), else ``origin`` (the coordinates are too large for
-    the distance they are seen from).
+    :data:`FLOAT32_ROUNDOFF`); a pixel is D·2·tan(fov/2)/width wide there. Even at best (|o|, |p| <= D) that
+    is 3·√3·u·D: a narrower pixel than this bound allows is missed wherever the scene lies (Mitsuba rendered
+    ``fov = 1e-6`` black). A scene far from the world's origin loses precision in the same way, but renders:
+    ``harness stability`` measures what that costs.
     """
-    origin, target = np.asarray(camera.origin, dtype=np.float64), np.asarray(camera.target, dtype=np.float64)
-    distance = float(np.linalg.norm(target - origin))
-    pixel = 2 * math.tan(math.radians(camera.fov) / 2) / camera.width  # at unit depth
-    bound = math.sqrt(3) * FLOAT32_ROUNDOFF
-    error = bound * (float(np.linalg.norm(origin) + np.linalg.norm(target)) + distance) / (distance * pixel)
+    pixel = 2 * math.tan(math.radians(fov) / 2) / width  # at unit depth
+    error = 3 * math.sqrt(3) * FLOAT32_ROUNDOFF / pixel
     if error <= MAX_RAY_ERROR_PX:
         return None
-    if 3 * bound / pixel > MAX_RAY_ERROR_PX:
-        least = 2 * math.degrees(math.atan(3 * bound / MAX_RAY_ERROR_PX * camera.width / 2))
-        return "fov", (f"must be >= {least:.3g} degrees at width {camera.width}, got {camera.fov:g}: narrower, "
-                       f"float32 rounding of the camera's rays (2^-24 of their length) moves them by "
-                       f"{error:.3g} pixels, more than {MAX_RAY_ERROR_PX:g}")
-    return "origin", (f"coordinates of magnitude {max(np.abs(origin).max(), np.abs(target).max()):.3g} hold "
-                      f"positions to 2^-24 of that in float32, {error:.3g} pixels at the {distance:.3g} from the "
-                      f"camera to its target (at most {MAX_RAY_ERROR_PX:g}); move the scene and its camera nearer "
-                      "to the world's origin")
+    least = 2 * math.degrees(math.atan(3 * math.sqrt(3) * FLOAT32_ROUNDOFF / MAX_RAY_ERROR_PX * width / 2))
+    return (f"must be >= {least:.3g} degrees at width {width}, got {fov:g}: narrower, float32 rounding of the "
+            f"camera's rays (2^-24 of their length) moves them by {error:.3g} pixels, more than "
+            f"{MAX_RAY_ERROR_PX:g}")
 
 
 def _finite(value: Any) -> float:
@@ -253,9 +246,9 @@ def _camera(t: _Table) -> m.Camera:
         raise t.error("height", too_large)
     if cam.far <= cam.near:
         raise t.error("far", f"must be > camera.near = {cam.near:g}, got {cam.far:g}")
-    imprecise = camera_precision_problem(cam)
+    imprecise = fov_precision_problem(cam.fov, cam.width)
     if imprecise:
-        raise t.error(*imprecise)
+        raise t.error("fov", imprecise)
     return cam
 
 
