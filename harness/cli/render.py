@@ -24,13 +24,12 @@ from harness.vocabulary import ENERGY_POLICIES, INTERPOLATIONS, MODES, SHADINGS
 def cmd_doctor(args) -> int:
     import platform
 
-    import mitsuba
-
     from harness.environment import versions
     from harness.mitsuba.variant import candidate_llvm_paths, configure_llvm, select_variant
 
-    llvm = configure_llvm()
+    llvm = configure_llvm()  # before Mitsuba is imported: Dr.Jit reads DRJIT_LIBLLVM_PATH when it is
     variant = select_variant(args.variant)
+    import mitsuba
     info = {
         "variant": variant,
         "llvm_path": llvm.path,

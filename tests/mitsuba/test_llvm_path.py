@@ -34,3 +34,17 @@ def test_an_unusable_libllvm_path_is_one_warning_and_the_bundled_one_is_used(tmp
     warning_lines = [line for line in done.stderr.splitlines() if "DRJIT_LIBLLVM_PATH" in line]
     assert len(warning_lines) == 1 and f"DRJIT_LIBLLVM_PATH={bad}: " in warning_lines[0]
     assert f"using {path} ({source}) instead" in warning_lines[0]
+
+
+def test_doctor_with_an_unusable_libllvm_path_reports_the_bundled_one_it_uses():
+    """doctor configures libLLVM before it imports Mitsuba (Dr.Jit reads the variable at import)."""
+    import json
+
+    require_llvm()
+    environment = {k: v for k, v in os.environ.items() if not k.startswith("HARNESS_LLVM")}
+    environment.update(DRJIT_LIBLLVM_PATH="/nonexistent/libLLVM.so.17", PYTHONPATH=str(ROOT))
+    done = subprocess.run([sys.executable, "-m", "harness.cli", "doctor", "--json"], env=environment,
+                          capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr
+    report = json.loads(done.stdout)
+    assert report["llvm_usable"] and report["variant"].startswith("llvm_")
