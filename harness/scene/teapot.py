@@ -37,9 +37,6 @@ from math import comb
 from numbers import Integral
 
 import numpy as np
-from scipy.sparse import coo_array
-from scipy.sparse.csgraph import connected_components
-from scipy.spatial import cKDTree
 
 # The 306 control points (x, y, z) as published: Z up.
 NEWELL_CONTROL_POINTS_Z_UP = (
@@ -256,19 +253,82 @@ def _grid_triangles(segments: int) -> np.ndarray:
     return np.concatenate([np.stack([a, b, c], axis=1), np.stack([a, c, d], axis=1)])
 
 
+#: The 13 offsets from a cell to its neighbours whose first non-zero component is positive: of every two
+#: neighbouring cells, one is at one of these offsets from the other.
+_HALF_NEIGHBOURHOOD = np.array([(i, j, k) for i in (-1, 0, 1) for j in (-1, 0, 1) for k in (-1, 0, 1)
+                                if (i, j, k) > (0, 0, 0)], dtype=np.int64)
+
+#: The side of :func:`_pairs_within`'s cells, in tolerances: large enough that few points lie within a tolerance
+#: of a side (only those look into the neighbouring cells), small enough that a cell holds one cluster of welded
+#: points (distinct vertices are farther apart; see :data:`WELD_TOLERANCE`).
+_CELL_SIDE = 256
+
+
+def _cell_keys(cells: np.ndarray) -> np.ndarray:
+    """One int64 per cell (products wrap): equal cells have equal keys; unequal ones rarely do."""
+    return cells[:, 0] * 73856093 ^ cells[:, 1] * 19349663 ^ cells[:, 2] * 83492791
+
+
+def _expand(queries: np.ndarray, start: np.ndarray, count: np.ndarray, order: np.ndarray):
+    """Every ``(query, order[start + k])`` for ``k < count``: each query against the points of a run."""
+    first = np.repeat(queries, count)
+    rank_in_run = np.arange(len(first)) - np.repeat(np.cumsum(count) - count, count)
+    return first, order[np.repeat(start, count) + rank_in_run]
+
+
+def _pairs_within(points: np.ndarray, tolerance: float) -> tuple[np.ndarray, np.ndarray]:
+    """The index pairs ``(i, j)`` of distinct points at most ``tolerance`` apart (each pair at least once).
+
+    Points are binned into cubes, so two points that close lie in one cube or in neighbouring ones, and then
+    both lie within ``tolerance`` of the sides between. The candidates are the other points of a point's cube
+    and, for a point that near a side, of the cube beyond it; cubes are looked up by key (a rare collision of
+    keys only adds candidates). Candidates are kept if they are close enough.
+    """
+    side = _CELL_SIDE * tolerance
+    cells = np.floor(points / side).astype(np.int64)
+    keys = _cell_keys(cells)
+    order = np.argsort(keys, kind="stable")
+    sorted_keys = keys[order]
+    # Twice the tolerance: a point's distance to its cube's sides is computed with rounding.
+    offset_from_low_side = points - cells * side
+    near = np.stack([offset_from_low_side <= 2 * tolerance, offset_from_low_side >= side - 2 * tolerance])
+
+    run_starts = np.flatnonzero(np.r_[True, sorted_keys[1:] != sorted_keys[:-1]])
+    run_of = np.cumsum(np.r_[True, sorted_keys[1:] != sorted_keys[:-1]]) - 1
+    run_counts = np.diff(np.r_[run_starts, len(points)])
+    candidates = [_expand(order, run_starts[run_of], run_counts[run_of], order)]
+    for offset in _HALF_NEIGHBOURHOOD:
+        # Near the low side along an axis where the offset is -1, the high side where it is +1.
+        needed = np.all([near[(d + 1) // 2, :, axis] for axis, d in enumerate(offset) if d], axis=0)
+        queries = np.flatnonzero(needed)
+        wanted = _cell_keys(cells[queries] + offset)
+        start = np.searchsorted(sorted_keys, wanted, side="left")
+        count = np.searchsorted(sorted_keys, wanted, side="right") - start
+        candidates.append(_expand(queries, start, count, order))
+    first, second = (np.concatenate(column) for column in zip(*candidates, strict=True))
+    close = (np.sum((points[first] - points[second]) ** 2, axis=1) <= tolerance**2) & (first != second)
+    return first[close], second[close]
+
+
 def _weld(points: np.ndarray, tolerance: float) -> tuple[np.ndarray, np.ndarray]:
     """Merge points closer than ``tolerance`` (transitively); keep them in order of first appearance.
 
-    Returns the merged points and, for every input point, the index of its merged point.
+    Returns the merged points and, for every input point, the index of its merged point. Each point ends
+    labelled with the smallest index of its cluster (close pairs pass the smaller label on until none
+    changes), so the labels in increasing order are the clusters in order of first appearance.
     """
-    pairs = cKDTree(points).query_pairs(tolerance, output_type="ndarray")
-    adjacency = coo_array((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(len(points),) * 2)
-    _, cluster = connected_components(adjacency, directed=False)
-    _, first, cluster_of_point = np.unique(cluster, return_index=True, return_inverse=True)
-    by_first_appearance = np.argsort(first)
-    new_number = np.empty_like(by_first_appearance)
-    new_number[by_first_appearance] = np.arange(len(first))
-    return points[first[by_first_appearance]], new_number[cluster_of_point]
+    first, second = _pairs_within(points, tolerance)
+    label = np.arange(len(points))
+    while True:
+        before = label.copy()
+        smaller = np.minimum(label[first], label[second])
+        np.minimum.at(label, first, smaller)
+        np.minimum.at(label, second, smaller)
+        label = label[label]
+        if np.array_equal(label, before):
+            break
+    kept, merged_index = np.unique(label, return_inverse=True)
+    return points[kept], merged_index
 
 
 def teapot_triangle_count(tessellation: int, *, bottom: bool = True) -> int:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 from math import comb
 
 import numpy as np
@@ -18,6 +19,7 @@ from harness.scene.teapot import (
     NEWELL_PATCHES_ONE_BASED,
     PATCH_PARTS,
     WELD_TOLERANCE,
+    _weld,
     bezier_patch_points,
     teapot_mesh,
     teapot_patch_control_points,
@@ -344,3 +346,48 @@ def test_numpy_integer_tessellation_is_accepted():
     vertices, faces = teapot_mesh(np.int64(4))
     assert_array_equal(faces, teapot_mesh(4)[1])
     assert_array_equal(vertices, teapot_mesh(4)[0])
+
+
+#: sha256 (first 16 hex digits) of ``vertices.tobytes() + faces.tobytes()`` (little-endian float64, int64) of
+#: ``teapot_mesh(t, bottom=b)`` as the weld by scipy's cKDTree and connected components made them (commit 21818ed),
+#: printed by ``python -c "import hashlib; from harness.scene.teapot import teapot_mesh; v, f = teapot_mesh(8);
+#: print(hashlib.sha256(v.tobytes() + f.tobytes()).hexdigest()[:16])"``: the NumPy weld that replaced it (no
+#: SciPy import, a second of every teapot render) makes the same triangles, bit for bit.
+MESH_HASHES_BEFORE_THE_NUMPY_WELD = {
+    (2, True): "3a0ab0739576dd27", (2, False): "790dc4af3836ccb1", (3, True): "b93924ae1955cc10",
+    (3, False): "87bdaa3f92c4335e", (8, True): "be6fa68feb619d08", (8, False): "cff468dfe3e5986e",
+    (17, True): "930664bca99ff294", (17, False): "e24d862954da18c3", (64, True): "d4af0f68cf27eabf",
+    (64, False): "e63285d9a77bab35",
+}
+
+
+@pytest.mark.parametrize(("tessellation", "bottom"), sorted(MESH_HASHES_BEFORE_THE_NUMPY_WELD))
+def test_mesh_is_bit_identical_to_the_scipy_welds(tessellation, bottom):
+    vertices, faces = teapot_mesh(tessellation, bottom=bottom)
+    digest = hashlib.sha256(vertices.astype("<f8").tobytes() + faces.astype("<i8").tobytes()).hexdigest()[:16]
+    assert digest == MESH_HASHES_BEFORE_THE_NUMPY_WELD[tessellation, bottom]
+
+
+def _scipy_clusters(points: np.ndarray, tolerance: float) -> np.ndarray:
+    pairs = cKDTree(points).query_pairs(tolerance, output_type="ndarray")
+    adjacency = coo_array((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(len(points),) * 2)
+    return connected_components(adjacency, directed=False)[1]
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_weld_merges_the_clusters_scipy_finds_in_order_of_first_appearance(seed):
+    # Points in clusters straddling cell sides, chains of near pairs (merged transitively) and loners: a
+    # partition equal to scipy's, each cluster numbered by its first point.
+    rng = np.random.default_rng(seed)
+    tolerance = 1e-3
+    centres = rng.uniform(-0.05, 0.05, (200, 3))
+    points = np.concatenate([centres, centres + rng.normal(0, 0.3 * tolerance, centres.shape),
+                             centres + [0.9 * tolerance, 0, 0], centres + [1.8 * tolerance, 0, 0]])
+    points = points[rng.permutation(len(points))]
+    welded, index = _weld(points, tolerance)
+    clusters = _scipy_clusters(points, tolerance)
+    _, first, expected_index = np.unique(clusters, return_index=True, return_inverse=True)
+    rank = np.empty_like(first)
+    rank[np.argsort(first)] = np.arange(len(first))
+    assert_array_equal(index, rank[expected_index])
+    assert_array_equal(welded, points[np.sort(first)])
