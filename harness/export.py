@@ -35,7 +35,6 @@ from harness.registry import SHADING_METHODS, specular_model, specular_models
 from harness.scene import model as m
 from harness.vocabulary import MESH_FORMATS
 
-FORMAT_CHOICES = (*MESH_FORMATS, "all")
 SCENE_FILE = "scene.json"
 MESH_DIR = "meshes"
 #: Version of the layout of ``scene.json``; a reader can refuse versions it does not know.

@@ -126,9 +126,14 @@ def cmd_bench_refs(args) -> int:
 MAX_SQUARE_SIDE = 4096
 
 
-def add_commands(sub, Parser) -> None:
+def _triangles_option(text: str) -> int:
+    """``--triangles``: an integer within the scene format's cap (imported only when the option is given)."""
     from harness.scene.load import MAX_TRIANGLES
 
+    return int_option("--triangles", 1, MAX_TRIANGLES, integral_float=True)(text)
+
+
+def add_commands(sub, Parser) -> None:
     bench = sub.add_parser("bench", help="benchmarks (ratios against a baseline of the same run)").add_subparsers(
         dest="noun", required=True, parser_class=Parser)
     bm = bench.add_parser("mitsuba", help="our BSDF / emitter / integrator vs Mitsuba's built-ins")
@@ -139,7 +144,7 @@ def add_commands(sub, Parser) -> None:
     bm.set_defaults(func=cmd_bench_mitsuba)
     bra = bench.add_parser("raster", help="rasterizer ms/frame and triangles/s beside OpenGL (Mesa llvmpipe) and "
                                           "Mitsuba on the same mesh")
-    bra.add_argument("--triangles", type=int_option("--triangles", 1, MAX_TRIANGLES, integral_float=True),
+    bra.add_argument("--triangles", type=_triangles_option,
                      action="append", help="(repeatable; default 1e3, 1e4, 1e5, 1e6)")
     bra.add_argument("--size", type=bench_size, action="append",
                      help="image side or WIDTHxHEIGHT, e.g. 1024 or 1920x1080 (repeatable; default 512, 1024)")

@@ -5,11 +5,11 @@ from __future__ import annotations
 from pathlib import Path
 
 from harness.cli.console import EXIT_OK, check_output_dir, parse_size, print_json
-from harness.export import FORMAT_CHOICES, MESH_DIR, export_scene
-from harness.vocabulary import MESH_FORMATS
+from harness.vocabulary import EXPORT_FORMATS, MESH_FORMATS
 
 
 def cmd_export(args) -> int:
+    from harness.export import MESH_DIR, export_scene
     from harness.scene.catalog import resolve_scene, with_size
 
     size = parse_size(args.size) if args.size else None
@@ -31,7 +31,7 @@ def add_commands(subparsers, parser_class) -> None:
     e = subparsers.add_parser("export", help="write a scene's meshes, materials, lights and camera for "
                                              "another renderer")
     e.add_argument("scene", help="scene file or canonical scene name")
-    e.add_argument("--format", choices=FORMAT_CHOICES, default="all",
+    e.add_argument("--format", choices=EXPORT_FORMATS, default="all",
                    help="mesh format (scene.json with materials, lights and camera is always written)")
     e.add_argument("--out", required=True, help="folder to write scene.json and meshes/ into")
     e.add_argument("--size", metavar="WxH", help="override the camera's resolution (e.g. 64x48)")

@@ -7,6 +7,7 @@ from pathlib import Path
 
 from harness.cli.console import EXIT_OK, check_output_file, float_option, parse_size, print_json
 from harness.errors import UserError
+from harness.vocabulary import IMPORT_FOV, IMPORT_VIEW
 
 
 def cmd_import(args) -> int:
@@ -37,15 +38,13 @@ def cmd_import(args) -> int:
 
 
 def add_commands(sub, Parser) -> None:
-    from harness.scene.importer import DEFAULT_FOV, DEFAULT_VIEW
-
     i = sub.add_parser("import", help="write a scene that renders a model file (OBJ/MTL, glTF, PLY, ...)")
     i.add_argument("model", help="mesh file; an OBJ's MTL materials are copied into the scene")
     i.add_argument("--out", required=True, help="scene file to write (.toml)")
-    i.add_argument("--view", type=float_option("--view"), nargs=3, default=DEFAULT_VIEW, metavar=("DX", "DY", "DZ"),
-                   help=f"direction the camera looks along (default {' '.join(f'{v:g}' for v in DEFAULT_VIEW)})")
-    i.add_argument("--fov", type=float_option("--fov", 0.0, lo_open=True), default=DEFAULT_FOV,
-                   help=f"field of view along the width, degrees (default {DEFAULT_FOV:g})")
+    i.add_argument("--view", type=float_option("--view"), nargs=3, default=IMPORT_VIEW, metavar=("DX", "DY", "DZ"),
+                   help=f"direction the camera looks along (default {' '.join(f'{v:g}' for v in IMPORT_VIEW)})")
+    i.add_argument("--fov", type=float_option("--fov", 0.0, lo_open=True), default=IMPORT_FOV,
+                   help=f"field of view along the width, degrees (default {IMPORT_FOV:g})")
     i.add_argument("--size", metavar="WxH", help="resolution (default 320x240)")
     i.add_argument("--fill", action="store_true", help="add a fill light below and right of the camera")
     i.add_argument("--json", action="store_true")

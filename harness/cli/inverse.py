@@ -10,14 +10,14 @@ ground truth the normal error is measured against).
 
 from __future__ import annotations
 
+import math
 import sys
 from pathlib import Path
-
-import numpy as np
 
 from harness.cli.console import check_output_dir, float_option, int_option, print_json, table
 from harness.errors import UserError
 from harness.text import fmt
+from harness.vocabulary import FIT_ITERATIONS, FIT_METHODS, FIT_PARAMETERS, PHOTOMETRIC_MAX_CONDITION
 
 
 def _vector(text: str, option: str) -> list[float]:
@@ -25,7 +25,7 @@ def _vector(text: str, option: str) -> list[float]:
         values = [float(v) for v in text.split(",")]
     except ValueError:
         raise UserError(f"{option}: expected numbers separated by commas, got {text!r}") from None
-    if not all(np.isfinite(values)):
+    if not all(math.isfinite(v) for v in values):
         raise UserError(f"{option}: {text}: every number must be finite")
     return values
 
@@ -41,6 +41,8 @@ def _direction(text: str) -> list[float]:
 
 
 def _read_images(paths: list[str]):
+    import numpy as np
+
     from harness.imageio import read_image
 
     for path in paths:
@@ -71,6 +73,8 @@ def _load_scenes(paths: list[str], size: tuple[int, int]):
 
 
 def _optional_aov(channels: dict, name: str):
+    import numpy as np
+
     from harness.imageio import aov
 
     try:
@@ -85,6 +89,8 @@ _UNKNOWNS = {"given": 3, "estimate": 4}
 
 
 def _ambient(text: str, size: tuple[int, int], count: int):
+    import numpy as np
+
     if text == "estimate":
         if count < _UNKNOWNS["estimate"]:
             raise UserError(f"--ambient estimate: needs at least {_UNKNOWNS['estimate']} images (the ambient "
@@ -175,6 +181,8 @@ def _assignments(items: list[str], option: str) -> dict:
 
 
 def cmd_fit(args) -> int:
+    import numpy as np
+
     from harness.imageio import write_exr_image, write_png_preview
     from harness.inverse.fit import fit_by_rendering
     from harness.inverse.output import plot_convergence, write_map_png, write_normal_png
@@ -255,9 +263,6 @@ def _flagged(message: str) -> str:
 
 def add_commands(subparsers, parser_class) -> None:
     """Add ``harness inverse photometric`` and ``harness inverse fit``."""
-    from harness.inverse.fit import DEFAULT_ITERATIONS, FIT_PARAMETERS, METHODS
-    from harness.inverse.photometric import DEFAULT_MAX_CONDITION
-
     inverse = subparsers.add_parser("inverse", help="recover normals and material from images").add_subparsers(
         dest="noun", required=True, parser_class=parser_class)
     ph = inverse.add_parser("photometric", help="photometric stereo: normals and albedo from K >= 3 images")
@@ -274,7 +279,7 @@ def add_commands(subparsers, parser_class) -> None:
                     help="image noise standard deviation, if known")
     ph.add_argument("--shadow-threshold", type=_fraction("--shadow-threshold"), default=0.02,
                     help="shadow level relative to the pixel's brightest sample, in [0, 1)")
-    ph.add_argument("--max-condition", type=float_option("--max-condition", 1.0), default=DEFAULT_MAX_CONDITION,
+    ph.add_argument("--max-condition", type=float_option("--max-condition", 1.0), default=PHOTOMETRIC_MAX_CONDITION,
                     help="flag pixels whose light directions have a larger condition number")
     ph.add_argument("--no-reject", action="store_true", help="plain least squares: no outlier rejection")
     ph.add_argument("--out", required=True, help="folder for normals.exr, the PNGs and photometric.json")
@@ -285,10 +290,10 @@ def add_commands(subparsers, parser_class) -> None:
     f.add_argument("targets", nargs="+", help="target images, one per scene")
     f.add_argument("--scene", action="append", required=True, help="scene of each target (start values from it)")
     f.add_argument("--params", default="kd,ks,n", help=f"comma-separated, out of {', '.join(FIT_PARAMETERS)}")
-    f.add_argument("--method", choices=METHODS, default=None,
+    f.add_argument("--method", choices=FIT_METHODS, default=None,
                    help="default: lm, or adam when fitting normals")
     f.add_argument("--iterations", type=int_option("--iterations", 1), default=None,
-                   help=f"default: {', '.join(f'{k} {v}' for k, v in DEFAULT_ITERATIONS.items())}")
+                   help=f"default: {', '.join(f'{k} {v}' for k, v in FIT_ITERATIONS.items())}")
     f.add_argument("--init", action="append", default=[], metavar="NAME=VALUE",
                    help="start value instead of the scene's, e.g. kd=0.3 or kd=0.6,0.5,0.4 (repeatable)")
     f.add_argument("--truth", action="append", default=[], metavar="NAME=VALUE",

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 from harness.cli.console import EXIT_OK, print_json, table
-from harness.plan import derive_plan
 from harness.vocabulary import BACKENDS, GEOMETRIES
 
 
@@ -18,6 +17,7 @@ def add_commands(subparsers, parser_class) -> None:
 
 
 def _cmd_plan(args) -> int:
+    from harness.plan import derive_plan
     from harness.scene.catalog import canonical_scene_paths, resolve_scene
 
     scenes = [resolve_scene(p) for p in (args.scenes or canonical_scene_paths())]

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import sys
 
+from harness.bundled import SCENES_DIR
 from harness.cli.console import (
     EXIT_FAILED,
     EXIT_OK,
@@ -16,7 +17,6 @@ from harness.cli.console import (
     table,
 )
 from harness.errors import UserError
-from harness.scene.catalog import SCENES_DIR
 from harness.sweep import CLOCKS, DEFAULT_SCENES, MASKS, METRICS, PRESETS
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from harness.cli.console import (
     EXIT_FAILED,
@@ -18,18 +19,18 @@ from harness.cli.console import (
     translated,
 )
 from harness.text import fmt
-from harness.validate import (
-    BASELINE_FACTOR,
-    CACHE_ENV,
-    DEFAULT_CACHE,
-    DEFAULT_TIMEOUT,
-    Case,
-    cache_dir_default,
-    validate,
-    write_junit,
+from harness.vocabulary import (
+    GEOMETRIES,
+    REFERENCE_CACHE,
+    REFERENCE_CACHE_ENV,
+    SHADINGS,
+    VALIDATE_BASELINE_FACTOR,
+    VALIDATE_TIMEOUT,
 )
-from harness.vocabulary import GEOMETRIES, SHADINGS
 from harness.vocabulary import IMAGE_FORMATS as OUTPUT_FORMATS
+
+if TYPE_CHECKING:
+    from harness.validate import Case
 
 
 def table_rows(cases: Sequence[Case], against: str = "mesh") -> tuple[list[str], list[list[str]]]:
@@ -70,6 +71,7 @@ def _method_cell(case: Case) -> str:
 def cmd_validate(args) -> int:
     from harness.metrics.thresholds import parse_thresholds
     from harness.scene.catalog import canonical_scene_paths
+    from harness.validate import cache_dir_default, validate, write_junit
 
     with translated(thresholds="--fail-above"):
         thresholds = parse_thresholds(args.fail_above) if args.fail_above else None
@@ -135,17 +137,17 @@ def add_commands(subparsers, parser_class) -> None:
     v.add_argument("--shading", action="append", choices=SHADINGS, help="repeatable; default all three")
     v.add_argument("--fail-above", action="append", default=[], metavar="METRIC[@MASK]=VALUE",
                    help="thresholds on the --against reference (default: rmse on interior and highlight "
-                        f"<= {BASELINE_FACTOR:g}× the harness rasterizer's + display rounding)")
+                        f"<= {VALIDATE_BASELINE_FACTOR:g}× the harness rasterizer's + display rounding)")
     v.add_argument("--against", choices=GEOMETRIES, default="mesh",
                    help="reference the thresholds apply to: the same mesh (default) or the analytic truth")
-    v.add_argument("--timeout", type=float_option("--timeout", 0.0, lo_open=True), default=DEFAULT_TIMEOUT,
+    v.add_argument("--timeout", type=float_option("--timeout", 0.0, lo_open=True), default=VALIDATE_TIMEOUT,
                    metavar="S", help="seconds per run")
     v.add_argument("--junit", metavar="FILE", help="write JUnit XML here")
     v.add_argument("--out", default="harness-validate", metavar="DIR",
                    help="exported scenes, outputs, logs, failure maps, validate.json")
     v.add_argument("--refs", metavar="DIR", help="reference set to use (harness refs build --geometry both)")
     v.add_argument("--cache", metavar="DIR",
-                   help=f"reference cache (default ${CACHE_ENV} or {DEFAULT_CACHE})")
+                   help=f"reference cache (default ${REFERENCE_CACHE_ENV} or {REFERENCE_CACHE})")
     v.add_argument("--size", metavar="WxH", help="override every scene's resolution")
     v.add_argument("--output-format", choices=OUTPUT_FORMATS, default="exr", help="the extension of {out}")
     v.add_argument("--output-range", metavar="LO,HI",

@@ -49,17 +49,16 @@ from harness.inverse.optimize import (
     to_variables,
 )
 from harness.scene import model as m
+from harness.vocabulary import FIT_ITERATIONS, FIT_METHODS, FIT_PARAMETERS
 
-#: What :func:`fit_by_rendering` can fit.
-FIT_PARAMETERS = ("ka", "kd", "ks", "n", "normals")
 #: Adam's initial step per parameter: reflectances in their own units, ``n`` in ``log n``, normals in
 #: components of the unit vector.
 DEFAULT_LEARNING_RATES = {"ka": 0.02, "kd": 0.02, "ks": 0.02, "n": 0.05, "normals": 0.01}
 # Sensitivity ratio below which a parameter's effect is under float32 resolution (2^-23 ~ 1.2e-7, with margin).
 _UNDETERMINED_RATIO = 1e-6
 #: Optimizers: Adam on reverse-mode gradients, Levenberg-Marquardt on forward-mode Jacobians.
-METHODS = ("adam", "lm")
-DEFAULT_ITERATIONS = {"adam": 1000, "lm": 30}
+METHODS = FIT_METHODS
+DEFAULT_ITERATIONS = FIT_ITERATIONS
 
 
 @dataclass

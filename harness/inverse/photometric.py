@@ -56,13 +56,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from harness.vocabulary import PHOTOMETRIC_MAX_CONDITION
+
 #: Pixel status codes, in the order of their numeric value.
 STATUS = ("ok", "background", "too_few_samples", "ill_conditioned", "inconsistent")
 OK, BACKGROUND, TOO_FEW, ILL_CONDITIONED, INCONSISTENT = range(len(STATUS))
 
-#: Default bound on the light-direction condition number: a noise σ (relative to ρE) becomes a normal
-#: error of up to about cond·σ radians, so 25 keeps 1 % noise below ~15°.
-DEFAULT_MAX_CONDITION = 25.0
+#: Default bound on the light-direction condition number (the reason is given where it is defined).
+DEFAULT_MAX_CONDITION = PHOTOMETRIC_MAX_CONDITION
 
 # Leverage 1 − h_kk below this: the sample is needed for the system's rank and cannot be tested.
 _LEVERAGE_EPS = 1e-9

@@ -21,10 +21,8 @@ import numpy as np
 
 from harness.errors import ParameterError
 from harness.scene.load import FLOAT32_ROUNDOFF, camera_precision_problem, check_resolution
+from harness.vocabulary import IMPORT_FOV, IMPORT_VIEW
 
-#: The default view: from the front (+z), a little to the right and above, looking at the model's centre.
-DEFAULT_VIEW = (-0.35, -0.35, -1.0)
-DEFAULT_FOV = 40.0
 DEFAULT_SIZE = (320, 240)
 #: How much larger than the bounding sphere the framed field is (so the silhouette does not touch the border).
 FRAME_MARGIN = 1.1
@@ -69,7 +67,7 @@ def _check_gap(gap: float, magnitude: float, fov: float) -> None:
                                     "give a narrower field of view")
 
 
-def import_scene(model: str | os.PathLike, out: str | os.PathLike, *, view=DEFAULT_VIEW, fov: float = DEFAULT_FOV,
+def import_scene(model: str | os.PathLike, out: str | os.PathLike, *, view=IMPORT_VIEW, fov: float = IMPORT_FOV,
                  size: tuple[int, int] = DEFAULT_SIZE, fill: bool = False, progress=None) -> str:
     """The TOML text of a scene at ``out`` that renders the mesh file ``model``.
 

@@ -15,6 +15,7 @@ from harness.validate.display import Display, display_for
 from harness.validate.methods import Identification, PipelineRenders
 from harness.validate.references import Reference
 from harness.validate.shadows import ShadowFinding
+from harness.vocabulary import VALIDATE_BASELINE_FACTOR
 
 #: The masks that default thresholds check (the registry says why the silhouette band is not one).
 DEFAULT_CHECK_MASKS = CHECK_MASKS
@@ -25,7 +26,7 @@ DEFAULT_CHECK_MASKS = CHECK_MASKS
 #: twice our error leaves room for those. In Phong mode, whose own error is small, shading mistakes such as
 #: a wrong n exceed it many times over; in flat and Gouraud mode, whose own error is large, only gross
 #: ones do (which is why reflected images are recognised separately, by ORIENTATION_GAIN).
-BASELINE_FACTOR = 2.0
+BASELINE_FACTOR = VALIDATE_BASELINE_FACTOR
 #: Radiance is a sum of non-negative terms, which rounding keeps non-negative; below this (a millionth of white)
 #: a value is a sign error, not noise.
 NEGATIVE_TOLERANCE = 1e-6

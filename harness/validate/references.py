@@ -16,13 +16,11 @@ import numpy as np
 
 from harness.errors import ParameterError, UserError
 from harness.paths import safe_name
-from harness.vocabulary import GEOMETRIES
+from harness.vocabulary import GEOMETRIES, REFERENCE_CACHE, REFERENCE_CACHE_ENV
 
 #: Where references are cached when neither ``cache_dir`` nor ``$HARNESS_CACHE`` says otherwise.
-DEFAULT_CACHE = ".harness-cache"
-
-
-CACHE_ENV = "HARNESS_CACHE"
+DEFAULT_CACHE = REFERENCE_CACHE
+CACHE_ENV = REFERENCE_CACHE_ENV
 
 
 @dataclass

@@ -23,7 +23,7 @@ from harness.validate.display import Display, given_display
 from harness.validate.judge import Verdict, clamped, judge
 from harness.validate.methods import PipelineRenders
 from harness.validate.references import Reference, load_reference
-from harness.vocabulary import GEOMETRIES, SHADINGS
+from harness.vocabulary import GEOMETRIES, SHADINGS, VALIDATE_TIMEOUT
 from harness.vocabulary import IMAGE_FORMATS as OUTPUT_FORMATS
 
 PLACEHOLDERS = ("scene", "scene_dir", "out", "shading", "width", "height", "name", "python")
@@ -33,7 +33,7 @@ PLACEHOLDERS = ("scene", "scene_dir", "out", "shading", "width", "height", "name
 STDERR_TAIL = 8
 
 
-DEFAULT_TIMEOUT = 120.0
+DEFAULT_TIMEOUT = VALIDATE_TIMEOUT
 #: Seconds an interrupted renderer has after SIGTERM to exit before its process group is killed: time to remove
 #: its temporaries, short enough that Ctrl-C is not kept waiting.
 STOP_GRACE_S = 1.0

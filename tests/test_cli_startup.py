@@ -1,0 +1,62 @@
+"""Starting the command line imports nothing heavy: ``import harness``, building the parser and ``--help`` (of the
+harness and of every verb) load none of the renderers' or the analyses' libraries, nor NumPy. Each verb imports
+what it needs when it runs, so that ``harness --help`` answers at once and ``harness plan`` pays for NumPy only.
+
+Asserted as the set of modules loaded, in a fresh interpreter, not as seconds (CI machines are noisy).
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from harness.cli import build_parser
+
+#: Top-level modules that none of these may load: Mitsuba and Dr.Jit (the references), numba (the rasterizer's
+#: kernels), and the libraries of meshes, images, metrics and plots, and NumPy under them all.
+HEAVY_MODULES = ("mitsuba", "drjit", "numba", "scipy", "matplotlib", "trimesh", "skimage", "colour",
+                 "flip_evaluator", "dask", "numpy", "OpenEXR", "PIL")
+
+_LOADED = """
+import contextlib, io, json, sys
+import harness
+import harness.cli
+parser = harness.cli.build_parser()
+argv = json.loads(sys.argv[1])
+if argv:
+    with contextlib.redirect_stdout(io.StringIO()), contextlib.suppress(SystemExit):
+        harness.cli.main(argv)
+print(json.dumps(sorted({name.split(".")[0] for name in sys.modules})))
+"""
+
+
+def _heavy_modules_loaded(argv: list[str]) -> list[str]:
+    result = subprocess.run([sys.executable, "-c", _LOADED, json.dumps(argv)], capture_output=True, text=True,
+                            check=True)
+    return sorted(set(json.loads(result.stdout)) & set(HEAVY_MODULES))
+
+
+def _verbs() -> list[str]:
+    subcommands = next(a for a in build_parser()._actions if a.dest == "verb")
+    return sorted(subcommands.choices)
+
+
+def test_import_and_building_the_parser_load_no_heavy_module():
+    assert _heavy_modules_loaded([]) == []
+
+
+def test_help_loads_no_heavy_module():
+    assert _heavy_modules_loaded(["--help"]) == []
+
+
+@pytest.mark.parametrize("verb", _verbs())
+def test_each_verbs_help_loads_no_heavy_module(verb):
+    assert _heavy_modules_loaded([verb, "--help"]) == []
+
+
+def test_a_command_that_needs_numpy_loads_it():
+    # The check sees a heavy module where one is loaded: `plan` loads the scene, with NumPy.
+    assert "numpy" in _heavy_modules_loaded(["plan", "teapot", "--json"])
