@@ -1,5 +1,9 @@
 """The OpenGL baseline's GLSL: the seed's model in float32 with the rasterizer's careful forms, and the vertex and
-fragment shaders of each shading method (:mod:`harness.bench.opengl` draws with them)."""
+fragment shaders of each shading method (:mod:`harness.bench.opengl` draws with them), written for one scene's
+lights: ``shade`` calls ``light_term`` once per light with its index and kind as constants, so that the compiler
+keeps only the code of that kind (llvmpipe runs every side of a branch its SIMD lanes might take, and a loop over
+uniform lights with ``continue`` as masked code: measured 2–3× the cost on a Phong frame and on the Gouraud
+vertex stage, same images bit for bit)."""
 
 from __future__ import annotations
 
@@ -28,8 +32,6 @@ uniform vec3 kd;
 uniform vec3 ks;
 uniform float shininess;
 uniform int specular_model;                  // {BLINN_PHONG}: Blinn-Phong cos^n(beta), {PHONG}: Phong cos^n(alpha)
-uniform int n_lights;
-uniform int light_type[MAX_LIGHTS];          // 0 point, 1 spot, 2 directional
 uniform vec3 light_position[MAX_LIGHTS];
 uniform vec3 light_direction[MAX_LIGHTS];    // spot: unit cone axis; directional: unit L (towards the light)
 uniform vec3 light_Ip[MAX_LIGHTS];
@@ -53,45 +55,55 @@ float power_from_gap(float h, float n) {{
     return exp(n * log1p_(-h));
 }}
 
+// One light's term; shade() calls it with constant k and kind (see the module's docstring), zero where the light
+// does not reach p.
+vec3 light_term(const int k, const int kind, vec3 p, vec3 N, vec3 V) {{
+    vec3 L;
+    float att = 1.0;
+    if (kind == {DIRECTIONAL}) {{
+        L = light_direction[k];
+    }} else {{
+        vec3 delta = light_position[k] - p;
+        float d = length(delta);
+        if (!(d > 0.0)) return vec3(0.0);     // the point is at the light: no direction to it
+        L = delta / d;
+        vec3 c = light_attenuation[k];
+        att = 1.0 / (c.x + c.y * d + c.z * d * d);
+        if (kind == {SPOT}) {{
+            vec3 a = light_direction[k] + L;  // 1 - cos(psi) = |axis + L|^2 / 2, psi: axis vs -L
+            float h = 0.5 * dot(a, a);
+            if (!(h <= light_cone_edge[k])) return vec3(0.0);
+            if (light_exponent[k] > 0.0) att *= power_from_gap(h, light_exponent[k]);
+        }}
+    }}
+    float cos_theta = dot(N, L);
+    if (!(cos_theta > 0.0)) return vec3(0.0);  // N.L <= 0: neither diffuse nor specular
+    vec3 gap;
+    if (specular_model == {BLINN_PHONG}) {{
+        vec3 H = L + V;
+        float h_len = length(H);
+        gap = h_len > 0.0 ? N - H / h_len : vec3(2.0, 0.0, 0.0);  // |N - H|^2 / 2 = 1 - cos(beta)
+    }} else {{
+        gap = 2.0 * cos_theta * N - L - V;                        // |R - V|^2 / 2 = 1 - cos(alpha)
+    }}
+    float spec = power_from_gap(0.5 * dot(gap, gap), shininess);
+    return light_Ip[k] * att * (kd * cos_theta + ks * spec);
+}}
+"""
+
+
+def shading_function(light_kinds) -> str:
+    """GLSL ``shade(p, n)``: ambient plus each light's term, the lights of ``light_kinds`` (:data:`POINT`,
+    :data:`SPOT`, :data:`DIRECTIONAL`, in the scene's order) written out one call each (see ``light_term``)."""
+    terms = "".join(f"    colour += light_term({k}, {kind}, p, N, V);\n" for k, kind in enumerate(light_kinds))
+    return f"""
 vec3 shade(vec3 p, vec3 n_in) {{
     vec3 colour = ka * Ia;
     float n_len = length(n_in);
     if (!(n_len > 0.0)) return colour;       // a zero normal: ambient only, as the rasterizer
     vec3 N = n_in / n_len;
     vec3 V = normalize(eye - p);
-    for (int k = 0; k < n_lights; ++k) {{
-        vec3 L;
-        float att = 1.0;
-        if (light_type[k] == {DIRECTIONAL}) {{
-            L = light_direction[k];
-        }} else {{
-            vec3 delta = light_position[k] - p;
-            float d = length(delta);
-            if (!(d > 0.0)) continue;         // the point is at the light: no direction to it
-            L = delta / d;
-            vec3 c = light_attenuation[k];
-            att = 1.0 / (c.x + c.y * d + c.z * d * d);
-            if (light_type[k] == {SPOT}) {{
-                vec3 a = light_direction[k] + L;  // 1 - cos(psi) = |axis + L|^2 / 2, psi: axis vs -L
-                float h = 0.5 * dot(a, a);
-                if (!(h <= light_cone_edge[k])) continue;
-                if (light_exponent[k] > 0.0) att *= power_from_gap(h, light_exponent[k]);
-            }}
-        }}
-        float cos_theta = dot(N, L);
-        if (!(cos_theta > 0.0)) continue;     // N.L <= 0: neither diffuse nor specular
-        vec3 gap;
-        if (specular_model == {BLINN_PHONG}) {{
-            vec3 H = L + V;
-            float h_len = length(H);
-            gap = h_len > 0.0 ? N - H / h_len : vec3(2.0, 0.0, 0.0);  // |N - H|^2 / 2 = 1 - cos(beta)
-        }} else {{
-            gap = 2.0 * cos_theta * N - L - V;                        // |R - V|^2 / 2 = 1 - cos(alpha)
-        }}
-        float spec = power_from_gap(0.5 * dot(gap, gap), shininess);
-        colour += light_Ip[k] * att * (kd * cos_theta + ks * spec);
-    }}
-    return colour;
+{terms}    return colour;
 }}
 """
 
@@ -108,10 +120,11 @@ def varying(interp: str, name: str) -> dict[str, str]:
             "set": f"{name} = ({{}}) * gl_Position.w; {name}_w = gl_Position.w;", "get": f"({name} / {name}_w)"}
 
 
-def sources(shading: str, interp: str) -> dict[str, str]:
-    """The vertex and fragment shaders of one shading method."""
+def sources(shading: str, interp: str, light_kinds) -> dict[str, str]:
+    """The vertex and fragment shaders of one shading method for a scene whose lights are of ``light_kinds``."""
+    model = _MODEL + shading_function(light_kinds)
     if shading == "flat":
-        vertex = _HEADER + _MODEL + """
+        vertex = _HEADER + model + """
 uniform mat4 world_to_clip;
 in vec3 in_position;
 in vec3 in_centroid;
@@ -125,7 +138,7 @@ void main() {
         fragment = _HEADER + "flat in vec3 colour;\nout vec4 frag;\nvoid main() { frag = vec4(colour, 1.0); }\n"
     elif shading == "gouraud":
         colour = varying(interp, "colour")
-        vertex = _HEADER + _MODEL + f"""
+        vertex = _HEADER + model + f"""
 uniform mat4 world_to_clip;
 in vec3 in_position;
 in vec3 in_normal;
@@ -154,7 +167,7 @@ void main() {{
     {normal["set"].format("in_normal")}
 }}
 """
-        fragment = _HEADER + _MODEL + f"""
+        fragment = _HEADER + model + f"""
 in vec3 world;
 {normal["in"]}
 out vec4 frag;

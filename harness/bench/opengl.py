@@ -11,11 +11,13 @@ and a reason (:func:`unavailable` says it once per process).
 The shading is the rasterizer's (:mod:`harness.raster.shaders`, :mod:`harness.shading.oracle`), in float32 GLSL
 with the same careful forms (1 − cos α = |R − V|²/2, cosⁿ = exp(n·log1p(−(1 − cos))), the spot cone's
 1 − cos ψ = |axis + L|²/2 against :func:`harness.registry.cone_edge`); V from the camera origin, each object
-with its material (ka, kd, ks, n, Phong or Blinn-Phong specular), ambient ka·Ia:
+with its material (ka, kd, ks, n, Phong or Blinn-Phong specular), ambient ka·Ia. The shaders are written for
+the scene's lights (one call per light, its kind fixed), as a program for one scene is: the same arithmetic
+as a loop over the lights, bit for bit, which llvmpipe runs 2–3× slower (:mod:`harness.bench.glsl`):
 
 - ``flat``: one colour per face, the model at the face's centroid with its oriented unit face normal (the
-  rasterizer's :class:`SceneGeometry` centroid and face_normal, uploaded per face: each face has its own
-  three vertices carrying them); the vertex shader evaluates the model and passes it as a ``flat`` varying;
+  rasterizer's :class:`SceneGeometry` centroid and face_normal), evaluated by the vertex shader at each face's
+  provoking vertex (OpenGL's default, the last; :func:`flat_layout`) and passed as a ``flat`` varying;
 - ``gouraud``: the model per vertex in the vertex shader (vertex normal, V from the vertex), the colour
   interpolated;
 - ``phong``: the normal and the position interpolated, the model per fragment (the normal renormalised).
@@ -32,11 +34,13 @@ and an image without the shadows would not be the same frame. Pixel (i, j), row 
 window pixel (i, H − 1 − j); the projection is the rasterizer's (:func:`harness.raster.camera.projection`)
 with its NDC depth mapped from [0, 1] to OpenGL's [−1, 1].
 
-Timing (:meth:`GLPipeline.time`): the mesh is uploaded once, outside the timing; each frame clears, draws
-and reads the RGB float image back into a NumPy array (``glReadPixels``; the rasterizer returns its image in
-memory, so the read-back belongs to a fair frame); ``warmup`` frames first (shader compilation, llvmpipe's
-JIT), then the median of ``repeats`` frames in ms. llvmpipe draws with ``LP_NUM_THREADS`` threads (default:
-one per core).
+Timing (:meth:`GLPipeline.time`): the mesh is uploaded once, indexed, outside the timing, and the program
+compiled once. A frame (:data:`FRAME`) clears colour and depth, makes one indexed draw call per object
+(``glDrawElements``; the bench's sphere is one), and reads the RGB float image back into a NumPy array
+(``glReadPixels``, which waits for the draw as ``glFinish`` would; the rasterizer returns its image in memory,
+so the read-back belongs to a fair frame); ``warmup`` frames first (shader compilation, llvmpipe's JIT), then
+the median of ``repeats`` frames in ms. llvmpipe draws with ``LP_NUM_THREADS`` threads (default: one per
+core); its vertex stage runs on the calling thread.
 """
 
 from __future__ import annotations
@@ -56,6 +60,9 @@ from harness.raster.render import SceneGeometry
 from harness.registry import INTERPOLATIONS, SHADINGS, cone_edge, kernel_for
 from harness.scene import model as m
 
+#: What one timed frame does (:meth:`GLPipeline.frame`).
+FRAME = ("clear colour and depth, one indexed draw call per object (glDrawElements), read the RGB float image "
+         "back (glReadPixels, which waits for the draw)")
 #: How to get the baseline where it is missing.
 INSTALL_HINT = "pip install moderngl; apt install libegl1 libgl1-mesa-dri"
 
@@ -73,7 +80,8 @@ def gl_world_to_clip(camera: m.Camera) -> np.ndarray:
 
 
 def light_uniforms(lights: tuple[m.Light, ...]) -> dict[str, list]:
-    """The lights as the shaders' uniform arrays (padded to :data:`MAX_LIGHTS`).
+    """The lights as the shaders' uniform arrays (padded to :data:`MAX_LIGHTS`); ``type`` (the first ``count``)
+    chooses the shaders' code (:func:`harness.bench.glsl.sources`).
 
     Raises
     ------
@@ -116,10 +124,55 @@ def light_uniforms(lights: tuple[m.Light, ...]) -> dict[str, list]:
     return out
 
 
+def flat_layout(geometry: SceneGeometry) -> tuple[np.ndarray, np.ndarray]:
+    """Indexed vertices for flat shading through OpenGL's provoking vertex: (vertices (N, 9) float32: position,
+    centroid, face normal; indices (F, 3) int32).
+
+    A ``flat`` varying takes its value from each triangle's provoking vertex, the last one by OpenGL's default
+    (``GL_LAST_VERTEX_CONVENTION``); the other two corners contribute only their position. So each face gets a
+    vertex of its own as its last corner, carrying its centroid and normal, and shares the others: a mesh
+    vertex serves as the provoking vertex of one of the faces around it (matched greedily, corner by corner,
+    until no face finds a free one), a face left without one gets a copy of its first corner. A UV sphere
+    needs about F vertices, a third of the 3F that unshared corners take; each face is rotated (its winding
+    kept) so that its provoking corner comes last. Unmatched mesh vertices carry a zero normal (ambient).
+    """
+    faces, n_vertices = geometry.faces, len(geometry.p_world)
+    owner = np.full(n_vertices, -1, np.int64)  # the face a mesh vertex is the provoking vertex of
+    corner = np.full(len(faces), -1, np.int64)  # each face's provoking corner
+    progress = True
+    while progress:
+        progress = False
+        for c in range(3):
+            waiting = np.flatnonzero(corner < 0)
+            vertex = faces[waiting, c]
+            free = owner[vertex] < 0
+            vertex, first = np.unique(vertex[free], return_index=True)  # one face per vertex and round
+            claimed = waiting[free][first]
+            owner[vertex], corner[claimed] = claimed, c
+            progress |= len(claimed) > 0
+    unmatched = np.flatnonzero(corner < 0)
+    indices = faces.copy()
+    indices[unmatched, 0] = n_vertices + np.arange(len(unmatched))
+    corner[unmatched] = 0
+    position = np.vstack([geometry.p_world, geometry.p_world[faces[unmatched, 0]]])
+    per_face = np.hstack([geometry.centroid, geometry.face_normal])
+    face_of = np.concatenate([owner, unmatched])
+    data = np.zeros((len(position), 6))
+    data[face_of >= 0] = per_face[face_of[face_of >= 0]]
+    rotation = (corner[:, None] + np.array([1, 2, 3])) % 3  # the provoking corner last, the cyclic order kept
+    indices = np.take_along_axis(indices, rotation, axis=1)
+    return np.hstack([position, data]).astype("f4"), indices.astype("i4")
+
+
 def _set(program, name: str, value) -> None:
-    """Set a uniform the compiler kept (an unused one is optimised away)."""
-    if name in program:
-        program[name].value = value
+    """Set a uniform the compiler kept (an unused one is optimised away, an array cut after its last element
+    in use: a list ``value`` is cut to the same length)."""
+    if name not in program:
+        return
+    uniform = program[name]
+    if isinstance(value, list):
+        value = value[:uniform.array_length] if uniform.array_length > 1 else value[0]
+    uniform.value = value
 
 
 # -- the context -----------------------------------------------------------------------------------------------
@@ -222,32 +275,32 @@ class GLPipeline:
 
     def _upload(self, shading: str) -> None:
         ctx, geometry = self._ctx, self._geometry
-        program = ctx.program(**glsl.sources(shading, self._interp))
+        light_kinds = self._lights["type"][:self._lights["count"]]
+        program = ctx.program(**glsl.sources(shading, self._interp, light_kinds))
         self._programs[shading] = program
         _set(program, "world_to_clip", self._world_to_clip)
         _set(program, "eye", tuple(map(float, self._scene.camera.origin)))
         _set(program, "Ia", tuple(map(float, self._scene.ambient)))
-        _set(program, "n_lights", self._lights["count"])
-        for name in ("type", "position", "direction", "Ip", "attenuation", "cone_edge", "exponent"):
+        for name in ("position", "direction", "Ip", "attenuation", "cone_edge", "exponent"):
             _set(program, f"light_{name}", self._lights[name])
         faces = geometry.faces
         if not len(faces):  # nothing to draw: a frame is the clear and the read-back
             self._draws[shading] = []
             return
         if shading == "flat":
-            # Every face its own three vertices, each carrying the face's centroid and normal.
-            per_face = np.hstack([geometry.centroid, geometry.face_normal])
-            vertices = np.hstack([geometry.p_world[faces.ravel()], np.repeat(per_face, 3, axis=0)]).astype("f4")
-            vbo = self._buffer(vertices)
-            vao = ctx.vertex_array(program, [(vbo, "3f 3f 3f", "in_position", "in_centroid", "in_face_normal")])
+            vertices, indices = flat_layout(geometry)
+            vbo, ibo = self._buffer(vertices), self._buffer(indices)
+            attributes = ("in_position", "in_centroid", "in_face_normal")
         else:
-            names = [name for name in ("in_position", "in_normal") if name in program]
-            layout = " ".join("3f" if name in names else "12x" for name in ("in_position", "in_normal"))
             if self._indexed is None:  # Gouraud and Phong draw the same shared vertices
                 self._indexed = (self._buffer(np.hstack([geometry.p_world, geometry.n_world]).astype("f4")),
                                  self._buffer(faces.astype("i4")))
             vbo, ibo = self._indexed
-            vao = ctx.vertex_array(program, [(vbo, layout, *names)], index_buffer=ibo, index_element_size=4)
+            attributes = ("in_position", "in_normal")
+        # The compiler drops an attribute the shading does not read (the position without lights): skip it.
+        names = [name for name in attributes if name in program]
+        layout = " ".join("3f" if name in names else "12x" for name in attributes)
+        vao = ctx.vertex_array(program, [(vbo, layout, *names)], index_buffer=ibo, index_element_size=4)
         self._buffers.append(vao)
         # SceneGeometry concatenates the objects in order: each object's faces are one contiguous run.
         bounds = np.searchsorted(geometry.face_object, np.arange(len(self._scene.objects) + 1))
@@ -273,6 +326,10 @@ class GLPipeline:
             _set(program, "shininess", float(material.n))
             _set(program, "specular_model", draw.model_code)
             draw.vao.render(mode=ctx.TRIANGLES, vertices=draw.count, first=draw.first)
+
+    def draw_calls(self, shading: str) -> int:
+        """Draw calls in a frame of ``shading``: one per object with triangles (uploaded by then)."""
+        return len(self._draws[shading])
 
     def _read(self) -> np.ndarray:
         raw = self._fbo.read(components=3, dtype="f4")
@@ -377,5 +434,5 @@ def render_image(scene: m.Scene, shading: str = "phong", *, interp: str = "scree
         return pipeline.render(shading), None
 
 
-__all__ = ["GLPipeline", "INSTALL_HINT", "MAX_LIGHTS", "gl_world_to_clip", "light_uniforms", "open_pipeline",
-           "render_image", "renderer", "time_frames", "unavailable"]
+__all__ = ["FRAME", "GLPipeline", "INSTALL_HINT", "MAX_LIGHTS", "flat_layout", "gl_world_to_clip", "light_uniforms",
+           "open_pipeline", "render_image", "renderer", "time_frames", "unavailable"]

@@ -31,6 +31,7 @@ from harness.bench import opengl
 from harness.bench.raster import bench_scene
 from harness.errors import ParameterError
 from harness.raster import render
+from harness.raster.render import SceneGeometry
 from harness.scene import model as m
 from harness.scene.catalog import resolve_scene, with_size
 
@@ -120,6 +121,42 @@ def test_spot_and_directional_lights_and_several_materials(egl, name):
         error = relative_errors(image, ours)
         limit = 16 * (n + 1) * 2.0**-24
         assert np.percentile(error, 99) <= limit and (~(error <= limit)).mean() <= TIES, (shading, error.max())
+
+
+def test_lights_of_every_kind_together_and_no_light_at_all(egl):
+    """The shaders are written for the scene's lights, one call per light: several of mixed kinds (and a
+    Blinn-Phong material) and none at all draw our image."""
+    base = without_shadows(with_size(resolve_scene("spot_floor"), (64, 48)))
+    point = m.PointLight(intensity=(20.0, 20.0, 20.0), shadows=False, position=(-2.0, 3.0, 4.0),
+                         attenuation=(0.0, 0.0, 1.0))
+    sun = m.DirectionalLight(intensity=(0.5, 0.5, 0.5), shadows=False, direction=(0.3, -1.0, -0.2))
+    blinn = {name: dataclasses.replace(material, model="blinn-phong") for name, material in base.materials.items()}
+    for scene in (dataclasses.replace(base, lights=(*base.lights, point, sun, *base.lights), materials=blinn),
+                  dataclasses.replace(base, lights=())):
+        n = max(scene.materials[obj.material].n for obj in scene.objects)
+        limit = 16 * (n + 1) * 2.0**-24
+        for shading in opengl.SHADINGS:
+            image, reason = opengl.render_image(scene, shading)
+            assert reason is None
+            error = relative_errors(image, render(scene, shading=shading))
+            assert np.percentile(error, 99) <= limit and (~(error <= limit)).mean() <= TIES, (shading, error.max())
+
+
+def test_flat_faces_share_vertices_and_own_their_provoking_vertex():
+    """Flat shading draws indexed vertices: each face's last corner (OpenGL's provoking vertex) is its own and
+    carries its centroid and normal, its corners keep their positions and winding, and a UV sphere needs about
+    one vertex per face (not three)."""
+    geometry = SceneGeometry.from_scene(bench_scene(TRIANGLES, SIZE))
+    vertices, indices = opengl.flat_layout(geometry)
+    assert indices.dtype == np.int32 and indices.shape == geometry.faces.shape
+    provoking = indices[:, 2]
+    assert len(np.unique(provoking)) == len(indices)
+    per_face = np.hstack([geometry.centroid, geometry.face_normal]).astype("f4")
+    assert np.array_equal(vertices[provoking, 3:], per_face)
+    corners = vertices[indices, :3]
+    rotations = [geometry.p_world[np.roll(geometry.faces, -r, axis=1)].astype("f4") for r in range(3)]
+    assert np.any([np.all(corners == rotation, axis=(1, 2)) for rotation in rotations], axis=0).all()
+    assert len(vertices) <= 1.02 * len(indices)
 
 
 def test_the_renderer_string_and_the_frame_are_reported(pipelines):
