@@ -49,6 +49,9 @@ def sphere_segments(triangles: int) -> int:
 
 #: The vertical field of view of a landscape image (and the horizontal one of a square or portrait image).
 FIELD_OF_VIEW = 45.0
+#: What one of our timed frames does (OpenGL's: :data:`harness.bench.opengl.FRAME`).
+FRAME = ("render(scene, shading, aovs=()): project, clip, rasterize and shade the cached triangulation into a new "
+         "(H, W, 3) float32 colour image")
 #: Untimed frames of each renderer before the timed ones (numba's cache is loaded by compile(); these warm
 #: the triangulation cache, llvmpipe's shader JIT and both renderers' buffers).
 WARMUP = 2
@@ -93,15 +96,17 @@ def bench_case(triangles: int, size, shading: str, repeats: int = 5, *, gl=True)
     (:mod:`harness.bench.opengl`) in the same run, False skips it, an open
     :class:`harness.bench.opengl.GLPipeline` of this case's scene (:func:`bench_scene`) is used as it is.
     After :data:`WARMUP` untimed frames of each, the two renderers' timed frames alternate (ours, then
-    OpenGL's, ``repeats`` times), so that a change in the machine's load falls on both alike. Our frames are
-    RGB-only renders (``aovs=()``), as OpenGL's frame is the RGB image only.
+    OpenGL's, ``repeats`` times), so that a change in the machine's load falls on both alike. Each side's frame
+    makes the RGB float image in memory and nothing else: ours is :data:`FRAME` (no AOVs), OpenGL's
+    :data:`harness.bench.opengl.FRAME` (the mesh uploaded and the program compiled before).
 
     Returns dict(triangles (actual count), width, height, shading, ms_per_frame (median of ``repeats``),
     ms_min, triangles_per_s, compile_s (time of :func:`harness.raster.compile`: compilation, or loading
-    numba's cache), repeats, gl_ms (OpenGL's median frame: clear, draw, read the RGB float image back),
-    gl_ms_min, gl_ratio (ours / OpenGL), gl_renderer (``GL_RENDERER``), gl_unavailable (why there is no
-    OpenGL figure: a reason such as "not installed: …", "skipped" for ``gl=False``; None when measured)).
-    gl_ms, gl_ms_min, gl_ratio and gl_renderer are None where OpenGL was not measured.
+    numba's cache), repeats, frame (:data:`FRAME`), gl_ms (OpenGL's median frame), gl_ms_min, gl_ratio
+    (ours / OpenGL), gl_frame (:data:`harness.bench.opengl.FRAME`), gl_draw_calls (per frame),
+    gl_renderer (``GL_RENDERER``), gl_unavailable (why there is no OpenGL figure: a reason such as
+    "not installed: …", "skipped" for ``gl=False``; None when measured)). gl_ms, gl_ms_min, gl_ratio,
+    gl_frame, gl_draw_calls and gl_renderer are None where OpenGL was not measured.
     """
     if repeats < 1:
         raise ParameterError("repeats", f"must be >= 1, got {repeats}")
@@ -120,17 +125,20 @@ def bench_case(triangles: int, size, shading: str, repeats: int = 5, *, gl=True)
                                        f"{pipeline.width}x{pipeline.height}, not this case's scene")
     try:
         times, gl_times = _alternate(scene, shading, repeats, pipeline)
+        draw_calls = pipeline.draw_calls(shading) if pipeline is not None else None
     finally:
         if own:
             pipeline.close()
     ms = _median_ms(times)
     gl_ms = _median_ms(gl_times) if gl_times else None
+    measured = pipeline is not None
     return dict(triangles=n_faces, width=width, height=height, shading=shading, ms_per_frame=ms,
                 ms_min=1000 * min(times), triangles_per_s=n_faces / (ms / 1000), compile_s=compile_s,
-                repeats=repeats, gl_ms=gl_ms, gl_ms_min=1000 * min(gl_times) if gl_times else None,
-                gl_ratio=ms / gl_ms if gl_ms else None,
-                gl_renderer=pipeline.renderer if pipeline is not None else None,
-                gl_unavailable=None if pipeline is not None else reason)
+                repeats=repeats, frame=FRAME, gl_ms=gl_ms, gl_ms_min=1000 * min(gl_times) if gl_times else None,
+                gl_ratio=ms / gl_ms if gl_ms else None, gl_frame=opengl.FRAME if measured else None,
+                gl_draw_calls=draw_calls,
+                gl_renderer=pipeline.renderer if measured else None,
+                gl_unavailable=None if measured else reason)
 
 
 def _alternate(scene, shading: str, repeats: int, pipeline) -> tuple[list[float], list[float]]:

@@ -55,8 +55,12 @@ def cmd_bench_raster(args) -> int:
                                                   "OpenGL ms", "ours / OpenGL", "Mitsuba ms (same mesh)",
                                                   "raster / Mitsuba"], rows)
     if renderers:
+        draw_calls = sorted({r["gl_draw_calls"] for r in records if r["gl_renderer"]})
         print(f"OpenGL baseline: {', '.join(renderers)} (same triangles and shading, same run, frames "
-              "alternating with ours; a frame is clear, draw, read back)")
+              "alternating with ours)")
+        print(f"  our frame: {records[0]['frame']}")
+        print(f"  OpenGL's frame: {next(r['gl_frame'] for r in records if r['gl_frame'])} "
+              f"({' or '.join(map(str, draw_calls))} per frame here)")
     elif not args.no_gl:
         reasons = sorted({r["gl_unavailable"] for r in records if r["gl_unavailable"]})
         print(f"OpenGL baseline: {'; '.join(reasons)}")

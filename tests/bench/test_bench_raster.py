@@ -10,7 +10,7 @@ import sys
 import pytest
 from environment_support import require_egl
 
-from harness.bench import opengl
+from harness.bench import opengl, raster
 from harness.bench.raster import bench_case, bench_scene
 from harness.cli import main
 from harness.raster import render
@@ -49,10 +49,13 @@ def test_bench_raster_has_the_gl_columns(egl, capsys):
         assert r["gl_ms"] > 0 and r["gl_ratio"] == pytest.approx(r["ms_per_frame"] / r["gl_ms"])
         assert r["gl_renderer"] and r["gl_unavailable"] is None
         assert (r["width"], r["height"]) == (64, 64)
+        # Each side's frame is stated: the colour image only, one draw call for the bench's one sphere.
+        assert (r["frame"], r["gl_frame"], r["gl_draw_calls"]) == (raster.FRAME, opengl.FRAME, 1)
     assert main([*BENCH, "--size", "64", "--shading", "phong"]) == 0
     out = capsys.readouterr().out
     assert "OpenGL ms" in out and "ours / OpenGL" in out
     assert f"OpenGL baseline: {records[0]['gl_renderer']}" in out
+    assert f"our frame: {raster.FRAME}" in out and f"OpenGL's frame: {opengl.FRAME} (1 per frame here)" in out
 
 
 def test_bench_raster_no_gl(capsys):
@@ -60,6 +63,7 @@ def test_bench_raster_no_gl(capsys):
     assert len(records) == 1
     assert records[0]["gl_ms"] is None and records[0]["gl_ratio"] is None
     assert records[0]["gl_unavailable"] == "skipped"
+    assert records[0]["gl_frame"] is None and records[0]["gl_draw_calls"] is None
     assert main([*BENCH, "--size", "32", "--no-gl", "--shading", "gouraud"]) == 0
     assert "OpenGL baseline" not in capsys.readouterr().out
 
