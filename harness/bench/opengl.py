@@ -135,6 +135,8 @@ def flat_layout(geometry: SceneGeometry) -> tuple[np.ndarray, np.ndarray]:
     until no face finds a free one), a face left without one gets a copy of its first corner. A UV sphere
     needs about F vertices, a third of the 3F that unshared corners take; each face is rotated (its winding
     kept) so that its provoking corner comes last. Unmatched mesh vertices carry a zero normal (ambient).
+    What it saves on llvmpipe is memory, not time: measured, its vertex stage takes as long as with 3F
+    unshared corners (it seems to shade a shared vertex again once it has left its small vertex cache).
     """
     faces, n_vertices = geometry.faces, len(geometry.p_world)
     owner = np.full(n_vertices, -1, np.int64)  # the face a mesh vertex is the provoking vertex of
