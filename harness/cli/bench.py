@@ -59,8 +59,8 @@ def cmd_bench_raster(args) -> int:
         print(f"OpenGL baseline: {', '.join(renderers)} (same triangles and shading, same run, frames "
               "alternating with ours)")
         print(f"  our frame: {records[0]['frame']}")
-        print(f"  OpenGL's frame: {next(r['gl_frame'] for r in records if r['gl_frame'])} "
-              f"({' or '.join(map(str, draw_calls))} per frame here)")
+        print(f"  OpenGL's frame: {next(r['gl_frame'] for r in records if r['gl_frame'])}; draw calls per frame "
+              f"here: {' or '.join(map(str, draw_calls))}")
     elif not args.no_gl:
         reasons = sorted({r["gl_unavailable"] for r in records if r["gl_unavailable"]})
         print(f"OpenGL baseline: {'; '.join(reasons)}")

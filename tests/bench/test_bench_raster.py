@@ -55,7 +55,8 @@ def test_bench_raster_has_the_gl_columns(egl, capsys):
     out = capsys.readouterr().out
     assert "OpenGL ms" in out and "ours / OpenGL" in out
     assert f"OpenGL baseline: {records[0]['gl_renderer']}" in out
-    assert f"our frame: {raster.FRAME}" in out and f"OpenGL's frame: {opengl.FRAME} (1 per frame here)" in out
+    assert f"our frame: {raster.FRAME}" in out
+    assert f"OpenGL's frame: {opengl.FRAME}; draw calls per frame here: 1" in out
 
 
 def test_bench_raster_no_gl(capsys):
