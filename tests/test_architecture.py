@@ -107,7 +107,8 @@ MAY_PRINT = {"harness.interrupts", "harness.errors", "harness.report.screenshot"
 LAYERS = (
     ("the model", 0, ("harness.registry",)),
     ("leaves", 1, ("harness", "harness.vocabulary", "harness.errors", "harness.jsonio", "harness.figures",
-                   "harness.text", "harness.paths", "harness.interrupts", "harness.atomic", "harness.bundled")),
+                   "harness.text", "harness.paths", "harness.interrupts", "harness.atomic", "harness.bundled",
+                   "harness.progress")),
     ("core: scene", 2, ("harness.scene",)),
     ("core: plan", 3, ("harness.plan",)),
     ("core: oracle", 4, ("harness.shading",)),

@@ -23,6 +23,7 @@ import sys
 
 from harness.cli.console import EXIT_OK, EXIT_USAGE, Parser, harness_warnings_as_lines, reported
 from harness.errors import UserError
+from harness.progress import reporting
 
 #: The verb families, in the order ``harness --help`` lists them.
 VERB_MODULES: tuple[str, ...] = tuple(f"harness.cli.{name}" for name in (
@@ -38,6 +39,10 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _say(message: str) -> None:
+    print(message, file=sys.stderr)
+
+
 def main(argv: list[str] | None = None) -> int:
     from harness import interrupts
 
@@ -49,7 +54,10 @@ def main(argv: list[str] | None = None) -> int:
     try:
         with interrupts.handled(), interrupts.unwrapped(), harness_warnings_as_lines():
             args = build_parser().parse_args(argv)
-            return args.func(args)
+            # Long reads below the command (a huge OBJ where a scene is loaded) say so on stderr, unless the
+            # output is JSON for a program.
+            with reporting(None if getattr(args, "json", False) else _say):
+                return args.func(args)
     except UserError as exc:
         print(reported(exc, getattr(args, "parser", None)), file=sys.stderr)
         return EXIT_USAGE

@@ -312,15 +312,26 @@ def _trimesh_file(file: Path, where: str) -> tuple[np.ndarray, np.ndarray, np.nd
 
 
 @lru_cache(maxsize=16)
-def _mesh_file_cached(file: Path, transform: m.Transform, smooth: bool, key: str) -> TriangleMesh:
-    """Every face of a mesh file, placed and with its normals: one per file for all its material groups."""
+def _mesh_file_cached(file: Path, stamp, transform: m.Transform, smooth: bool, key: str) -> TriangleMesh:
+    """Every face of a mesh file, placed and with its normals: one per file (as of ``stamp``) for all its
+    material groups."""
     p, faces, normals = load_mesh_file(file, key)
     p, faces, normals = _apply(transform, p, faces, normals)
     return _finish(p, faces, smooth, normals)
 
 
+def _file_stamp(file: Path) -> tuple[int, int] | None:
+    """When and how large: a mesh file edited since it was read is read again (None: unreadable, which the
+    read itself reports)."""
+    try:
+        stat = file.stat()
+    except OSError:
+        return None
+    return stat.st_mtime_ns, stat.st_size
+
+
 @lru_cache(maxsize=64)
-def _triangulate_cached(obj: m.Object, tessellation: int) -> TriangleMesh:
+def _triangulate_cached(obj: m.Object, tessellation: int, stamp) -> TriangleMesh:
     if isinstance(obj, m.Sphere):
         p, faces = uv_sphere(obj.center, obj.radius, tessellation)
         return _finish(p, faces, obj.smooth)
@@ -337,7 +348,7 @@ def _triangulate_cached(obj: m.Object, tessellation: int) -> TriangleMesh:
         p, faces, _ = _apply(obj.transform, p, faces)
         return _finish(p, faces, obj.smooth)
     if isinstance(obj, m.Mesh):
-        whole = _mesh_file_cached(obj.file, obj.transform, obj.smooth, obj.key)
+        whole = _mesh_file_cached(obj.file, stamp, obj.transform, obj.smooth, obj.key)
         if obj.group is None:
             return whole
         from harness.scene.wavefront import read_obj
@@ -353,4 +364,4 @@ def triangulate(obj: m.Object, tessellation: int | None = None) -> TriangleMesh:
         tessellation = getattr(obj, "tessellation", 0)
     elif tessellation < 1:
         raise ValueError(f"tessellation: must be >= 1, got {tessellation}")
-    return _triangulate_cached(obj, tessellation)
+    return _triangulate_cached(obj, tessellation, _file_stamp(obj.file) if isinstance(obj, m.Mesh) else None)

@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from harness.errors import HarnessWarning, SceneError
+from harness.progress import current
 from harness.scene.polygons import PolygonError, triangulate
 
 #: MTL statements outside the seed's model, and what each would have done. Textures share one entry.
@@ -247,7 +248,8 @@ _CACHE_SIZE = 16
 
 def read_obj(path: Path, progress: Callable[[str], None] | None = None) -> ObjMesh:
     """An OBJ file's faces (polygons triangulated, :mod:`harness.scene.polygons`), vertex normals and ``usemtl``
-    groups. A file of :data:`PROGRESS_BYTES` or more tells ``progress`` what it is doing, a line at a time.
+    groups. A file of :data:`PROGRESS_BYTES` or more tells ``progress`` what it is doing, a line at a time
+    (without one, the callback of :func:`harness.progress.reporting`).
 
     Raises
     ------
@@ -260,7 +262,7 @@ def read_obj(path: Path, progress: Callable[[str], None] | None = None) -> ObjMe
     if key not in _CACHE:
         if len(_CACHE) >= _CACHE_SIZE:
             del _CACHE[next(iter(_CACHE))]
-        _CACHE[key] = _read_obj(path, progress if key[2] >= PROGRESS_BYTES else None)
+        _CACHE[key] = _read_obj(path, (progress or current()) if key[2] >= PROGRESS_BYTES else None)
     return _CACHE[key]
 
 

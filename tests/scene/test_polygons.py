@@ -180,3 +180,35 @@ def test_a_large_obj_reports_its_progress_a_small_one_does_not(tmp_path, monkeyp
     path.write_text(path.read_text() + "# changed, so not the cached reading\n")
     read_obj(path, messages.append)
     assert messages and all(m.startswith("model.obj: ") for m in messages)
+
+
+def test_a_large_obj_read_where_a_render_loads_its_mesh_reports_on_stderr_but_not_with_json(tmp_path, monkeypatch,
+                                                                                            capsys):
+    """``render`` passes no callback down to the read: the command line's :func:`harness.progress.reporting`
+    gets its messages."""
+    from harness.cli import main
+
+    monkeypatch.setattr(wavefront, "PROGRESS_BYTES", 1)
+    model = _obj(tmp_path, [(x, y, 0) for x, y in L_SHAPE], "f 1 2 3 4 5 6\n")
+    assert main(["import", str(model), "--out", str(tmp_path / "model.toml"), "--json"]) == 0
+    capsys.readouterr()
+    for json_output, changed in ((True, "a"), (False, "b")):
+        model.write_text(model.read_text() + f"# {changed}: not the cached reading\n")
+        assert main(["render", str(tmp_path / "model.toml"), "--backend", "raster", "--size", "8x6", "--out",
+                     str(tmp_path / f"{changed}.exr"), *(["--json"] if json_output else [])]) == 0
+        reading = [line for line in capsys.readouterr().err.splitlines() if line.startswith("model.obj: ")]
+        assert (reading == []) if json_output else reading
+
+
+def test_an_obj_edited_after_it_was_triangulated_is_read_again(tmp_path):
+    from harness.scene import load_scene
+    from harness.scene.geometry import triangulate
+
+    model = _obj(tmp_path, [(0, 0, 0), (1, 0, 0), (0, 1, 0)], "f 1 2 3\n")
+    from harness.cli import main
+
+    assert main(["import", str(model), "--out", str(tmp_path / "model.toml"), "--json"]) == 0
+    (obj,) = load_scene(tmp_path / "model.toml").objects
+    assert len(triangulate(obj).faces) == 1
+    model.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\nf 1 2 3\nf 2 4 3\n")
+    assert len(triangulate(obj).faces) == 2
