@@ -15,9 +15,10 @@ demo: $(BIN)/harness
 	$(BIN)/harness demo --out out/demo
 
 # Property-based tests are derandomized (the Hypothesis profile "ci"): every clone runs the same examples.
+# The 25 slowest tests are listed at the end: where the suite's time goes, in every CI log.
 test: $(BIN)/harness
 	$(BIN)/ruff check harness plugins tests
-	HYPOTHESIS_PROFILE=ci $(BIN)/python -m pytest -q
+	HYPOTHESIS_PROFILE=ci $(BIN)/python -m pytest -q --durations=25
 
 # Random exploration, not in CI: fresh seeds, 50x the examples, the example database on. Pin what it finds
 # with @example in the test, so that `make test` replays it.
