@@ -18,6 +18,7 @@ import atexit
 import contextlib
 import os
 import pickle
+import select
 import subprocess
 import sys
 import threading
@@ -63,6 +64,7 @@ class _Child:
             try:
                 pickle.dump((function, args, kwargs), self._process.stdin, protocol=pickle.HIGHEST_PROTOCOL)
                 self._process.stdin.flush()
+                _wait_readable(self._process.stdout)
                 ok, value = pickle.load(self._process.stdout)
             except (EOFError, BrokenPipeError, pickle.UnpicklingError):
                 status = self._process.wait()
@@ -95,6 +97,19 @@ class _Child:
                     pipe.close()
         self._process = None
 
+
+def _wait_readable(pipe) -> None:
+    """Wait until the child's reply begins, waking every :data:`POLL_S` to let Python run a signal's handler.
+
+    A signal interrupts a blocking read only in the thread the kernel delivers it to, which may be any of the
+    process's threads (numba's, a timer's): the main thread, blocked in a read, would see a Ctrl-C only when
+    the reply came (a test waited the whole minute of its call)."""
+    while not select.select([pipe], [], [], POLL_S)[0]:
+        pass
+
+
+#: How often the wait for a reply lets signal handlers run: well within the second an interrupt may take.
+POLL_S = 0.05
 
 _child = _Child()
 

@@ -44,8 +44,13 @@ def test_a_child_that_dies_is_an_error_and_the_next_call_has_a_new_child():
 
 def test_an_interrupt_during_a_call_ends_the_call_and_kills_the_child():
     child = _in_child.call(os.getpid)
-    timer = threading.Timer(INTERRUPT_AFTER_S, os.kill, (os.getpid(), signal.SIGINT))  # Python's own handler
+    # Delivered to another thread than the waiting one (a Ctrl-C may land in any of the process's threads):
+    # Python's own handler runs in the main thread only once that thread runs Python code again.
+    timer = threading.Timer(INTERRUPT_AFTER_S, lambda: signal.pthread_kill(threading.get_ident(), signal.SIGINT))
     timer.start()
+    start = time.monotonic()
     with pytest.raises(KeyboardInterrupt):
         _in_child.call(time.sleep, CALL_S)
+    # Not a timing benchmark: the call must end near the signal, not when the child's minute is over.
+    assert time.monotonic() - start < CALL_S / 10
     assert not psutil.pid_exists(child)
