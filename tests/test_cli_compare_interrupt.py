@@ -9,18 +9,16 @@ from __future__ import annotations
 
 import os
 import signal
-import subprocess
-import sys
 import time
 from pathlib import Path
 
+import cli_processes
 import numpy as np
 import psutil
 import pytest
 
 from harness.imageio import write_exr_image
 
-ROOT = Path(__file__).resolve().parent.parent
 #: Side of the generated images: the size the interrupt was found to take minutes at.
 SIDE = 2048
 #: How long the CLI may take to start and read both images (imports, 2 x 50 MB of EXR) on a shared machine.
@@ -68,10 +66,7 @@ def test_signal_during_hdr_flip_of_a_large_pair_ends_compare_at_once_with_nothin
                                                                                       signum, status, word):
     ref, test = large_pair
     maps = tmp_path / "maps"
-    run = subprocess.Popen([sys.executable, "-m", "harness.cli", "compare", str(ref), str(test), "--metric",
-                            "flip_hdr", "--error-maps", str(maps)],
-                           cwd=ROOT, env={**os.environ, "PYTHONPATH": str(ROOT)}, stdout=subprocess.PIPE,
-                           stderr=subprocess.PIPE, text=True, start_new_session=True)
+    run = cli_processes.start("compare", ref, test, "--metric", "flip_hdr", "--error-maps", maps)
     compare = psutil.Process(run.pid)
     _wait_until_read(compare, test.resolve())
     time.sleep(INTO_THE_METRIC_S)
@@ -81,13 +76,8 @@ def test_signal_during_hdr_flip_of_a_large_pair_ends_compare_at_once_with_nothin
     else:
         run.send_signal(signum)  # kill PID: to the process alone
     sent = time.monotonic()
-    try:
-        # Until every holder of its stderr (FLIP's process included) is gone.
-        stdout, stderr = run.communicate(timeout=EXIT_TIMEOUT_S)
-    except subprocess.TimeoutExpired:
-        os.killpg(run.pid, signal.SIGKILL)
-        run.communicate()
-        pytest.fail(f"compare still ran {EXIT_TIMEOUT_S} s after the signal")
+    # Until every holder of its stderr (FLIP's process included) is gone.
+    stdout, stderr = cli_processes.finish(run, EXIT_TIMEOUT_S, f"compare still ran {EXIT_TIMEOUT_S} s after the signal")
     took = time.monotonic() - sent
     assert (run.returncode, stdout, stderr) == (status, "", f"harness: {word}\n")
     assert took < EXIT_BOUND_S, f"exited {took:.2f} s after the signal"

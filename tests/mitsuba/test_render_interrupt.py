@@ -6,10 +6,10 @@ from __future__ import annotations
 import os
 import signal
 import subprocess
-import sys
 import time
 from pathlib import Path
 
+import cli_processes
 import pytest
 
 from harness import plugins
@@ -31,10 +31,7 @@ START_TIMEOUT_S = 120.0
 
 
 def _render(out: Path, spp: int) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", "harness.cli", "render", str(PATH_SCENE), "--mode", "path",
-                             "--spp", str(spp), "--out", str(out)], cwd=ROOT,
-                            env={**os.environ, "PYTHONPATH": str(ROOT)}, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+    return cli_processes.start("render", PATH_SCENE, "--mode", "path", "--spp", spp, "--out", out)
 
 
 def test_ctrl_c_in_a_path_render_exits_130_with_one_line_within_a_call(tmp_path):
@@ -50,12 +47,8 @@ def test_ctrl_c_in_a_path_render_exits_130_with_one_line_within_a_call(tmp_path)
     time.sleep(into_the_render)
     os.killpg(run.pid, signal.SIGINT)  # Ctrl-C: to the whole foreground group
     interrupted = time.monotonic()
-    try:
-        stdout, stderr = run.communicate(timeout=INTERRUPT_TIMEOUT_S)
-    except subprocess.TimeoutExpired:
-        os.killpg(run.pid, signal.SIGKILL)
-        run.communicate()
-        pytest.fail(f"still rendering {INTERRUPT_TIMEOUT_S} s after Ctrl-C")
+    stdout, stderr = cli_processes.finish(run, INTERRUPT_TIMEOUT_S,
+                                          f"still rendering {INTERRUPT_TIMEOUT_S} s after Ctrl-C")
     assert (run.returncode, stdout, stderr) == (130, "", "harness: interrupted\n"), \
         f"after {time.monotonic() - interrupted:.2f} s"
     assert not (tmp_path / "long.exr").exists()

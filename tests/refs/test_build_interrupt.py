@@ -11,10 +11,10 @@ from __future__ import annotations
 import os
 import signal
 import subprocess
-import sys
 import time
 from pathlib import Path
 
+import cli_processes
 import psutil
 import pytest
 
@@ -53,10 +53,7 @@ def big_scenes(tmp_path) -> list[Path]:
 def _start_build(scenes: list[Path], out: Path) -> subprocess.Popen:
     """``harness refs build SCENES --out OUT --workers 2`` (four items, two queued) in a process group of its own
     (as a shell runs a foreground job), its stderr captured."""
-    return subprocess.Popen([sys.executable, "-m", "harness.cli", "refs", "build", *map(str, scenes), "--out",
-                             str(out), "--workers", "2"],
-                            cwd=ROOT, env={**os.environ, "PYTHONPATH": str(ROOT)}, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+    return cli_processes.start("refs", "build", *scenes, "--out", out, "--workers", "2", stdout=subprocess.DEVNULL)
 
 
 def _has_mitsuba(process: psutil.Process) -> bool:
@@ -84,12 +81,9 @@ def _wait_for_rendering_workers(run: subprocess.Popen) -> list[psutil.Process]:
 def _wait_for_exit(run: subprocess.Popen, after: float) -> str:
     """The driver's stderr once it has exited, failing the test if that takes longer than EXIT_TIMEOUT_S
     from ``after`` (and killing it, so that it does not outlive the test)."""
-    try:
-        _, stderr = run.communicate(timeout=max(0.0, after + EXIT_TIMEOUT_S - time.monotonic()))
-    except subprocess.TimeoutExpired:
-        os.killpg(run.pid, signal.SIGKILL)
-        run.communicate()
-        pytest.fail(f"the build was still running {EXIT_TIMEOUT_S} s after the signal that must end it")
+    _, stderr = cli_processes.finish(run, max(0.0, after + EXIT_TIMEOUT_S - time.monotonic()),
+                                     f"the build was still running {EXIT_TIMEOUT_S} s after the signal that must "
+                                     "end it")
     return stderr
 
 

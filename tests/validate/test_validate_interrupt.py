@@ -9,13 +9,13 @@ from __future__ import annotations
 import os
 import signal
 import subprocess
-import sys
 import time
 from pathlib import Path
 
+import cli_processes
 import psutil
 import pytest
-from validate_support import ROOT, SIZE, SIZE_ARG
+from validate_support import SIZE, SIZE_ARG
 
 from harness.raster import render
 from harness.scene.catalog import resolve_scene, with_size
@@ -60,11 +60,8 @@ def test_signal_while_the_renderer_runs_stops_it_and_exits_with_one_line(cached_
                                                                         status, word):
     command, pid_file = _sleeping_renderer(tmp_path)
     out = tmp_path / "validate"
-    run = subprocess.Popen([sys.executable, "-m", "harness.cli", "validate", "--cmd", command, "--scenes", SCENE,
-                            "--shading", "phong", "--size", SIZE_ARG, "--cache", str(cached_references), "--out",
-                            str(out)],
-                           cwd=ROOT, env={**os.environ, "PYTHONPATH": str(ROOT)}, stdout=subprocess.PIPE,
-                           stderr=subprocess.PIPE, text=True, start_new_session=True)
+    run = cli_processes.start("validate", "--cmd", command, "--scenes", SCENE, "--shading", "phong", "--size",
+                              SIZE_ARG, "--cache", cached_references, "--out", out)
     deadline = time.monotonic() + START_TIMEOUT_S
     while not (pid_file.is_file() and pid_file.read_text()) and time.monotonic() < deadline and run.poll() is None:
         time.sleep(0.05)
