@@ -19,11 +19,13 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 
+from harness.raster import threads
+
 #: Guard band half-width in NDC units: clip |X|, |Y| <= GUARD·W. 2¹⁰ screens wide keeps |p_screen| below
 #: ~10⁶ pixels, where float64 edge functions are still exact to ~10⁻¹⁰ px.
 GUARD = 1024.0
-#: Faces per parallel chunk in the clipping stage (its scratch polygons are allocated once per chunk).
-_CHUNK = 2048
+#: The fewest vertices or faces per chunk of a parallel stage (:func:`harness.raster.threads.run`).
+_GRAIN = 2048
 _MAX_POLY = 9  # a triangle clipped by 6 planes has at most 3 + 6 vertices
 _POLY_FIELDS = 7  # X, Y, Z, W and the barycentric coordinates b0, b1, b2 in the original triangle
 _BARY = 4  # the column of b0
@@ -61,7 +63,7 @@ class RasterTriangles:
         return self.p_screen, self.inv_w, self.face, self.bary_index, self.bary
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, _nrt=False)
 def _transform(p_world, m, out):
     # Serial: a few ns per vertex, less than waking the thread pool.
     for i in range(p_world.shape[0]):
@@ -78,23 +80,27 @@ def transform_vertices(p_world: np.ndarray, world_to_clip: np.ndarray) -> np.nda
     return out
 
 
-@nb.njit(cache=True)
-def _plane_distance(plane, v):
-    """Signed distance-like value of clip-space vertex ``v`` (X, Y, Z, W, …) to a clip plane; >= 0 inside."""
+@nb.njit(cache=True, _nrt=False)
+def _plane_distance(plane, v, i):
+    """Signed distance-like value of clip-space vertex ``v[i]`` (X, Y, Z, W, …) to a clip plane; >= 0 inside.
+
+    These helpers take an array and a row, not a row view: a view costs a reference count per call, and
+    slices compile into loops of their own (seconds of a cold start).
+    """
     if plane == 0:
-        return v[2]  # near: Z >= 0  <=>  z_camera >= near
+        return v[i, 2]  # near: Z >= 0  <=>  z_camera >= near
     if plane == 1:
-        return v[3] - v[2]  # far: Z <= W
+        return v[i, 3] - v[i, 2]  # far: Z <= W
     if plane == 2:
-        return GUARD * v[3] - v[0]
+        return GUARD * v[i, 3] - v[i, 0]
     if plane == 3:
-        return GUARD * v[3] + v[0]
+        return GUARD * v[i, 3] + v[i, 0]
     if plane == 4:
-        return GUARD * v[3] - v[1]
-    return GUARD * v[3] + v[1]
+        return GUARD * v[i, 3] - v[i, 1]
+    return GUARD * v[i, 3] + v[i, 1]
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, inline="always", _nrt=False)
 def _outcode(p_clip, i):
     """Bit k set: vertex i is outside clip plane k (as :func:`_plane_distance` orders them); 64: not finite."""
     x, y, z, w = p_clip[i, 0], p_clip[i, 1], p_clip[i, 2], p_clip[i, 3]
@@ -116,33 +122,34 @@ def _outcode(p_clip, i):
     return code
 
 
-@nb.njit(cache=True)
-def _lex_less(a, b):
+@nb.njit(cache=True, _nrt=False)
+def _lex_less(v, i, j):
+    """Whether vertex v[i] is lexicographically smaller than v[j] in (X, Y, Z, W)."""
     for q in range(4):
-        if a[q] != b[q]:
-            return a[q] < b[q]
+        if v[i, q] != v[j, q]:
+            return v[i, q] < v[j, q]
     return False
 
 
-@nb.njit(cache=True)
-def _snap_to_plane(plane, v):
-    """Put a new vertex exactly on its clip plane: the coordinate the plane bounds is set, not interpolated,
+@nb.njit(cache=True, _nrt=False)
+def _snap_to_plane(plane, v, i):
+    """Put a new vertex v[i] exactly on its clip plane: the coordinate the plane bounds is set, not interpolated,
     so that huge end points (|X| ~ 1e30) cannot leave it far off the plane by cancellation."""
     if plane == 0:
-        v[2] = 0.0
+        v[i, 2] = 0.0
     elif plane == 1:
-        v[2] = v[3]
+        v[i, 2] = v[i, 3]
     elif plane == 2:
-        v[0] = GUARD * v[3]
+        v[i, 0] = GUARD * v[i, 3]
     elif plane == 3:
-        v[0] = -GUARD * v[3]
+        v[i, 0] = -GUARD * v[i, 3]
     elif plane == 4:
-        v[1] = GUARD * v[3]
+        v[i, 1] = GUARD * v[i, 3]
     else:
-        v[1] = -GUARD * v[3]
+        v[i, 1] = -GUARD * v[i, 3]
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, _nrt=False)
 def _clip_polygon(poly, scratch, n):
     """Clip the polygon ``poly[:n]`` against all planes; returns (vertex count, array holding the result)."""
     src, dst = poly, scratch
@@ -150,18 +157,19 @@ def _clip_polygon(poly, scratch, n):
         m = 0
         for i in range(n):
             j = i + 1 if i + 1 < n else 0
-            di = _plane_distance(plane, src[i])
-            dj = _plane_distance(plane, src[j])
+            di = _plane_distance(plane, src, i)
+            dj = _plane_distance(plane, src, j)
             if di >= 0:
-                dst[m, :] = src[i, :]
+                for q in range(_POLY_FIELDS):
+                    dst[m, q] = src[i, q]
                 m += 1
             if (di >= 0) != (dj >= 0):
                 # From the lexicographically smaller end, so that a shared edge gives the same point.
-                a, b, da, db = (i, j, di, dj) if _lex_less(src[i], src[j]) else (j, i, dj, di)
+                a, b, da, db = (i, j, di, dj) if _lex_less(src, i, j) else (j, i, dj, di)
                 t = da / (da - db)
                 for q in range(_POLY_FIELDS):
                     dst[m, q] = src[a, q] + t * (src[b, q] - src[a, q])
-                _snap_to_plane(plane, dst[m])
+                _snap_to_plane(plane, dst, m)
                 m += 1
         src, dst = dst, src
         n = m
@@ -170,25 +178,25 @@ def _clip_polygon(poly, scratch, n):
     return n, src
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, inline="always", _nrt=False)
 def _project(v, i, half_w, half_h):
     """Screen position and 1/W of row i of the clip-space vertex array v."""
     inv_w = 1.0 / v[i, 3]
     return half_w * (1.0 + v[i, 0] * inv_w), half_h * (1.0 - v[i, 1] * inv_w), inv_w
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, inline="always", _nrt=False)
 def area2(x0, y0, x1, y1, x2, y2):
     """Twice the signed area of the triangle (x0, y0), (x1, y1), (x2, y2)."""
     return (x1 - x0) * (y2 - y0) - (y1 - y0) * (x2 - x0)
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, inline="always", _nrt=False)
 def _usable(twice_area):
     return twice_area != 0.0 and abs(twice_area) < np.inf
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, inline="always", _nrt=False)
 def _emit(k, v, i0, i1, i2, half_w, half_h, xy, iw, write):
     """Project the triangle of rows i0, i1, i2 of the clip-space vertex array v; store it as raster
     triangle k when ``write``. Returns whether it has area."""
@@ -204,17 +212,17 @@ def _emit(k, v, i0, i1, i2, half_w, half_h, xy, iw, write):
     return True
 
 
-@nb.njit(cache=True, parallel=True)
-def _project_vertices(p_clip, half_w, half_h, screen, codes):
-    """Every vertex's screen position and 1/W (as :func:`_project` computes them) and its outcode: a face
-    inside every plane is then projected by lookup, once per vertex instead of once per corner."""
-    for i in nb.prange(p_clip.shape[0]):
+@nb.njit(cache=True, nogil=True, _nrt=False)
+def _project_vertices(start, stop, p_clip, half_w, half_h, screen, codes):
+    """Vertices start … stop − 1: screen position and 1/W (as :func:`_project` computes them) and outcode, so
+    that a face inside every plane is projected by lookup, once per vertex instead of once per corner."""
+    for i in range(start, stop):
         codes[i] = _outcode(p_clip, i)
         if codes[i] == 0:  # W >= near > 0; the others are only ever projected after clipping
             screen[i, 0], screen[i, 1], screen[i, 2] = _project(p_clip, i, half_w, half_h)
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, inline="always", _nrt=False)
 def _clip_face(f, p_clip, screen, codes, faces, half_w, half_h, poly, scratch, start, bary_start, xy, iw, bary,
                write):
     """Clip face ``f``; returns (raster triangle count, whether it was clipped).
@@ -236,9 +244,10 @@ def _clip_face(f, p_clip, screen, codes, faces, half_w, half_h, poly, scratch, s
             xy[start, 2, 0], xy[start, 2, 1], iw[start, 2] = x2, y2, screen[c, 2]
         return 1, False
     for k in range(3):
-        poly[k, :_BARY] = p_clip[faces[f, k]]
-        poly[k, _BARY:] = 0.0
-        poly[k, _BARY + k] = 1.0
+        for q in range(_BARY):
+            poly[k, q] = p_clip[faces[f, k], q]
+        for q in range(3):
+            poly[k, _BARY + q] = 1.0 if q == k else 0.0
     n, res = _clip_polygon(poly, scratch, 3)
     count = 0
     for i in range(1, n - 1):  # a fan around vertex 0
@@ -253,37 +262,34 @@ def _clip_face(f, p_clip, screen, codes, faces, half_w, half_h, poly, scratch, s
     return count, True
 
 
-@nb.njit(cache=True, parallel=True)
-def _clip_count(p_clip, screen, codes, faces, half_w, half_h):
-    n_faces = faces.shape[0]
-    counts = np.zeros(n_faces, np.int64)
-    clipped = np.zeros(n_faces, np.bool_)
-    for chunk in nb.prange((n_faces + _CHUNK - 1) // _CHUNK):
-        poly = np.empty((_MAX_POLY, _POLY_FIELDS))
-        scratch = np.empty((_MAX_POLY, _POLY_FIELDS))
-        no_xy, no_iw, no_bary = np.empty((0, 3, 2)), np.empty((0, 3)), np.empty((0, 3, 3))
-        for f in range(chunk * _CHUNK, min(n_faces, (chunk + 1) * _CHUNK)):
-            counts[f], clipped[f] = _clip_face(f, p_clip, screen, codes, faces, half_w, half_h, poly, scratch, 0, 0,
-                                               no_xy, no_iw, no_bary, False)
-    return counts, clipped
+@nb.njit(cache=True, nogil=True)
+def _clip_faces(start, stop, p_clip, screen, codes, faces, half_w, half_h, counts, clipped, offsets, bary_offsets,
+                face_out, xy, iw, bary_index, bary, write):
+    """Faces start … stop − 1 clipped: without ``write``, their raster triangle ``counts`` and whether each was
+    ``clipped``; with it (``offsets`` and ``bary_offsets`` their running sums), their triangles. One kernel
+    for both passes: one compilation."""
+    poly = np.empty((_MAX_POLY, _POLY_FIELDS))
+    scratch = np.empty((_MAX_POLY, _POLY_FIELDS))
+    _clip_range(start, stop, p_clip, screen, codes, faces, half_w, half_h, counts, clipped, offsets, bary_offsets,
+                face_out, xy, iw, bary_index, bary, write, poly, scratch)
 
 
-@nb.njit(cache=True, parallel=True)
-def _clip_fill(p_clip, screen, codes, faces, half_w, half_h, offsets, bary_offsets, clipped, face_out, xy, iw,
-               bary_index, bary):
-    n_faces = faces.shape[0]
-    for chunk in nb.prange((n_faces + _CHUNK - 1) // _CHUNK):
-        poly = np.empty((_MAX_POLY, _POLY_FIELDS))
-        scratch = np.empty((_MAX_POLY, _POLY_FIELDS))
-        for f in range(chunk * _CHUNK, min(n_faces, (chunk + 1) * _CHUNK)):
-            start, stop = offsets[f], offsets[f + 1]
-            if stop == start:
-                continue
-            _clip_face(f, p_clip, screen, codes, faces, half_w, half_h, poly, scratch, start, bary_offsets[f], xy, iw,
-                       bary, True)
-            for k in range(start, stop):
-                face_out[k] = f
-                bary_index[k] = bary_offsets[f] + k - start if clipped[f] else -1
+@nb.njit(cache=True, nogil=True, _nrt=False)
+def _clip_range(start, stop, p_clip, screen, codes, faces, half_w, half_h, counts, clipped, offsets, bary_offsets,
+                face_out, xy, iw, bary_index, bary, write, poly, scratch):
+    for f in range(start, stop):
+        first, bary_first = (offsets[f], bary_offsets[f]) if write else (0, 0)
+        if write and offsets[f + 1] == first:
+            continue
+        # One call site: the face's clipping is inlined once, not once per pass.
+        count, was_clipped = _clip_face(f, p_clip, screen, codes, faces, half_w, half_h, poly, scratch, first,
+                                        bary_first, xy, iw, bary, write)
+        if not write:
+            counts[f], clipped[f] = count, was_clipped
+            continue
+        for k in range(first, first + count):
+            face_out[k] = f
+            bary_index[k] = bary_first + k - first if was_clipped else -1
 
 
 def clip_triangles(p_clip: np.ndarray, faces: np.ndarray, width: int, height: int) -> RasterTriangles:
@@ -295,11 +301,15 @@ def clip_triangles(p_clip: np.ndarray, faces: np.ndarray, width: int, height: in
     half_w, half_h = 0.5 * width, 0.5 * height
     screen = np.empty((len(p_clip), 3))
     codes = np.empty(len(p_clip), np.int64)
-    _project_vertices(p_clip, half_w, half_h, screen, codes)
-    counts, clipped = _clip_count(p_clip, screen, codes, faces, half_w, half_h)
+    threads.run(_project_vertices, len(p_clip), p_clip, half_w, half_h, screen, codes, grain=_GRAIN)
+    counts = np.zeros(len(faces), np.int64)
+    clipped = np.zeros(len(faces), np.bool_)
     offsets = np.zeros(len(faces) + 1, np.int64)
-    np.cumsum(counts, out=offsets[1:])
     bary_offsets = np.zeros(len(faces) + 1, np.int64)
+    no_index, no_xy, no_iw, no_bary = np.empty(0, np.int64), np.empty((0, 3, 2)), np.empty((0, 3)), np.empty((0, 3, 3))
+    threads.run(_clip_faces, len(faces), p_clip, screen, codes, faces, half_w, half_h, counts, clipped, offsets,
+                bary_offsets, no_index, no_xy, no_iw, no_index, no_bary, False, grain=_GRAIN)
+    np.cumsum(counts, out=offsets[1:])
     np.cumsum(np.where(clipped, counts, 0), out=bary_offsets[1:])
     n_raster = int(offsets[-1])
     face_out = np.empty(n_raster, np.int64)
@@ -307,7 +317,7 @@ def clip_triangles(p_clip: np.ndarray, faces: np.ndarray, width: int, height: in
     iw = np.empty((n_raster, 3))
     bary_index = np.empty(n_raster, np.int64)
     bary = np.empty((int(bary_offsets[-1]), 3, 3))
-    _clip_fill(p_clip, screen, codes, faces, half_w, half_h, offsets, bary_offsets, clipped, face_out, xy, iw,
-               bary_index, bary)
+    threads.run(_clip_faces, len(faces), p_clip, screen, codes, faces, half_w, half_h, counts, clipped, offsets,
+                bary_offsets, face_out, xy, iw, bary_index, bary, True, grain=_GRAIN)
     return RasterTriangles(face_out, xy, iw, bary_index, bary)
 

@@ -21,12 +21,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from harness.raster import threads
 from harness.raster.clip import RasterTriangles, clip_triangles, transform_vertices
 from harness.raster.layout import W_COVERAGE, W_DEPTH, W_NORMAL, W_OBJECT, W_POSITION, W_TERMS, WANT_FIELDS
 from harness.raster.resolve import centre_order, resolve_colours, resolve_samples
 from harness.raster.scan import Visibility, rasterize
 from harness.raster.shaders import ShaderProgram
 from harness.vocabulary import RASTER_AOVS, TERMS
+
+#: The fewest pixels per chunk of the fragment stage (:func:`harness.raster.threads.run`): whole rows of them.
+_GRAIN_PIXELS = 4096
 
 
 def scan_convert(p_world: np.ndarray, faces: np.ndarray, world_to_clip: np.ndarray, width: int, height: int,
@@ -89,13 +93,13 @@ def shade_pixels(visibility: Visibility, raster: RasterTriangles, faces: np.ndar
     varyings = (program.vertex_varyings, program.face_varyings)
     perspective = interp == "perspective"
     if len(raster) and needs.baked and not wanted:
-        resolve_colours(visibility.raster_id, raster.arrays(), faces, varyings, visibility.ssaa, perspective,
-                        needs.weights, out["rgb"])
+        threads.run(resolve_colours, height, visibility.raster_id, raster.arrays(), faces, varyings, visibility.ssaa,
+                    perspective, needs.weights, out["rgb"], grain=_GRAIN_PIXELS // width)
     elif len(raster):
-        resolve_samples(visibility.raster_id, raster.arrays(), (faces, p_world, face_object), varyings,
-                        program.shader, program.uniforms, (needs.weights, needs.position, needs.channels(terms)),
-                        wants, visibility.ssaa, perspective, centre_order(visibility.ssaa),
-                        tuple(out[name] for name in ("rgb", *RASTER_AOVS)))
+        threads.run(resolve_samples, height, visibility.raster_id, raster.arrays(), (faces, p_world, face_object),
+                    varyings, program.shader, program.uniforms, (needs.weights, needs.position, needs.channels(terms)),
+                    wants, visibility.ssaa, perspective, centre_order(visibility.ssaa),
+                    tuple(out[name] for name in ("rgb", *RASTER_AOVS)), grain=_GRAIN_PIXELS // width)
     return {name: image for name, image in out.items() if name == "rgb" or name in wanted}
 
 

@@ -44,7 +44,7 @@ def centre_order(ssaa: int) -> np.ndarray:
     return np.argsort((x * x + y * y).ravel(), kind="stable").astype(np.int64)
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, inline="always", _nrt=False)
 def _representative(labels, order):
     """Local sample standing for the pixel in the AOVs, −1 for background (see :func:`resolve_samples`)."""
     best, best_count = 0, 0
@@ -59,7 +59,7 @@ def _representative(labels, order):
     return best if labels[best] > 0 else -1
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, inline="always", _nrt=False)
 def _face_weights(e0, e1, e2, sx, sy, iw, r, bary_index, bary, perspective, need_perspective):
     """Barycentric weights of sample (sx, sy) in the original face of raster triangle r (edges e0, e1, e2):
     (w0, w1, w2) to interpolate the varyings with (perspective-correct with ``perspective``, else linear in
@@ -91,28 +91,36 @@ def _face_weights(e0, e1, e2, sx, sy, iw, r, bary_index, bary, perspective, need
     return s0, s1, s2, p0, p1, p2, z
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, inline="always", _nrt=False)
 def _interpolate_into(out, weights, vertex_vary, a, b, c, n):
     """out[:n] = the first n vertex varyings of vertices a, b, c, weighted in the varyings' dtype."""
     for q in range(n):
         out[q] = weights[0] * vertex_vary[a, q] + weights[1] * vertex_vary[b, q] + weights[2] * vertex_vary[c, q]
 
 
-@nb.njit(cache=True, parallel=True)
-def resolve_colours(raster_id, triangles, faces, varyings, ssaa, perspective, interpolate, rgb):
+@nb.njit(cache=True, nogil=True)
+def resolve_colours(start, stop, raster_id, triangles, faces, varyings, ssaa, perspective, interpolate, rgb):
     """The colour alone, for the shaders whose outputs are baked varyings: a lookup of the face's (flat) or an
     interpolation of the vertices' colour (``interpolate``, Gouraud). :func:`resolve_samples` without the AOVs,
     the model and their bookkeeping, whose code (compiled in, if never run) costs that kernel registers at
-    every sample. The same operations in the same order, so the same bits."""
+    every sample. The same operations in the same order, so the same bits. Pixel rows start … stop − 1."""
+    dtype = varyings[0].dtype
+    # Rounded to the varyings' dtype, as resolve_samples rounds them.
+    scratch = np.empty(3, dtype), np.empty(3, dtype), np.empty(3, dtype)
+    _resolve_colour_rows(start, stop, raster_id, triangles, faces, varyings, ssaa, perspective, interpolate, rgb,
+                         scratch)
+
+
+@nb.njit(cache=True, nogil=True, _nrt=False)
+def _resolve_colour_rows(start, stop, raster_id, triangles, faces, varyings, ssaa, perspective, interpolate, rgb,
+                         scratch):
     xy, iw, face_of, bary_index, bary = triangles
     vertex_vary, face_vary = varyings
-    height, width = rgb.shape[0], rgb.shape[1]
+    weights, acc, out = scratch
+    width = rgb.shape[1]
     inv_k = 1.0 / ssaa
     inv_kk = 1.0 / (ssaa * ssaa)
-    for prow in nb.prange(height):
-        weights = np.empty(3, vertex_vary.dtype)  # rounded to the varyings' dtype, as resolve_samples rounds them
-        acc = np.empty(3, vertex_vary.dtype)
-        out = np.empty(3, vertex_vary.dtype)
+    for prow in range(start, stop):
         last = -1
         e0, e1, e2 = triangle_edges(xy, 0)
         for px in range(width):
@@ -149,21 +157,34 @@ def resolve_colours(raster_id, triangles, faces, varyings, ssaa, perspective, in
                     rgb[prow, px, q] = acc[q] * inv_kk
 
 
-@nb.njit(cache=True, parallel=True)
-def resolve_samples(raster_id, triangles, mesh, varyings, shader, uniforms, needs, wants, ssaa, perspective, order,
-                    images):
+@nb.njit(cache=True, nogil=True)
+def resolve_samples(start, stop, raster_id, triangles, mesh, varyings, shader, uniforms, needs, wants, ssaa,
+                    perspective, order, images):
     """Every visible sample shaded by :func:`harness.raster.shaders.fragment`, box-filtered to pixels, with the
-    AOVs ``wants`` flags (:mod:`harness.raster.layout`) from each pixel's representative sample.
+    AOVs ``wants`` flags (:mod:`harness.raster.layout`) from each pixel's representative sample, for pixel rows
+    start … stop − 1.
 
     ``needs`` = (weights, position, channels): whether the shader reads the sample's barycentric weights and
     world position, and how many columns of the output row it fills (the shader's declaration, for the AOVs
     asked for).
     """
+    dtype = varyings[0].dtype
+    # weights, vary, p, out, nrm, acc, labels and the shadow rays' stack, as the rows' loop names them.
+    scratch = (np.empty(3, dtype), np.empty(varyings[0].shape[1], dtype), np.zeros(3, dtype),
+               np.empty(OUT_FIELDS, dtype), np.empty(3, dtype), np.empty(OUT_FIELDS, dtype),
+               np.empty(ssaa * ssaa, np.int64), np.empty(STACK_DEPTH, np.int64))
+    _resolve_sample_rows(start, stop, raster_id, triangles, mesh, varyings, shader, uniforms, needs, wants, ssaa,
+                         perspective, order, images, scratch)
+
+
+@nb.njit(cache=True, nogil=True, _nrt=False)
+def _resolve_sample_rows(start, stop, raster_id, triangles, mesh, varyings, shader, uniforms, needs, wants, ssaa,
+                         perspective, order, images, scratch):
     xy, iw, face_of, bary_index, bary = triangles
     faces, p_world, face_object = mesh
     vertex_vary, face_vary = varyings
     rgb, ambient, diffuse, specular, depth, position, normal, object_id, coverage = images
-    height, width = rgb.shape[0], rgb.shape[1]
+    width = rgb.shape[1]
     kk = ssaa * ssaa
     inv_k = 1.0 / ssaa
     inv_kk = 1.0 / kk
@@ -178,17 +199,10 @@ def resolve_samples(raster_id, triangles, mesh, varyings, shader, uniforms, need
     # Perspective-correct weights (and the depth, a by-product) only where they are read.
     need_perspective = perspective or need_position or w_depth
     n_out = needs[2]
-    for prow in nb.prange(height):
-        weights = np.empty(3, vertex_vary.dtype)
-        vary = np.empty(n_vary, vertex_vary.dtype)
-        p = np.zeros(3, vertex_vary.dtype)
-        out = np.empty(OUT_FIELDS, vertex_vary.dtype)
-        nrm = np.empty(3, vertex_vary.dtype)
-        acc = np.empty(OUT_FIELDS, vertex_vary.dtype)
-        labels = np.empty(kk, np.int64)
-        stack = np.empty(STACK_DEPTH, np.int64)
-        # The uniforms, unpacked once per thread (``ambient`` is the ambient AOV here).
-        materials, lights, ambient_light, eye, consts, bvh, use_bvh = bind(uniforms)
+    weights, vary, p, out, nrm, acc, labels, stack = scratch
+    # The uniforms, unpacked once per chunk (``ambient`` is the ambient AOV here).
+    materials, lights, ambient_light, eye, consts, bvh, use_bvh = bind(uniforms)
+    for prow in range(start, stop):
         last = -1
         e0, e1, e2 = triangle_edges(xy, 0)
         for px in range(width):

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 
+from harness.raster import threads
 from harness.raster.clip import RasterTriangles, area2
 
 #: Tile side in samples: a tile's depth and id buffers (16 KiB) stay in L1/L2 cache.
@@ -32,6 +33,8 @@ _SPAN_MARGIN = 1e-3
 #: narrowed to the columns between their edges' crossings (:func:`_span`); narrower ones test their few
 #: samples directly (the crossings cost three divisions).
 _NARROW_FROM = 4
+#: The fewest triangles, and sample rows, per chunk of a parallel stage (:func:`harness.raster.threads.run`).
+_GRAIN, _GRAIN_ROWS = 2048, 16
 
 
 @dataclass(frozen=True)
@@ -55,7 +58,7 @@ class Visibility:
 #: The fields of an edge tuple (:func:`_edge`).
 _SX, _SY, _DX, _DY, _SIGN, _TOP_LEFT = range(6)
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, _nrt=False)
 def _edge(ax, ay, bx, by, orient):
     """Canonical form of the edge a→b of a triangle of orientation ``orient`` (±1, sign of its area).
 
@@ -72,12 +75,12 @@ def _edge(ax, ay, bx, by, orient):
     return sx, sy, dx, dy, sign, top_left
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, _nrt=False)
 def _inside(e, top_left):
     return e > 0.0 or (e == 0.0 and top_left)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, _nrt=False)
 def triangle_edges(xy, r):
     """The three edges (:func:`_edge`) of raster triangle r, each opposite the vertex after its end."""
     x0, y0 = xy[r, 0, 0], xy[r, 0, 1]
@@ -90,7 +93,7 @@ def triangle_edges(xy, r):
     return e0, e1, e2
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, _nrt=False)
 def edge_value(e, px, py):
     """Edge e's function at (px, py): positive inside; the same bits for both triangles sharing the edge."""
     return e[_SIGN] * (e[_DX] * (py - e[_SY]) - e[_DY] * (px - e[_SX]))
@@ -106,7 +109,7 @@ def edge_value(e, px, py):
 _BBOX_MARGIN = 1e-7
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, inline="always", _nrt=False)
 def _sample_bbox(xy, r, ssaa, n_cols, n_rows):
     """Inclusive sample-index bounds (c0, c1, r0, r1) of the samples whose centres lie within raster
     triangle r's bounds (empty, c0 > c1 or r0 > r1, for a triangle between sample centres)."""
@@ -122,55 +125,57 @@ def _sample_bbox(xy, r, ssaa, n_cols, n_rows):
     return c0, c1, r0, r1
 
 
-@nb.njit(cache=True, parallel=True)
-def _tile_ranges(xy, ssaa, n_cols, n_rows):
-    """Tile column and row ranges (R, 4) of each raster triangle's samples; empty (1, 0, 1, 0) when it has none."""
-    ranges = np.empty((xy.shape[0], 4), np.int64)
-    for r in nb.prange(xy.shape[0]):
+@nb.njit(cache=True, nogil=True, _nrt=False)
+def _tile_ranges(start, stop, xy, ssaa, n_cols, n_rows, ranges):
+    """Tile column and row ranges (R, 4) of raster triangles start … stop − 1's samples; empty (1, 0, 1, 0) when
+    it has none."""
+    for r in range(start, stop):
         c0, c1, r0, r1 = _sample_bbox(xy, r, ssaa, n_cols, n_rows)
         if c0 > c1 or r0 > r1:
             ranges[r, 0], ranges[r, 1], ranges[r, 2], ranges[r, 3] = 1, 0, 1, 0
         else:
             ranges[r, 0], ranges[r, 1], ranges[r, 2], ranges[r, 3] = c0 // TILE, c1 // TILE, r0 // TILE, r1 // TILE
-    return ranges
 
 
-@nb.njit(cache=True, parallel=True)
-def _bin(ranges, tiles_x, tiles_y, bands):
-    # Each band of tile rows is filled by one thread walking every triangle in order, so that the entries
-    # stay in triangle order within each tile (the depth test breaks ties by it) and no two threads write
-    # the same tile.
-    n_tiles = tiles_x * tiles_y
-    counts = np.zeros(n_tiles + 1, np.int64)
-    band_rows = (tiles_y + bands - 1) // bands
-    for band in nb.prange(bands):
-        lo, hi = band * band_rows, min(tiles_y, (band + 1) * band_rows)
-        for r in range(ranges.shape[0]):
-            for ty in range(max(ranges[r, 2], lo), min(ranges[r, 3] + 1, hi)):
-                for tx in range(ranges[r, 0], ranges[r, 1] + 1):
-                    counts[ty * tiles_x + tx + 1] += 1
-    offsets = np.cumsum(counts)
-    fill = offsets[:-1].copy()
-    entries = np.empty(offsets[-1], np.int64)
-    for band in nb.prange(bands):
+@nb.njit(cache=True, nogil=True, _nrt=False)
+def _bin(start, stop, ranges, tiles_x, tiles_y, band_rows, fill, entries, write):
+    """Bands start … stop − 1 of ``band_rows`` tile rows: without ``write``, count each tile's triangles into
+    ``fill[tile + 1]``; with it, list them in ``entries`` from ``fill[tile]`` (the running sums) on.
+
+    A band is filled by one thread walking every triangle in order, so that the entries stay in triangle
+    order within each tile (the depth test breaks ties by it) and no two threads write the same tile.
+    """
+    for band in range(start, stop):
         lo, hi = band * band_rows, min(tiles_y, (band + 1) * band_rows)
         for r in range(ranges.shape[0]):
             for ty in range(max(ranges[r, 2], lo), min(ranges[r, 3] + 1, hi)):
                 for tx in range(ranges[r, 0], ranges[r, 1] + 1):
                     t = ty * tiles_x + tx
-                    entries[fill[t]] = r
-                    fill[t] += 1
-    return offsets, entries
+                    if write:
+                        entries[fill[t]] = r
+                        fill[t] += 1
+                    else:
+                        fill[t + 1] += 1
 
 
 def bin_triangles(raster: RasterTriangles, n_cols: int, n_rows: int, ssaa: int) -> tuple[np.ndarray, np.ndarray]:
     """Per-tile lists of raster triangles: (offsets (T+1,), entries), tiles row-major, ``TILE`` samples wide."""
     tiles_x, tiles_y = -(-n_cols // TILE), -(-n_rows // TILE)
-    ranges = _tile_ranges(raster.p_screen, ssaa, n_cols, n_rows)
-    return _bin(ranges, tiles_x, tiles_y, min(nb.get_num_threads(), tiles_y))
+    ranges = np.empty((len(raster), 4), np.int64)
+    threads.run(_tile_ranges, len(raster), raster.p_screen, ssaa, n_cols, n_rows, ranges, grain=_GRAIN)
+    bands = min(threads.thread_count(), tiles_y)
+    band_rows = -(-tiles_y // bands)
+    counts = np.zeros(tiles_x * tiles_y + 1, np.int64)
+    no_entries = np.empty(0, np.int64)
+    threads.run(_bin, bands, ranges, tiles_x, tiles_y, band_rows, counts, no_entries, False)
+    offsets = np.cumsum(counts)
+    fill = offsets[:-1].copy()
+    entries = np.empty(offsets[-1], np.int64)
+    threads.run(_bin, bands, ranges, tiles_x, tiles_y, band_rows, fill, entries, True)
+    return offsets, entries
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, _nrt=False)
 def _crossing(e, ssaa):
     """The edge's zero crossing on sample row ``row`` is at column coordinate A + B·row; returns (A, B).
 
@@ -183,7 +188,7 @@ def _crossing(e, ssaa):
     return ssaa * sx - 0.5 + slope * (0.5 - ssaa * sy), slope
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, _nrt=False)
 def _span(e, q, a, b, row, lo, hi):
     """Narrow the sample columns [lo, hi] of a row to those that may lie inside edge e.
 
@@ -199,16 +204,26 @@ def _span(e, q, a, b, row, lo, hi):
     return lo, min(hi, int(np.floor(bound + _SPAN_MARGIN)))
 
 
-@nb.njit(cache=True, parallel=True)
-def _rasterize(xy, iw, offsets, entries, ssaa, n_cols, n_rows, raster_id, count, counting):
+@nb.njit(cache=True, nogil=True)
+def _rasterize(start, stop, xy, iw, offsets, entries, ssaa, n_cols, n_rows, raster_id, count, counting):
+    """Tiles start … stop − 1 scan-converted into ``raster_id`` (and ``count``, when ``counting``)."""
+    tile_id, tile_depth = np.empty((TILE, TILE), np.int32), np.empty((TILE, TILE))
+    _rasterize_tiles(start, stop, xy, iw, offsets, entries, ssaa, n_cols, n_rows, raster_id, count, counting, tile_id,
+                     tile_depth)
+
+
+@nb.njit(cache=True, nogil=True, _nrt=False)
+def _rasterize_tiles(start, stop, xy, iw, offsets, entries, ssaa, n_cols, n_rows, raster_id, count, counting, tile_id,
+                     tile_depth):
     tiles_x = (n_cols + TILE - 1) // TILE
-    n_tiles = offsets.shape[0] - 1
     inv_k = 1.0 / ssaa
-    for t in nb.prange(n_tiles):
+    for t in range(start, stop):
         tc0, tr0 = (t % tiles_x) * TILE, (t // tiles_x) * TILE
         tc1, tr1 = min(tc0 + TILE, n_cols) - 1, min(tr0 + TILE, n_rows) - 1
-        tile_id = np.full((TILE, TILE), -1, np.int32)
-        tile_depth = np.zeros((TILE, TILE))  # 1/W; 0 is infinitely far
+        for row in range(TILE):
+            for col in range(TILE):
+                tile_id[row, col] = -1
+                tile_depth[row, col] = 0.0  # 1/W; 0 is infinitely far
         for e in range(offsets[t], offsets[t + 1]):
             r = entries[e]
             c0, c1, r0, r1 = _sample_bbox(xy, r, ssaa, n_cols, n_rows)
@@ -267,14 +282,14 @@ def rasterize(raster: RasterTriangles, width: int, height: int, ssaa: int = 1, *
     offsets, entries = bin_triangles(raster, n_cols, n_rows, ssaa)
     raster_id = np.empty((n_rows, n_cols), np.int32)
     count = np.zeros((n_rows, n_cols) if count_fragments else (1, 1), np.int32)
-    _rasterize(raster.p_screen, raster.inv_w, offsets, entries, ssaa, n_cols, n_rows, raster_id, count,
-               count_fragments)
+    threads.run(_rasterize, len(offsets) - 1, raster.p_screen, raster.inv_w, offsets, entries, ssaa, n_cols, n_rows,
+                raster_id, count, count_fragments)
     return Visibility(raster_id, ssaa, count if count_fragments else None)
 
 
-@nb.njit(cache=True, parallel=True)
-def _mark_visible(raster_id, face_of, faces, face_seen, vertex_seen):
-    for row in nb.prange(raster_id.shape[0]):
+@nb.njit(cache=True, nogil=True, _nrt=False)
+def _mark_visible(start, stop, raster_id, face_of, faces, face_seen, vertex_seen):
+    for row in range(start, stop):
         last = -1
         for col in range(raster_id.shape[1]):
             r = raster_id[row, col]
@@ -293,6 +308,6 @@ def visible(visibility: Visibility, raster: RasterTriangles, faces: np.ndarray,
     face_seen = np.zeros(len(faces), np.bool_)
     vertex_seen = np.zeros(n_vertices, np.bool_)
     if len(raster):
-        _mark_visible(visibility.raster_id, raster.face, np.ascontiguousarray(faces, dtype=np.int64), face_seen,
-                      vertex_seen)
+        threads.run(_mark_visible, visibility.raster_id.shape[0], visibility.raster_id, raster.face,
+                    np.ascontiguousarray(faces, dtype=np.int64), face_seen, vertex_seen, grain=_GRAIN_ROWS)
     return face_seen, vertex_seen

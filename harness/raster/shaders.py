@@ -36,6 +36,7 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 
+from harness.raster import threads
 from harness.raster.inputs import ShadingInputs
 from harness.raster.layout import (
     BLINN_PHONG,
@@ -65,12 +66,13 @@ from harness.raster.layout import (
 from harness.raster.shadows import BVH, STACK_DEPTH, occluded
 from harness.shading.visibility import RAY_EPSILON, SHADOW_EPSILON
 
-_CHUNK = 1024  # points per parallel chunk (one BVH traversal stack per chunk)
+#: The fewest points per chunk of the vertex stage (:func:`harness.raster.threads.run`).
+_GRAIN = 1024
 #: Shader ids of :func:`fragment`.
 FLAT, GOURAUD, PHONG = 0, 1, 2
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, _nrt=False)
 def _visible(lights, k, px, py, pz, ngx, ngy, ngz, lx, ly, lz, bvh, stack, unit):
     """Mitsuba's shadow ray from p (offset along the geometric normal ng) towards light k.
 
@@ -93,7 +95,7 @@ def _visible(lights, k, px, py, pz, ngx, ngy, ngz, lx, ly, lz, bvh, stack, unit)
     return not occluded(bvh[0], bvh[1], bvh[2], bvh[3], bvh[4], bvh[5], bvh[6], stack, ox, oy, oz, dx, dy, dz, tmax)
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, inline="always", _nrt=False)
 def _length(x, y, z, zero, one):
     """|(x, y, z)| without overflow or underflow of the squares (scaled by the largest component)."""
     big = max(abs(x), abs(y), abs(z))
@@ -104,7 +106,7 @@ def _length(x, y, z, zero, one):
     return big * math.sqrt(x * x + y * y + z * z)
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, inline="always", _nrt=False)
 def _illuminate(px, py, pz, n0, n1, n2, ngx, ngy, ngz, obj, materials, lights, ambient, eye, consts, bvh, use_bvh,
                 stack, out, at):
     """The seed's model at point p with normal n (unnormalised) into the terms out[at:at + TERM_FIELDS].
@@ -187,37 +189,40 @@ def _illuminate(px, py, pz, n0, n1, n2, ngx, ngy, ngz, obj, materials, lights, a
                 out[at + T_SPECULAR + q] += specular * intensity * scale
 
 
-@nb.njit(cache=True, parallel=True)
-def _shade_rows(p, n, ng, obj, rows, uniforms, out, at_colour, at_terms):
-    """The model at the points ``rows`` selects, into those rows of ``out``: the colour (ambient + diffuse +
-    specular) at column ``at_colour`` and the terms at ``at_terms`` (-1: not written)."""
-    count = rows.shape[0]
-    for chunk in nb.prange((count + _CHUNK - 1) // _CHUNK):
-        materials, lights, ambient, eye, consts, bvh, use_bvh = bind(uniforms)
-        stack = np.empty(STACK_DEPTH, np.int64)
-        point = np.empty(9, out.dtype)  # p, n, ng cast to the model's dtype (rounded as astype rounds)
-        terms = np.empty(TERM_FIELDS, out.dtype)
-        for k in range(chunk * _CHUNK, min(count, (chunk + 1) * _CHUNK)):
-            i = rows[k]
+@nb.njit(cache=True, nogil=True)
+def _shade_rows(start, stop, p, n, ng, obj, rows, uniforms, out, at_colour, at_terms):
+    """The model at the points ``rows[start:stop]`` selects, into those rows of ``out``: the colour (ambient +
+    diffuse + specular) at column ``at_colour`` and the terms at ``at_terms`` (-1: not written)."""
+    # The shadow rays' stack; p, n, ng cast to the model's dtype (rounded as astype rounds); the terms.
+    scratch = np.empty(STACK_DEPTH, np.int64), np.empty(9, out.dtype), np.empty(TERM_FIELDS, out.dtype)
+    _shade_points(start, stop, p, n, ng, obj, rows, uniforms, out, at_colour, at_terms, scratch)
+
+
+@nb.njit(cache=True, nogil=True, _nrt=False)
+def _shade_points(start, stop, p, n, ng, obj, rows, uniforms, out, at_colour, at_terms, scratch):
+    stack, point, terms = scratch
+    materials, lights, ambient, eye, consts, bvh, use_bvh = bind(uniforms)
+    for k in range(start, stop):
+        i = rows[k]
+        for q in range(3):
+            point[q], point[3 + q], point[6 + q] = p[i, q], n[i, q], ng[i, q]
+        _illuminate(point[0], point[1], point[2], point[3], point[4], point[5], point[6], point[7], point[8],
+                    obj[i], materials, lights, ambient, eye, consts, bvh, use_bvh, stack, terms, 0)
+        if at_colour >= 0:
             for q in range(3):
-                point[q], point[3 + q], point[6 + q] = p[i, q], n[i, q], ng[i, q]
-            _illuminate(point[0], point[1], point[2], point[3], point[4], point[5], point[6], point[7], point[8],
-                        obj[i], materials, lights, ambient, eye, consts, bvh, use_bvh, stack, terms, 0)
-            if at_colour >= 0:
-                for q in range(3):
-                    out[i, at_colour + q] = terms[T_AMBIENT + q] + terms[T_DIFFUSE + q] + terms[T_SPECULAR + q]
-            if at_terms >= 0:
-                for q in range(TERM_FIELDS):
-                    out[i, at_terms + q] = terms[q]
+                out[i, at_colour + q] = terms[T_AMBIENT + q] + terms[T_DIFFUSE + q] + terms[T_SPECULAR + q]
+        if at_terms >= 0:
+            for q in range(TERM_FIELDS):
+                out[i, at_terms + q] = terms[q]
 
 
 def _shade_into(out: np.ndarray, p_world, n_world, n_geometric, object_index, inputs: ShadingInputs, rows, *,
                 at_colour: int, at_terms: int) -> None:
     as_float64 = functools.partial(np.ascontiguousarray, dtype=np.float64)
     if len(rows):
-        _shade_rows(as_float64(p_world), as_float64(n_world), as_float64(n_geometric),
+        threads.run(_shade_rows, len(rows), as_float64(p_world), as_float64(n_world), as_float64(n_geometric),
                     np.ascontiguousarray(object_index, dtype=np.int64), rows, _uniforms(inputs), out, at_colour,
-                    at_terms)
+                    at_terms, grain=_GRAIN)
 
 
 def shade_points(p_world: np.ndarray, n_world: np.ndarray, n_geometric: np.ndarray, object_index: np.ndarray,
@@ -346,7 +351,7 @@ def phong_program(n_world: np.ndarray, face_normals: np.ndarray, inputs: Shading
                          np.ascontiguousarray(face_normals, dtype=dtype), _uniforms(inputs))
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, _nrt=False)
 def _unit_into(x, y, z, out):
     length = math.sqrt(x * x + y * y + z * z)
     if length > 0:
@@ -354,7 +359,7 @@ def _unit_into(x, y, z, out):
     out[0], out[1], out[2] = x, y, z
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, inline="always", _nrt=False)
 def bind(uniforms):
     """The uniforms as the model takes them (materials, lights, ambient, eye, consts, the BVH's arrays, whether
     there is a BVH), unpacked by the pipeline once per thread: taken out of the flat tuple per sample they
@@ -363,7 +368,7 @@ def bind(uniforms):
     return materials, lights, ambient, eye, consts, (b0, b1, b2, b3, b4, b5, b6), has_bvh[0]
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, inline="always", _nrt=False)
 def fragment(shader, vary, face_vary, face, p, obj, materials, lights, ambient, eye, consts, bvh, use_bvh, stack, out,
              normal, terms, normals):
     """The fragment stage of ``shader`` (FLAT, GOURAUD or PHONG) for one sample.

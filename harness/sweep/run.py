@@ -237,9 +237,9 @@ def load_scenes(paths: Sequence[str | Path]) -> list[m.Scene]:
 
 @contextmanager
 def thread_count(threads: int | None):
-    """Run the rasterizer (numba) and Mitsuba (Dr.Jit) on ``threads`` threads inside the block; None: as is.
+    """Run the rasterizer and Mitsuba (Dr.Jit) on ``threads`` threads inside the block; None: as is.
 
-    On a machine other processes share, a parallel kernel waits for its slowest thread: here two numba
+    On a machine other processes share, a parallel kernel waits for its slowest thread: here two rasterizer
     threads gave medians of 5 ms with 60 ms stalls where one thread gave a steady 1.9 ms.
     """
     if threads is None:
@@ -247,21 +247,19 @@ def thread_count(threads: int | None):
         return
     if isinstance(threads, bool) or not isinstance(threads, int) or threads < 1:
         raise ValueError(f"threads: must be an integer >= 1 or None (all cores), got {threads!r}")
-    import numba
-
     from harness.mitsuba.variant import configure_llvm
+    from harness.raster import threads as raster_threads
 
     configure_llvm()
     import drjit as dr
 
-    before = numba.get_num_threads(), dr.thread_count()
-    numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
+    before = dr.thread_count()
     dr.set_thread_count(threads)
     try:
-        yield
+        with raster_threads.limited(threads):
+            yield
     finally:
-        numba.set_num_threads(before[0])
-        dr.set_thread_count(before[1])
+        dr.set_thread_count(before)
 
 
 def run_sweep(scene_paths: Sequence[str | Path], out: str | Path, *, preset_name: str = "quick",

@@ -133,12 +133,13 @@ def test_time_ratio_is_against_the_baseline_of_the_same_run(small_sphere, tmp_pa
 def test_thread_count_applies_inside_the_block_and_is_restored_after():
     configure_llvm()  # before Dr.Jit is imported
     import drjit as dr
-    import numba
 
-    before = numba.get_num_threads(), dr.thread_count()
+    from harness.raster import threads as raster_threads
+
+    before = raster_threads.thread_count(), dr.thread_count()
     with sweep_run.thread_count(1):
-        assert (numba.get_num_threads(), dr.thread_count()) == (1, 1)
-    assert (numba.get_num_threads(), dr.thread_count()) == before
+        assert (raster_threads.thread_count(), dr.thread_count()) == (1, 1)
+    assert (raster_threads.thread_count(), dr.thread_count()) == before
     with pytest.raises(ValueError, match="^threads"):
         with sweep_run.thread_count(0):
             pass
