@@ -1,8 +1,10 @@
 """Ctrl-C or SIGTERM in ``harness compare`` of a large pair, while HDR-FLIP runs: it exits 130 or 143 at once with
-one line, writes no file and leaves no process behind (FLIP runs in a child process that it kills).
+one line, writes no file and leaves no process behind (FLIP computes band by band, and the signal takes effect
+between two bands).
 
 The signals are real, sent to a real process group; the images are generated here, 2048x2048 like the
-tester's, large enough that HDR-FLIP alone takes over ten seconds.
+tester's, with a reference whose luminance spans many stops, so that HDR-FLIP evaluates many exposures and runs
+for several seconds.
 """
 
 from __future__ import annotations
@@ -23,12 +25,16 @@ from harness.imageio import write_exr_image
 SIDE = 2048
 #: How long the CLI may take to start and read both images (imports, 2 x 50 MB of EXR) on a shared machine.
 START_TIMEOUT_S = 120.0
+#: Stops of luminance the reference spans: HDR-FLIP evaluates about half as many exposures (its range is from
+#: the brightest to the median pixel), each one LDR-FLIP of the whole pair.
+REFERENCE_STOPS = 12
 #: After both images are read, how long until HDR-FLIP surely runs: before it come only the checks of the pair
-#: and the start of FLIP's process, about a second here; FLIP itself then runs for over ten.
+#: and the exposure range, under a second here; HDR-FLIP itself then runs for about 8 s here (8 exposures).
 INTO_THE_METRIC_S = 2.0
-#: How long the CLI may take to exit after the signal: the issue asks for 1 s. What remains to do then is to
-#: kill FLIP's process and exit, 0.1 to 0.3 s measured here with both cores shared by several test runs;
-#: before the fix it was the rest of the FLIP call, seconds to minutes. A responsiveness bound, not a timing.
+#: How long the CLI may take to exit after the signal: the issue asks for 1 s. What remains to do then is the
+#: band of FLIP under way (at most harness.metrics._flip.PIXELS_PER_CALL pixels, some 50 ms) and the exit;
+#: when FLIP ran as one native call it was the rest of that call, seconds to minutes. A responsiveness bound,
+#: not a timing.
 EXIT_BOUND_S = 1.0
 #: How long to wait for the exit at all: long enough that a failure says how long the exit took.
 EXIT_TIMEOUT_S = 60.0
@@ -36,10 +42,12 @@ EXIT_TIMEOUT_S = 60.0
 
 @pytest.fixture(scope="module")
 def large_pair(tmp_path_factory) -> tuple[Path, Path]:
-    """A 2048x2048 reference and a noisy copy of it, as float32 EXRs."""
+    """A 2048x2048 reference of random colours and luminances spread over REFERENCE_STOPS stops, and a noisy copy
+    of it, as float32 EXRs."""
     folder = tmp_path_factory.mktemp("large-pair")
     rng = np.random.default_rng(26)
-    reference = rng.random((SIDE, SIDE, 3), dtype=np.float32)
+    stops = rng.uniform(-REFERENCE_STOPS, 0.0, (SIDE, SIDE, 1)).astype(np.float32)
+    reference = rng.random((SIDE, SIDE, 3), dtype=np.float32) * np.exp2(stops)
     test = reference + np.float32(0.05) * rng.random((SIDE, SIDE, 3), dtype=np.float32)
     paths = folder / "ref.exr", folder / "test.exr"
     for path, image in zip(paths, (reference, test), strict=True):
@@ -70,17 +78,14 @@ def test_signal_during_hdr_flip_of_a_large_pair_ends_compare_at_once_with_nothin
     compare = psutil.Process(run.pid)
     _wait_until_read(compare, test.resolve())
     time.sleep(INTO_THE_METRIC_S)
-    children = compare.children(recursive=True)
     if signum == signal.SIGINT:
         os.killpg(run.pid, signum)  # Ctrl-C: to the terminal's whole foreground group
     else:
         run.send_signal(signum)  # kill PID: to the process alone
     sent = time.monotonic()
-    # Until every holder of its stderr (FLIP's process included) is gone.
+    # Until every holder of its stderr is gone.
     stdout, stderr = cli_processes.finish(run, EXIT_TIMEOUT_S, f"compare still ran {EXIT_TIMEOUT_S} s after the signal")
     took = time.monotonic() - sent
     assert (run.returncode, stdout, stderr) == (status, "", f"harness: {word}\n")
     assert took < EXIT_BOUND_S, f"exited {took:.2f} s after the signal"
-    assert children, "no FLIP process ran: the signal did not come during HDR-FLIP"
-    assert not [c.pid for c in children if c.is_running() and c.status() != psutil.STATUS_ZOMBIE]
     assert not maps.exists() or not any(maps.iterdir())

@@ -1,22 +1,21 @@
-"""Perceptual metrics: SSIM (scikit-image), FLIP (NVIDIA ``flip-evaluator``) and CIEDE2000 (colour-science).
+"""Perceptual metrics: SSIM (scikit-image), NVIDIA's FLIP and CIEDE2000 (colour-science).
 
 Each one computes a per-pixel map and reports its mean over the mask, so a mask restricts *which pixels are
 averaged*, never the neighbourhoods the maps are computed from (SSIM windows and FLIP filters see the whole
 image).
 
-FLIP runs in a child process (:mod:`harness.metrics._in_child`): its native evaluation takes tens of seconds on
-a large image, and Ctrl-C could not take effect until it returned.
+FLIP is :mod:`harness.metrics._flip`, a float32 transcription of ``flip_evaluator`` (the tests' oracle) that is
+an order of magnitude faster on two cores.
 """
 
 from __future__ import annotations
 
 import colour
-import flip_evaluator
 import numpy as np
 from skimage.metrics import structural_similarity
 
 from harness.imageio import srgb_encode
-from harness.metrics import _in_child
+from harness.metrics import _flip
 from harness.metrics._core import PixelValues, evaluate, luminance, reference_peak, require_channels
 
 #: Side of SSIM's square window (scikit-image's default, as in Wang et al. 2004 with uniform weights).
@@ -27,12 +26,12 @@ def _mean(samples: np.ndarray) -> float:
     return float(samples.mean(dtype=np.float64))
 
 
-def _flip_parameters(ppd: float | None) -> dict:
+def _flip_ppd(ppd: float | None) -> float:
     if ppd is None:
-        return {}
+        return _flip.DEFAULT_PPD
     if not ppd > 0.0:
         raise ValueError(f"ppd (pixels per degree of visual angle) must be positive, got {ppd}")
-    return {"ppd": float(ppd)}
+    return float(ppd)
 
 
 def _prepare_ssim(
@@ -102,18 +101,9 @@ def _prepare_flip(
     if not np.isfinite(exposure):
         raise ValueError(f"exposure must be finite, got {exposure}")
     scale = 2.0**exposure
-    reference, candidate = (np.ascontiguousarray(srgb_encode(x * scale), dtype=np.float32) for x in (true, test))
-    error_map, _, _ = _in_child.call(
-        flip_evaluator.evaluate,
-        reference,
-        candidate,
-        "LDR",
-        inputsRGB=True,
-        applyMagma=False,
-        computeMeanError=False,
-        parameters=_flip_parameters(ppd),
-    )
-    return PixelValues(error_map[..., 0].astype(np.float64), _mean)
+    reference, candidate = (srgb_encode(x * scale).astype(np.float32) for x in (true, test))
+    error_map = _flip.ldr_flip(reference, candidate, ppd=_flip_ppd(ppd))
+    return PixelValues(error_map.astype(np.float64), _mean)
 
 
 def flip(
@@ -129,9 +119,9 @@ def flip(
 
     Both images are scaled by ``2**exposure``, clipped to [0, 1] and sRGB-encoded as by
     :func:`harness.imageio.write_png_preview` (without its 8-bit rounding), then compared with
-    ``flip_evaluator.evaluate(reference, test, "LDR", inputsRGB=True, applyMagma=False,
-    computeMeanError=False, parameters={} or {"ppd": ppd})``; the value is the mean of the FLIP error map over
-    the mask.
+    LDR-FLIP as ``flip_evaluator.evaluate(reference, test, "LDR", inputsRGB=True, applyMagma=False,
+    parameters={} or {"ppd": ppd})`` computes it (:func:`harness.metrics._flip.ldr_flip`, to float32 rounding);
+    the value is the mean of the FLIP error map over the mask.
 
     Parameters
     ----------
@@ -161,20 +151,14 @@ def _prepare_flip_hdr(true: np.ndarray, test: np.ndarray, *, ppd: float | None =
         if negative:
             raise ValueError(f"{name} has negative values in {negative} pixels; HDR-FLIP needs radiance >= 0")
     exposures = hdr_exposures(true)
-    error_map, _, _ = _in_child.call(
-        flip_evaluator.evaluate,
-        np.ascontiguousarray(true, dtype=np.float32),
-        np.ascontiguousarray(test, dtype=np.float32),
-        "HDR",
-        applyMagma=False,
-        computeMeanError=False,
-        parameters={**_flip_parameters(ppd), **{key: exposures[key] for key in FLIP_EXPOSURE_KEYS}},
-    )
-    return PixelValues(error_map[..., 0].astype(np.float64), _mean)
+    error_map = _flip.hdr_flip(true, test, start_exposure=exposures["startExposure"],
+                               stop_exposure=exposures["stopExposure"], num_exposures=exposures["numExposures"],
+                               ppd=_flip_ppd(ppd))
+    return PixelValues(error_map.astype(np.float64), _mean)
 
 
 #: The parameters of FLIP's exposure range (``flip_evaluator.evaluate``'s ``parameters``).
-FLIP_EXPOSURE_KEYS = ("startExposure", "stopExposure", "numExposures")
+FLIP_EXPOSURE_KEYS = _flip.EXPOSURE_KEYS
 
 
 def hdr_exposures(image_true: np.ndarray) -> dict:
@@ -185,8 +169,8 @@ def hdr_exposures(image_true: np.ndarray) -> dict:
     sky; most of every canonical scene) pulls the median to 0 and the stop to FLIP's floor of about 24 stops:
     some 20 extra exposures, each an overexposed view that costs as much as the useful ones (47 s instead of a
     few at 1024x768) and weighs in the error. The median is therefore taken over the pixels of non-zero
-    luminance. The range itself is FLIP's own: FLIP computes it on a 1x3 image of the brightest pixel and
-    twice the median one, whose largest and median luminance are those.
+    luminance. The range itself is FLIP's own (:func:`harness.metrics._flip.exposure_range`), of the brightest
+    pixel and twice the median one, whose largest and median luminance are those.
 
     Returns
     -------
@@ -206,10 +190,7 @@ def hdr_exposures(image_true: np.ndarray) -> dict:
     image, values = np.asarray(image_true, dtype=np.float32).reshape(-1, 3), brightness[lit]
     order = np.argpartition(values, [lit.size // 2, lit.size - 1])  # FLIP's median: the element at n/2
     brightest, median = image[lit[order[-1]]], image[lit[order[lit.size // 2]]]
-    probe = np.ascontiguousarray(np.stack([brightest, median, median])[None])
-    _, _, used = _in_child.call(flip_evaluator.evaluate, probe, probe, "HDR", applyMagma=False,
-                                computeMeanError=False)
-    return {**{key: used[key] for key in FLIP_EXPOSURE_KEYS}, "pixels": int(lit.size)}
+    return {**_flip.exposure_range(np.stack([brightest, median, median])), "pixels": int(lit.size)}
 
 
 def flip_hdr(
@@ -222,10 +203,10 @@ def flip_hdr(
 ) -> float | tuple[float, np.ndarray]:
     """Mean HDR-FLIP error of two linear RGB images (FLIP tone-maps over the reference's exposure range).
 
-    The call is ``flip_evaluator.evaluate(reference, test, "HDR", applyMagma=False, computeMeanError=False,
-    parameters=...)`` on float32 copies, with ``{"ppd": ppd}`` if given and the exposure range of
-    :func:`hdr_exposures` (FLIP's own, over the pixels that are not black); the value is the mean of its error
-    map over the mask.
+    HDR-FLIP as ``flip_evaluator.evaluate(reference, test, "HDR", applyMagma=False, parameters=...)`` computes it
+    on float32 copies (:func:`harness.metrics._flip.hdr_flip`, to float32 rounding), with ``{"ppd": ppd}`` if
+    given and the exposure range of :func:`hdr_exposures` (FLIP's own, over the pixels that are not black); the
+    value is the mean of its error map over the mask.
 
     Parameters
     ----------
