@@ -7,7 +7,7 @@ and each filter's taps summed in the same order, so that the maps agree to float
 faster than flip-evaluator on two cores (whose single-threaded loops filter pixel by pixel): every separable
 filter here runs over whole rows, vectorised, in parallel.
 
-Each kernel computes a band of rows; :func:`_by_bands` calls it band after band, so that Python can run a signal
+Each kernel computes a band of rows; :func:`by_bands` calls it band after band, so that Python can run a signal
 handler (Ctrl-C) between two bands, within a fraction of a second, however large the image.
 """
 
@@ -311,7 +311,9 @@ def _feature_error(feature_ref, feature_test, feature, error, y0, y1):  # pragma
             error[y, x] = error[y, x] ** (_ONE - feature_difference)
 
 
-def _by_bands(kernel, height: int, width: int, *args) -> None:
+def by_bands(kernel, height: int, width: int, *args) -> None:
+    """``kernel(*args, y0, y1)`` for consecutive bands of rows of at most :data:`PIXELS_PER_CALL` pixels: a
+    signal's handler runs between two bands."""
     rows = max(1, PIXELS_PER_CALL // max(width, 1))
     for y0 in range(0, height, rows):
         kernel(*args, y0, min(y0 + rows, height))
@@ -324,13 +326,13 @@ def _ldr_flip(reference: np.ndarray, test: np.ndarray, *, exposure: float, hdr: 
     feature_planes = np.empty((2, 3, height, width), dtype=np.float32)
     ycxcz = np.empty((3, height, width), dtype=np.float32)
     for image, rgb in enumerate((reference, test)):
-        _by_bands(_to_ycxcz, height, width, rgb, hdr, _F(exposure), ycxcz)
-        _by_bands(_filter_x, height, width, ycxcz, spatial, feature, spatial_planes[image], feature_planes[image])
+        by_bands(_to_ycxcz, height, width, rgb, hdr, _F(exposure), ycxcz)
+        by_bands(_filter_x, height, width, ycxcz, spatial, feature, spatial_planes[image], feature_planes[image])
     del ycxcz
     error = np.empty((height, width), dtype=np.float32)
-    _by_bands(_colour_difference, height, width, spatial_planes[0], spatial_planes[1], spatial, error)
+    by_bands(_colour_difference, height, width, spatial_planes[0], spatial_planes[1], spatial, error)
     del spatial_planes
-    _by_bands(_feature_error, height, width, feature_planes[0], feature_planes[1], feature, error)
+    by_bands(_feature_error, height, width, feature_planes[0], feature_planes[1], feature, error)
     return error
 
 

@@ -1,21 +1,21 @@
-"""Perceptual metrics: SSIM (scikit-image), NVIDIA's FLIP and CIEDE2000 (colour-science).
+"""Perceptual metrics: SSIM (scikit-image), NVIDIA's FLIP and CIEDE2000.
 
 Each one computes a per-pixel map and reports its mean over the mask, so a mask restricts *which pixels are
 averaged*, never the neighbourhoods the maps are computed from (SSIM windows and FLIP filters see the whole
 image).
 
 FLIP is :mod:`harness.metrics._flip`, a float32 transcription of ``flip_evaluator`` (the tests' oracle) that is
-an order of magnitude faster on two cores.
+an order of magnitude faster on two cores; CIEDE2000 is :mod:`harness.metrics._ciede2000`, colour-science's
+formulas (the tests' oracle) per pixel.
 """
 
 from __future__ import annotations
 
-import colour
 import numpy as np
 from skimage.metrics import structural_similarity
 
 from harness.imageio import srgb_encode
-from harness.metrics import _flip
+from harness.metrics import _ciede2000, _flip
 from harness.metrics._core import PixelValues, evaluate, luminance, reference_peak, require_channels
 
 #: Side of SSIM's square window (scikit-image's default, as in Wang et al. 2004 with uniform weights).
@@ -224,25 +224,24 @@ def flip_hdr(
 
 
 def linear_srgb_to_lab(rgb: np.ndarray) -> np.ndarray:
-    """CIE L*a*b* (D65) of linear sRGB values, with linear 1.0 as reference white (L* = 100).
+    """CIE L*a*b* (D65) of ``(H, W, 3)`` linear sRGB values, with linear 1.0 as reference white (L* = 100).
 
-    Conversion: ``colour.RGB_to_XYZ(rgb, "sRGB")`` (no decoding: the input is linear) then
-    ``colour.XYZ_to_Lab`` with the sRGB whitepoint (D65).
+    The conversion of ``colour.XYZ_to_Lab(colour.RGB_to_XYZ(rgb, "sRGB", apply_cctf_decoding=False),
+    whitepoint)`` with the sRGB whitepoint (D65): colour-science's sRGB matrix, no decoding (the input is
+    linear).
     """
-    srgb = colour.RGB_COLOURSPACES["sRGB"]
-    return colour.XYZ_to_Lab(colour.RGB_to_XYZ(rgb, srgb, apply_cctf_decoding=False), srgb.whitepoint)
+    return _ciede2000.linear_srgb_to_lab(rgb)
 
 
 def _prepare_delta_e(true: np.ndarray, test: np.ndarray) -> PixelValues:
     require_channels(true, 3, "delta_e")
-    difference = colour.difference.delta_E_CIE2000(linear_srgb_to_lab(true), linear_srgb_to_lab(test))
-    return PixelValues(np.asarray(difference, dtype=np.float64), _mean)
+    return PixelValues(_ciede2000.delta_e_map(true, test), _mean)
 
 
 def delta_e(
     image_true: np.ndarray, image_test: np.ndarray, *, mask: np.ndarray | None = None, full: bool = False
 ) -> float | tuple[float, np.ndarray]:
-    """Mean CIEDE2000 colour difference (``colour.difference.delta_E_CIE2000``) over the masked pixels.
+    """Mean CIEDE2000 colour difference (as ``colour.difference.delta_E_CIE2000``) over the masked pixels.
 
     Colours are converted with :func:`linear_srgb_to_lab`. CIEDE2000 is calibrated for surface colours up to
     white; HDR values above 1 extrapolate L* beyond 100, so apply an exposure first where that matters.
