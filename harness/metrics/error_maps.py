@@ -8,8 +8,6 @@ from typing import Any
 
 import numpy as np
 
-from harness.figures import figure as new_figure
-from harness.figures import save_figure
 from harness.imageio import write_exr
 from harness.metrics import perceptual, pixelwise
 from harness.metrics._core import evaluate
@@ -84,6 +82,10 @@ def shown_map(pixel_map: np.ndarray, max_side: int = MAX_SHOWN_SIDE) -> np.ndarr
 
 
 def _write_heat_map(path: Path, pixel_map: np.ndarray, *, label: str, title: str, vmax: float) -> None:
+    # matplotlib takes most of a second to import: only writing a map needs it, not every compare.
+    from harness.figures import figure as new_figure
+    from harness.figures import save_figure
+
     pixel_map = shown_map(pixel_map)
     height, width = pixel_map.shape
     map_width = min(FIGURE_MAP_HEIGHT_IN * width / height, FIGURE_MAX_WIDTH_IN - _BAR_WIDTH_IN)

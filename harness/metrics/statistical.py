@@ -41,7 +41,6 @@ declared inconsistent with probability at most ``alpha``:
 from __future__ import annotations
 
 import numpy as np
-from scipy import stats
 
 from harness.metrics._core import PixelValues, evaluate
 
@@ -60,14 +59,21 @@ def _check_variance(variance: np.ndarray, shape: tuple[int, ...], name: str) -> 
     return variance
 
 
+def _distribution(dof: int | None):
+    # scipy.stats takes a second to import: only z_test needs it, not every compare that imports this module.
+    from scipy import stats
+
+    return stats.norm if dof is None else stats.t(dof)
+
+
 def _two_sided_p(z: np.ndarray, dof: int | None) -> np.ndarray:
-    distribution = stats.norm if dof is None else stats.t(dof)
+    distribution = _distribution(dof)
     return 2.0 * distribution.sf(np.abs(z))
 
 
 def z_threshold(alpha: float, channels: int, dof: int | None = None) -> float:
     """The ``|z|`` above which a pixel with ``channels`` channels exceeds at level ``alpha`` (see module)."""
-    distribution = stats.norm if dof is None else stats.t(dof)
+    distribution = _distribution(dof)
     return float(distribution.isf(alpha / (2 * channels)))
 
 
@@ -84,6 +90,8 @@ def _verdict(pixel_p: np.ndarray, alpha: float, correction: str, threshold: floa
         below = np.nonzero(ordered <= level * ranks / count)[0]
         rejected = int(below[-1] + 1) if below.size else 0
     exceeding = int(np.count_nonzero(pixel_p <= alpha))
+    from scipy import stats
+
     p_dense = float(stats.binom.sf(exceeding - 1, count, alpha))
     p_value = min(1.0, 2 * min(p_sparse, p_dense))
     return {
