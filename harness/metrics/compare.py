@@ -121,12 +121,14 @@ def compare(
         if mask_name == "all":
             raise ValueError('masks: the name "all" is reserved for the whole image; rename that mask')
         checked[mask_name] = check_mask(mask, true.shape[:2], name=f"masks[{mask_name!r}]")
-    prepared = {name: _PREPARE[name](true, test, **routed[name]) for name in names}
-    report = {}
-    for mask_name, mask in checked.items():
-        count = true.shape[0] * true.shape[1] if mask is None else int(np.count_nonzero(mask))
-        row: dict[str, Any] = {"count": count}
-        for name in names:
-            row[name] = prepared[name].reduce(mask) if count else None
-        report[mask_name] = row
+    counts = {mask_name: true.shape[0] * true.shape[1] if mask is None else int(np.count_nonzero(mask))
+              for mask_name, mask in checked.items()}
+    report: dict[str, dict[str, Any]] = {mask_name: {"count": count} for mask_name, count in counts.items()}
+    # One metric's map at a time, reduced over every mask and then dropped: holding all of them (a dozen
+    # (H, W, 3) float64 maps) took more memory than everything else together.
+    for name in names:
+        prepared = _PREPARE[name](true, test, **routed[name])
+        for mask_name, mask in checked.items():
+            report[mask_name][name] = prepared.reduce(mask) if counts[mask_name] else None
+        del prepared
     return report

@@ -127,15 +127,20 @@ def _geometric_normals(ids: np.ndarray, depth: np.ndarray, position: np.ndarray)
         ahead[axis], behind[axis] = slice(1, None), slice(None, -1)
         ahead, behind = tuple(ahead), tuple(behind)
         same = ids[ahead] == ids[behind]
-        forward[behind] = position[ahead] - position[behind]
+        # In place where NumPy allows it: each (H, W, 3) float64 temporary is 50 MB at 1920x1080.
+        np.subtract(position[ahead], position[behind], out=forward[behind])
         change[behind] = np.where(same, np.abs(depth[ahead] - depth[behind]), np.inf)
         backward = np.full(position.shape, np.nan)
         backward_change = np.full(depth.shape, np.inf)
         backward[ahead], backward_change[ahead] = forward[behind], change[behind]
-        tangents.append(np.where((change <= backward_change)[..., None], forward, backward))
+        np.copyto(forward, backward, where=~(change <= backward_change)[..., None])
+        tangents.append(forward)
+        del backward, change, backward_change
     normals = np.cross(tangents[0], tangents[1])
+    del tangents
     with np.errstate(invalid="ignore", divide="ignore"):
-        return np.nan_to_num(normals / np.linalg.norm(normals, axis=-1, keepdims=True))
+        normals /= np.linalg.norm(normals, axis=-1, keepdims=True)
+    return np.nan_to_num(normals, copy=False)
 
 
 def self_occlusion_band(object_id: np.ndarray, depth: np.ndarray, position: np.ndarray, *,
@@ -173,7 +178,11 @@ def self_occlusion_band(object_id: np.ndarray, depth: np.ndarray, position: np.n
         return steps
     rays = position - _eye(position[hit], depth[hit])
     rays /= np.maximum(np.linalg.norm(rays, axis=-1, keepdims=True), 1e-300)
-    cosine = np.clip(np.abs((_geometric_normals(ids, depth, position) * rays).sum(axis=-1)), 1e-12, 1.0)
+    normals = _geometric_normals(ids, depth, position)
+    del position  # the float64 copy: only the normals needed it
+    normals *= rays
+    cosine = np.clip(np.abs(normals.sum(axis=-1)), 1e-12, 1.0)
+    del normals
     slope = np.sqrt(1.0 - cosine**2) / cosine
     for dy, dx in _NEIGHBOURS:
         (id0, id1), (depth0, depth1), (ray0, ray1), (slope0, slope1) = (
