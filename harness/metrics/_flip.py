@@ -179,23 +179,30 @@ def _aces(c):
 
 
 @nb.njit(cache=True, inline="always")
-def _srgb_decode(c):
-    return c / _SRGB_SLOPE if c <= _SRGB_KNEE else ((c + _SRGB_OFFSET) / _SRGB_SCALE) ** _SRGB_GAMMA
+def _srgb_preview(linear, scale):
+    """FLIP's linear value of the sRGB preview of ``linear * scale``: clipped to [0, 1], encoded in float64 (as
+    harness.imageio.srgb_encode), rounded to float32 and decoded as FLIP decodes it."""
+    v = min(max(linear * scale, 0.0), 1.0)
+    encoded = _F(12.92 * v if v <= 0.0031308 else 1.055 * v ** (1.0 / 2.4) - 0.055)
+    return encoded / _SRGB_SLOPE if encoded <= _SRGB_KNEE else ((encoded + _SRGB_OFFSET) / _SRGB_SCALE) ** _SRGB_GAMMA
 
 
 @nb.njit(cache=True, parallel=True)
 def _to_ycxcz(rgb, hdr, exposure, out, y0, y1):  # pragma: no cover - compiled
-    """Rows ``y0:y1`` of ``out[3, H, W]``: YCxCz of ``rgb``, either sRGB-encoded (LDR: decoded, clamped to
-    [0, 1]) or linear (HDR: exposed by ``2**exposure``, tone mapped by ACES, clamped)."""
-    scale = _TWO ** exposure
+    """Rows ``y0:y1`` of ``out[3, H, W]``: YCxCz of the float64 linear ``rgb`` scaled by ``2**exposure`` and
+    either tone mapped by ACES in float32 (HDR) or seen through its sRGB preview (LDR), then clamped to
+    [0, 1]."""
     width = rgb.shape[1]
+    hdr_scale, ldr_scale = _TWO ** _F(exposure), 2.0**exposure  # FLIP's exposure in float32, ours in float64
     for y in nb.prange(y0, y1):
         for x in range(width):
-            r, g, b = rgb[y, x, 0], rgb[y, x, 1], rgb[y, x, 2]
             if hdr:
-                r, g, b = _aces(r * scale), _aces(g * scale), _aces(b * scale)
+                r, g, b = _F(rgb[y, x, 0]) * hdr_scale, _F(rgb[y, x, 1]) * hdr_scale, _F(rgb[y, x, 2]) * hdr_scale
+                r, g, b = _aces(r), _aces(g), _aces(b)
             else:
-                r, g, b = _srgb_decode(r), _srgb_decode(g), _srgb_decode(b)
+                r = _srgb_preview(rgb[y, x, 0], ldr_scale)
+                g = _srgb_preview(rgb[y, x, 1], ldr_scale)
+                b = _srgb_preview(rgb[y, x, 2], ldr_scale)
             r, g, b = _clamp01(r), _clamp01(g), _clamp01(b)
             cx, cy, cz = _rgb_to_xyz(r, g, b)
             cx, cy, cz = cx * _INV_WHITE[0], cy * _INV_WHITE[1], cz * _INV_WHITE[2]
@@ -326,7 +333,7 @@ def _ldr_flip(reference: np.ndarray, test: np.ndarray, *, exposure: float, hdr: 
     feature_planes = np.empty((2, 3, height, width), dtype=np.float32)
     ycxcz = np.empty((3, height, width), dtype=np.float32)
     for image, rgb in enumerate((reference, test)):
-        by_bands(_to_ycxcz, height, width, rgb, hdr, _F(exposure), ycxcz)
+        by_bands(_to_ycxcz, height, width, rgb, hdr, float(exposure), ycxcz)
         by_bands(_filter_x, height, width, ycxcz, spatial, feature, spatial_planes[image], feature_planes[image])
     del ycxcz
     error = np.empty((height, width), dtype=np.float32)
@@ -336,11 +343,14 @@ def _ldr_flip(reference: np.ndarray, test: np.ndarray, *, exposure: float, hdr: 
     return error
 
 
-def ldr_flip(reference: np.ndarray, test: np.ndarray, *, ppd: float = DEFAULT_PPD) -> np.ndarray:
-    """``(H, W)`` float32 LDR-FLIP error map of two ``(H, W, 3)`` sRGB-encoded images in [0, 1]:
-    ``flip_evaluator.evaluate(reference, test, "LDR", applyMagma=False, parameters={"ppd": ppd})``'s map."""
-    reference, test = (np.ascontiguousarray(x, dtype=np.float32) for x in (reference, test))
-    return _ldr_flip(reference, test, exposure=0.0, hdr=False, ppd=ppd)
+def ldr_flip(reference: np.ndarray, test: np.ndarray, *, exposure: float = 0.0, ppd: float = DEFAULT_PPD
+             ) -> np.ndarray:
+    """``(H, W)`` float32 LDR-FLIP error map of the sRGB previews of two ``(H, W, 3)`` linear RGB images scaled by
+    ``2**exposure`` (clipped to [0, 1] and encoded as :func:`harness.imageio.srgb_encode` encodes them, then
+    rounded to float32): ``flip_evaluator.evaluate(preview_reference, preview_test, "LDR", applyMagma=False,
+    parameters={"ppd": ppd})``'s map."""
+    reference, test = (np.ascontiguousarray(x, dtype=np.float64) for x in (reference, test))
+    return _ldr_flip(reference, test, exposure=exposure, hdr=False, ppd=ppd)
 
 
 def hdr_flip(reference: np.ndarray, test: np.ndarray, *, start_exposure: float, stop_exposure: float,
@@ -349,12 +359,12 @@ def hdr_flip(reference: np.ndarray, test: np.ndarray, *, start_exposure: float, 
     over the exposures, each image exposed, tone mapped by ACES and clamped; ``flip_evaluator.evaluate(reference,
     test, "HDR", applyMagma=False, parameters={"startExposure": ..., "stopExposure": ..., "numExposures": ...})``'s
     map (with ``"ppd": ppd``)."""
-    reference, test = (np.ascontiguousarray(x, dtype=np.float32) for x in (reference, test))
+    reference, test = (np.ascontiguousarray(x, dtype=np.float64) for x in (reference, test))
     start, stop = _F(start_exposure), _F(stop_exposure)
     step = (stop - start) / _F(num_exposures - 1)
     error = np.zeros(reference.shape[:2], dtype=np.float32)
     for i in range(num_exposures):
-        exposed = _ldr_flip(reference, test, exposure=start + _F(i) * step, hdr=True, ppd=ppd)
+        exposed = _ldr_flip(reference, test, exposure=float(start + _F(i) * step), hdr=True, ppd=ppd)
         np.maximum(error, exposed, out=error)
     return error
 

@@ -14,7 +14,6 @@ from __future__ import annotations
 import numpy as np
 from skimage.metrics import structural_similarity
 
-from harness.imageio import srgb_encode
 from harness.metrics import _ciede2000, _flip
 from harness.metrics._core import PixelValues, evaluate, luminance, reference_peak, require_channels
 
@@ -100,9 +99,7 @@ def _prepare_flip(
     require_channels(true, 3, "flip")
     if not np.isfinite(exposure):
         raise ValueError(f"exposure must be finite, got {exposure}")
-    scale = 2.0**exposure
-    reference, candidate = (srgb_encode(x * scale).astype(np.float32) for x in (true, test))
-    error_map = _flip.ldr_flip(reference, candidate, ppd=_flip_ppd(ppd))
+    error_map = _flip.ldr_flip(true, test, exposure=exposure, ppd=_flip_ppd(ppd))
     return PixelValues(error_map.astype(np.float64), _mean)
 
 

@@ -73,8 +73,8 @@ CASES = [("random", (48, 64)), ("smooth", (40, 56)), ("edges", (37, 53)), ("rand
 
 @pytest.mark.parametrize(("kind", "shape"), CASES)
 def test_ldr_flip_map_is_flip_evaluators(kind, shape):
-    reference, test = (srgb_encode(x) for x in _images(kind, shape))
-    _assert_same_map(_flip.ldr_flip(reference, test), _oracle_ldr(reference, test))
+    reference, test = _images(kind, shape)
+    _assert_same_map(_flip.ldr_flip(reference, test), _oracle_ldr(srgb_encode(reference), srgb_encode(test)))
 
 
 @pytest.mark.parametrize(("kind", "shape"), CASES)
@@ -89,7 +89,7 @@ def test_hdr_flip_map_over_an_explicit_exposure_range_is_flip_evaluators(kind, s
 def test_flip_maps_for_another_observer_are_flip_evaluators(ppd):
     reference, test = _images("edges", (45, 60))
     encoded = [srgb_encode(x) for x in (reference, test)]
-    _assert_same_map(_flip.ldr_flip(*encoded, ppd=ppd), _oracle_ldr(*encoded, {"ppd": ppd}))
+    _assert_same_map(_flip.ldr_flip(reference, test, ppd=ppd), _oracle_ldr(*encoded, {"ppd": ppd}))
     ours = _flip.hdr_flip(reference, test, start_exposure=-1.0, stop_exposure=2.0, num_exposures=3, ppd=ppd)
     parameters = {"ppd": ppd, "startExposure": -1.0, "stopExposure": 2.0, "numExposures": 3}
     _assert_same_map(ours, _oracle_hdr(reference, test, parameters))
