@@ -11,6 +11,7 @@ from __future__ import annotations
 import re
 from collections.abc import Iterable, Mapping
 
+import numba as nb
 import numpy as np
 from scipy import ndimage
 from scipy.optimize import least_squares
@@ -82,16 +83,10 @@ def silhouette_band(object_id: np.ndarray, *, radius: int = 1) -> np.ndarray:
 #: to count as a self-occlusion edge: the slope changes between the two samples (at a sphere's limb the step
 #: from the last pixel to the next is 1.3 times what the inner one's slope gives).
 SELF_OCCLUSION_FACTOR = 2.0
+_LARGEST = float(np.finfo(np.float64).max)
 
 #: The neighbours each pixel is paired with (the others pair with it): right, down and the two diagonals.
 _NEIGHBOURS = ((0, 1), (1, 0), (1, 1), (1, -1))
-
-
-def _pairs(array: np.ndarray, dy: int, dx: int) -> tuple[np.ndarray, np.ndarray]:
-    """Views of ``array`` at each pixel and at its neighbour ``(dy, dx)`` (``dy >= 0``), where both exist."""
-    height, width = array.shape[:2]
-    columns = slice(max(0, -dx), width - max(0, dx))
-    return array[: height - dy, columns], array[dy:, max(0, dx) : width + min(0, dx)]
 
 
 #: The most pixels :func:`_eye` fits the camera's position to.
@@ -112,35 +107,86 @@ def _eye(position: np.ndarray, depth: np.ndarray) -> np.ndarray:
     return least_squares(lambda eye: np.linalg.norm(position - eye, axis=1) - depth, linear[:3]).x
 
 
-def _geometric_normals(ids: np.ndarray, depth: np.ndarray, position: np.ndarray) -> np.ndarray:
-    """Unit normals of the hit points' own surface, from position differences to the neighbour (left or right,
-    up or down) of the same object with the smaller depth change: the side of a step the pixel belongs to.
-    Shading normals would not do: a mesh's interpolated normals differ from its facets (by up to 27 degrees on
-    ``lowpoly_sphere``'s mesh), so their slope is not the facet's.
-    """
-    tangents = []
-    for axis in (1, 0):
-        forward = np.full(position.shape, np.nan)
-        change = np.full(depth.shape, np.inf)
-        ahead = [slice(None)] * 2
-        behind = [slice(None)] * 2
-        ahead[axis], behind[axis] = slice(1, None), slice(None, -1)
-        ahead, behind = tuple(ahead), tuple(behind)
-        same = ids[ahead] == ids[behind]
-        # In place where NumPy allows it: each (H, W, 3) float64 temporary is 50 MB at 1920x1080.
-        np.subtract(position[ahead], position[behind], out=forward[behind])
-        change[behind] = np.where(same, np.abs(depth[ahead] - depth[behind]), np.inf)
-        backward = np.full(position.shape, np.nan)
-        backward_change = np.full(depth.shape, np.inf)
-        backward[ahead], backward_change[ahead] = forward[behind], change[behind]
-        np.copyto(forward, backward, where=~(change <= backward_change)[..., None])
-        tangents.append(forward)
-        del backward, change, backward_change
-    normals = np.cross(tangents[0], tangents[1])
-    del tangents
-    with np.errstate(invalid="ignore", divide="ignore"):
-        normals /= np.linalg.norm(normals, axis=-1, keepdims=True)
-    return np.nan_to_num(normals, copy=False)
+# The per-pixel work of self_occlusion_band, in numba kernels: in NumPy it made some thirty (H, W, 3) float64
+# temporaries (1.4 s and 400 MB at 1920x1080). Every value is computed with the same float64 operations in the
+# same order as the NumPy formulation did (np.cross, np.linalg.norm, np.nan_to_num, np.clip), so the masks are
+# the same bit for bit.
+@nb.njit(cache=True, inline="always")
+def _tangent(ids, depth, position, y, x, dy, dx):
+    """The position difference to the neighbour along ``(dy, dx)`` (after) or against it (before) of the same
+    object with the smaller depth change; NaN where the image ends."""
+    height, width = ids.shape
+    ya, xa, yb, xb = y + dy, x + dx, y - dy, x - dx
+    forward_change, backward_change = np.inf, np.inf
+    if ya < height and xa < width and ids[ya, xa] == ids[y, x]:
+        forward_change = abs(depth[ya, xa] - depth[y, x])
+    if yb >= 0 and xb >= 0 and ids[yb, xb] == ids[y, x]:
+        backward_change = abs(depth[y, x] - depth[yb, xb])
+    if forward_change <= backward_change:
+        if ya < height and xa < width:
+            return (position[ya, xa, 0] - position[y, x, 0], position[ya, xa, 1] - position[y, x, 1],
+                    position[ya, xa, 2] - position[y, x, 2])
+    elif yb >= 0 and xb >= 0:
+        return (position[y, x, 0] - position[yb, xb, 0], position[y, x, 1] - position[yb, xb, 1],
+                position[y, x, 2] - position[yb, xb, 2])
+    return np.nan, np.nan, np.nan
+
+
+@nb.njit(cache=True, inline="always")
+def _finite(v):
+    """np.nan_to_num of one value."""
+    if np.isnan(v):
+        return 0.0
+    if np.isinf(v):
+        return _LARGEST if v > 0 else -_LARGEST
+    return v
+
+
+@nb.njit(cache=True, parallel=True)
+def _rays_and_slopes(ids, depth, position, eye, rays, slopes):  # pragma: no cover - compiled
+    """Unit rays from ``eye`` and the tangent of the angle between each ray and its pixel's geometric normal."""
+    height, width = ids.shape
+    for y in nb.prange(height):
+        for x in range(width):
+            r0, r1, r2 = position[y, x, 0] - eye[0], position[y, x, 1] - eye[1], position[y, x, 2] - eye[2]
+            length = max(np.sqrt(r0 * r0 + r1 * r1 + r2 * r2), 1e-300)
+            r0, r1, r2 = r0 / length, r1 / length, r2 / length
+            rays[y, x, 0], rays[y, x, 1], rays[y, x, 2] = r0, r1, r2
+            a0, a1, a2 = _tangent(ids, depth, position, y, x, 0, 1)
+            b0, b1, b2 = _tangent(ids, depth, position, y, x, 1, 0)
+            n0, n1, n2 = a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
+            norm = np.sqrt(n0 * n0 + n1 * n1 + n2 * n2)
+            n0, n1, n2 = _finite(n0 / norm), _finite(n1 / norm), _finite(n2 / norm)
+            cosine = min(max(abs(n0 * r0 + n1 * r1 + n2 * r2), 1e-12), 1.0)
+            slopes[y, x] = np.sqrt(1.0 - cosine**2) / cosine
+
+
+@nb.njit(cache=True, inline="always")
+def _is_step(ids, depth, rays, slopes, y0, x0, y1, x1):
+    """Whether the pair (pixel 0, pixel 1) is a depth step of one object (self_occlusion_band's bound)."""
+    if ids[y0, x0] != ids[y1, x1] or ids[y0, x0] <= 0:
+        return False
+    dot = rays[y0, x0, 0] * rays[y1, x1, 0] + rays[y0, x0, 1] * rays[y1, x1, 1] + rays[y0, x0, 2] * rays[y1, x1, 2]
+    footprint = np.arccos(min(max(dot, -1.0), 1.0)) * (depth[y0, x0] + depth[y1, x1]) / 2
+    slope = slopes[y1, x1] if depth[y1, x1] > depth[y0, x0] else slopes[y0, x0]
+    bound = SELF_OCCLUSION_FACTOR * footprint * (slope + 1.0)
+    return abs(depth[y1, x1] - depth[y0, x0]) > bound
+
+
+@nb.njit(cache=True, parallel=True)
+def _steps(ids, depth, rays, slopes, steps):  # pragma: no cover - compiled
+    """Both pixels of every step pair: each pixel looks at its pairs with its 8 neighbours, taken in the order
+    of :data:`_NEIGHBOURS` (the pixel first for those, the neighbour first for their opposites)."""
+    height, width = ids.shape
+    for y in nb.prange(height):
+        for x in range(width):
+            found = False
+            for dy, dx in _NEIGHBOURS:
+                if 0 <= y + dy < height and 0 <= x + dx < width:
+                    found = found or _is_step(ids, depth, rays, slopes, y, x, y + dy, x + dx)
+                if 0 <= y - dy < height and 0 <= x - dx < width:
+                    found = found or _is_step(ids, depth, rays, slopes, y - dy, x - dx, y, x)
+            steps[y, x] = found
 
 
 def self_occlusion_band(object_id: np.ndarray, depth: np.ndarray, position: np.ndarray, *,
@@ -169,29 +215,16 @@ def self_occlusion_band(object_id: np.ndarray, depth: np.ndarray, position: np.n
     if not (isinstance(radius, int | np.integer) and radius >= 1):
         raise ValueError(f"radius must be a positive integer, got {radius!r}")
     ids = object_ids(object_id)
-    depth, position = np.asarray(depth, np.float64), np.asarray(position, np.float64)
+    depth, position = (np.ascontiguousarray(x, np.float64) for x in (depth, position))
     if depth.shape != ids.shape or position.shape != (*ids.shape, 3):
         raise ValueError(f"depth {depth.shape} and position {position.shape} must match object_id {ids.shape}")
     steps = np.zeros(ids.shape, dtype=bool)
     hit = ids > 0
     if np.count_nonzero(hit) < 4:
         return steps
-    rays = position - _eye(position[hit], depth[hit])
-    rays /= np.maximum(np.linalg.norm(rays, axis=-1, keepdims=True), 1e-300)
-    normals = _geometric_normals(ids, depth, position)
-    del position  # the float64 copy: only the normals needed it
-    normals *= rays
-    cosine = np.clip(np.abs(normals.sum(axis=-1)), 1e-12, 1.0)
-    del normals
-    slope = np.sqrt(1.0 - cosine**2) / cosine
-    for dy, dx in _NEIGHBOURS:
-        (id0, id1), (depth0, depth1), (ray0, ray1), (slope0, slope1) = (
-            _pairs(array, dy, dx) for array in (ids, depth, rays, slope))
-        footprint = np.arccos(np.clip((ray0 * ray1).sum(axis=-1), -1.0, 1.0)) * (depth0 + depth1) / 2
-        bound = SELF_OCCLUSION_FACTOR * footprint * (np.where(depth1 > depth0, slope1, slope0) + 1.0)
-        step = (id0 == id1) & (id0 > 0) & (np.abs(depth1 - depth0) > bound)
-        for view in _pairs(steps, dy, dx):
-            view |= step
+    rays, slopes = np.empty(position.shape), np.empty(ids.shape)
+    _rays_and_slopes(ids, depth, position, _eye(position[hit], depth[hit]), rays, slopes)
+    _steps(ids, depth, rays, slopes, steps)
     if radius > 1:
         steps = ndimage.binary_dilation(steps, structure=np.ones((2 * radius - 1,) * 2, dtype=bool))
     return steps
