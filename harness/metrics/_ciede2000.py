@@ -87,7 +87,7 @@ def _delta_e(l1, a1, b1, l2, a2, b2):
 
 
 @nb.njit(cache=True, parallel=True)
-def _delta_e_rows(true, test, out, y0, y1):  # pragma: no cover - compiled
+def _delta_e_rows(true, test, out, y0, y1):
     for y in nb.prange(y0, y1):
         for x in range(true.shape[1]):
             l1, a1, b1 = _lab(true[y, x, 0], true[y, x, 1], true[y, x, 2])
@@ -96,7 +96,7 @@ def _delta_e_rows(true, test, out, y0, y1):  # pragma: no cover - compiled
 
 
 @nb.njit(cache=True, parallel=True)
-def _lab_rows(rgb, out, y0, y1):  # pragma: no cover - compiled
+def _lab_rows(rgb, out, y0, y1):
     for y in nb.prange(y0, y1):
         for x in range(rgb.shape[1]):
             out[y, x, 0], out[y, x, 1], out[y, x, 2] = _lab(rgb[y, x, 0], rgb[y, x, 1], rgb[y, x, 2])

@@ -188,7 +188,7 @@ def _srgb_preview(linear, scale):
 
 
 @nb.njit(cache=True, parallel=True)
-def _to_ycxcz(rgb, hdr, exposure, out, y0, y1):  # pragma: no cover - compiled
+def _to_ycxcz(rgb, hdr, exposure, out, y0, y1):
     """Rows ``y0:y1`` of ``out[3, H, W]``: YCxCz of the float64 linear ``rgb`` scaled by ``2**exposure`` and
     either tone mapped by ACES in float32 (HDR) or seen through its sRGB preview (LDR), then clamped to
     [0, 1]."""
@@ -231,7 +231,7 @@ def _accumulate(acc, taps, row):
 
 
 @nb.njit(cache=True, parallel=True)
-def _filter_x(ycxcz, spatial, feature, spatial_out, feature_out, y0, y1):  # pragma: no cover - compiled
+def _filter_x(ycxcz, spatial, feature, spatial_out, feature_out, y0, y1):
     """Rows ``y0:y1`` of the horizontal passes of one image's ``(3, H, W)`` YCxCz: ``spatial_out[4, H, W]``
     (Y, Cx, Cz by Cz's two Gaussians) and ``feature_out[3, H, W]`` (first and second derivative and Gaussian of
     Y normalised to [0, 1])."""
@@ -273,7 +273,7 @@ def _filtered_lab(s, x):
 
 
 @nb.njit(cache=True, parallel=True)
-def _colour_difference(spatial_ref, spatial_test, spatial, out, y0, y1):  # pragma: no cover - compiled
+def _colour_difference(spatial_ref, spatial_test, spatial, out, y0, y1):
     """Rows ``y0:y1`` of ``out[H, W]``: the vertical CSF passes of both images, then FLIP's colour difference."""
     width = out.shape[1]
     l1, a1, b1 = _rgb_to_hunt_lab(_ZERO, _ONE, _ZERO)
@@ -298,7 +298,7 @@ def _colour_difference(spatial_ref, spatial_test, spatial, out, y0, y1):  # prag
 
 
 @nb.njit(cache=True, parallel=True)
-def _feature_error(feature_ref, feature_test, feature, error, y0, y1):  # pragma: no cover - compiled
+def _feature_error(feature_ref, feature_test, feature, error, y0, y1):
     """Rows ``y0:y1`` of ``error[H, W]`` (holding the colour difference): the vertical feature passes of both
     images, the edge and point difference, and FLIP's error ``colour ** (1 - feature)`` in its place."""
     width = error.shape[1]

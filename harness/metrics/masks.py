@@ -143,7 +143,7 @@ def _finite(v):
 
 
 @nb.njit(cache=True, parallel=True)
-def _rays_and_slopes(ids, depth, position, eye, rays, slopes):  # pragma: no cover - compiled
+def _rays_and_slopes(ids, depth, position, eye, rays, slopes):
     """Unit rays from ``eye`` and the tangent of the angle between each ray and its pixel's geometric normal."""
     height, width = ids.shape
     for y in nb.prange(height):
@@ -174,7 +174,7 @@ def _is_step(ids, depth, rays, slopes, y0, x0, y1, x1):
 
 
 @nb.njit(cache=True, parallel=True)
-def _steps(ids, depth, rays, slopes, steps):  # pragma: no cover - compiled
+def _steps(ids, depth, rays, slopes, steps):
     """Both pixels of every step pair: each pixel looks at its pairs with its 8 neighbours, taken in the order
     of :data:`_NEIGHBOURS` (the pixel first for those, the neighbour first for their opposites)."""
     height, width = ids.shape
