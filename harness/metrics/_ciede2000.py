@@ -27,12 +27,12 @@ _KAPPA_SLOPE = 841.0 / 108.0
 _25_TO_7 = 25.0**7
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, error_model="numpy", inline="always")
 def _f(t):
     return t ** (1.0 / 3.0) if t > _EPSILON_CIE else _KAPPA_SLOPE * t + 16.0 / 116.0
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, error_model="numpy", inline="always")
 def _lab(r, g, b):
     m = _M
     fx = _f((m[0][0] * r + m[0][1] * g + m[0][2] * b) / _WHITE[0])
@@ -41,12 +41,12 @@ def _lab(r, g, b):
     return 116.0 * fy - 16.0, 500.0 * (fx - fy), 200.0 * (fy - fz)
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, error_model="numpy", inline="always")
 def _hue(b, a_prime):
     return 0.0 if b == 0.0 and a_prime == 0.0 else math.degrees(math.atan2(b, a_prime)) % 360.0
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, error_model="numpy", inline="always")
 def _delta_e(l1, a1, b1, l2, a2, b2):
     c_bar_7 = ((math.hypot(a1, b1) + math.hypot(a2, b2)) / 2.0) ** 7
     g = 0.5 * (1.0 - math.sqrt(c_bar_7 / (c_bar_7 + _25_TO_7)))
@@ -86,18 +86,18 @@ def _delta_e(l1, a1, b1, l2, a2, b2):
     return math.sqrt((dl / s_l) ** 2 + (dc / s_c) ** 2 + (big_dh / s_h) ** 2 + r_t * (dc / s_c) * (big_dh / s_h))
 
 
-@nb.njit(cache=True, parallel=True)
-def _delta_e_rows(true, test, out, y0, y1):
-    for y in nb.prange(y0, y1):
+@nb.njit(cache=True, error_model="numpy", nogil=True)
+def _delta_e_rows(y0, y1, true, test, out):
+    for y in range(y0, y1):
         for x in range(true.shape[1]):
             l1, a1, b1 = _lab(true[y, x, 0], true[y, x, 1], true[y, x, 2])
             l2, a2, b2 = _lab(test[y, x, 0], test[y, x, 1], test[y, x, 2])
             out[y, x] = _delta_e(l1, a1, b1, l2, a2, b2)
 
 
-@nb.njit(cache=True, parallel=True)
-def _lab_rows(rgb, out, y0, y1):
-    for y in nb.prange(y0, y1):
+@nb.njit(cache=True, error_model="numpy", nogil=True)
+def _lab_rows(y0, y1, rgb, out):
+    for y in range(y0, y1):
         for x in range(rgb.shape[1]):
             out[y, x, 0], out[y, x, 1], out[y, x, 2] = _lab(rgb[y, x, 0], rgb[y, x, 1], rgb[y, x, 2])
 

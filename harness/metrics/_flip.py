@@ -18,6 +18,8 @@ import math
 import numba as nb
 import numpy as np
 
+from harness import threads
+
 _F = np.float32
 _PI = _F(3.14159265358979)
 _PI_SQ = _F(_PI * _PI)
@@ -69,12 +71,12 @@ EXPOSURE_KEYS = ("startExposure", "stopExposure", "numExposures")
 PIXELS_PER_CALL = 1 << 19
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, error_model="numpy", inline="always")
 def _gaussian(x2, a, b):
     return a * np.sqrt(_PI / b) * np.exp(-_PI_SQ * x2 / b)
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, error_model="numpy", inline="always")
 def _gaussian_sqrt(x2, a, b):
     return np.sqrt(a * np.sqrt(_PI / b)) * np.exp(-_PI_SQ * x2 / b)
 
@@ -82,7 +84,7 @@ def _gaussian_sqrt(x2, a, b):
 # The filters are built in numba as well: its float32 exp is the C library's, as FLIP's is (NumPy's own float32
 # exp differs from it in the last bit for a third of the arguments, and the feature filters turn such a
 # difference into one of 1e-5 in the map: a square root of sums that cancel).
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def spatial_filters(ppd):
     """``(4, width)`` float32 taps of FLIP's separated CSF filters: Y, Cx, and Cz's two Gaussians.
 
@@ -111,7 +113,7 @@ def spatial_filters(ppd):
     return taps
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def feature_filter(ppd):
     """``(3, width)`` float32 taps of FLIP's feature filters: the Gaussian, its first and its second derivative
     (each normalised as FLIP does: the Gaussian sums to 1, each sign of a derivative to ±1)."""
@@ -141,19 +143,19 @@ def feature_filter(ppd):
     return taps
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, error_model="numpy", inline="always")
 def _rgb_to_xyz(r, g, b):
     m = _RGB_TO_XYZ
     return (m[0][0] * r + m[0][1] * g + m[0][2] * b, m[1][0] * r + m[1][1] * g + m[1][2] * b,
             m[2][0] * r + m[2][1] * g + m[2][2] * b)
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, error_model="numpy", inline="always")
 def _lab_f(t):
     return t ** _THIRD if t > _DELTA_CUBE else _LAB_FACTOR * t + _LAB_TERM
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, error_model="numpy", inline="always")
 def _rgb_to_hunt_lab(r, g, b):
     """CIELab of linear RGB, with a* and b* scaled by the Hunt adjustment (0.01 L*)."""
     x, y, z = _rgb_to_xyz(r, g, b)
@@ -162,23 +164,23 @@ def _rgb_to_hunt_lab(r, g, b):
     return lightness, _HUNDRED_TH * lightness * (_K500 * (fx - fy)), _HUNDRED_TH * lightness * (_K200 * (fy - fz))
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, error_model="numpy", inline="always")
 def _hyab(l1, a1, b1, l2, a2, b2):
     return np.abs(l1 - l2) + np.sqrt((a1 - a2) * (a1 - a2) + (b1 - b2) * (b1 - b2))
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, error_model="numpy", inline="always")
 def _clamp01(v):
     return min(max(v, _ZERO), _ONE)
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, error_model="numpy", inline="always")
 def _aces(c):
     k = _ACES
     return ((c * c) * k[0] + c * k[1] + k[2]) / (c * c * k[3] + c * k[4] + k[5])
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, error_model="numpy", inline="always")
 def _srgb_preview(linear, scale):
     """FLIP's linear value of the sRGB preview of ``linear * scale``: clipped to [0, 1], encoded in float64 (as
     harness.imageio.srgb_encode), rounded to float32 and decoded as FLIP decodes it."""
@@ -187,14 +189,14 @@ def _srgb_preview(linear, scale):
     return encoded / _SRGB_SLOPE if encoded <= _SRGB_KNEE else ((encoded + _SRGB_OFFSET) / _SRGB_SCALE) ** _SRGB_GAMMA
 
 
-@nb.njit(cache=True, parallel=True)
-def _to_ycxcz(rgb, hdr, exposure, out, y0, y1):
+@nb.njit(cache=True, error_model="numpy", nogil=True)
+def _to_ycxcz(y0, y1, rgb, hdr, exposure, out):
     """Rows ``y0:y1`` of ``out[3, H, W]``: YCxCz of the float64 linear ``rgb`` scaled by ``2**exposure`` and
     either tone mapped by ACES in float32 (HDR) or seen through its sRGB preview (LDR), then clamped to
     [0, 1]."""
     width = rgb.shape[1]
     hdr_scale, ldr_scale = _TWO ** _F(exposure), 2.0**exposure  # FLIP's exposure in float32, ours in float64
-    for y in nb.prange(y0, y1):
+    for y in range(y0, y1):
         for x in range(width):
             if hdr:
                 r, g, b = _F(rgb[y, x, 0]) * hdr_scale, _F(rgb[y, x, 1]) * hdr_scale, _F(rgb[y, x, 2]) * hdr_scale
@@ -211,7 +213,7 @@ def _to_ycxcz(rgb, hdr, exposure, out, y0, y1):
             out[2, y, x] = _K200 * (cy - cz)
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, error_model="numpy", inline="always")
 def _padded_row(plane, y, radius, normalise):
     width = plane.shape[1]
     row = np.empty(width + 2 * radius, dtype=np.float32)
@@ -221,7 +223,7 @@ def _padded_row(plane, y, radius, normalise):
     return row
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, error_model="numpy", inline="always")
 def _accumulate(acc, taps, row):
     """``acc[x] += taps[k] * row[x + k]`` for each tap in order: FLIP's sum over the taps, per pixel."""
     for k in range(taps.shape[0]):
@@ -230,14 +232,14 @@ def _accumulate(acc, taps, row):
             acc[x] += w * row[x + k]
 
 
-@nb.njit(cache=True, parallel=True)
-def _filter_x(ycxcz, spatial, feature, spatial_out, feature_out, y0, y1):
+@nb.njit(cache=True, error_model="numpy", nogil=True)
+def _filter_x(y0, y1, ycxcz, spatial, feature, spatial_out, feature_out):
     """Rows ``y0:y1`` of the horizontal passes of one image's ``(3, H, W)`` YCxCz: ``spatial_out[4, H, W]``
     (Y, Cx, Cz by Cz's two Gaussians) and ``feature_out[3, H, W]`` (first and second derivative and Gaussian of
     Y normalised to [0, 1])."""
     width = ycxcz.shape[2]
     spatial_radius, feature_radius = spatial.shape[1] // 2, feature.shape[1] // 2
-    for y in nb.prange(y0, y1):
+    for y in range(y0, y1):
         for channel, source in ((0, 0), (1, 1), (2, 2), (3, 2)):
             acc = np.zeros(width, dtype=np.float32)
             _accumulate(acc, spatial[channel], _padded_row(ycxcz[source], y, spatial_radius, False))
@@ -249,7 +251,7 @@ def _filter_x(ycxcz, spatial, feature, spatial_out, feature_out, y0, y1):
             feature_out[channel, y] = acc
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, error_model="numpy", inline="always")
 def _filter_y(acc, taps, plane, y):
     """``acc[x] += taps[k] * plane[clamp(y + k - radius), x]`` for each tap in order."""
     radius, height = taps.shape[0] // 2, plane.shape[0]
@@ -259,7 +261,7 @@ def _filter_y(acc, taps, plane, y):
             acc[x] += w * row[x]
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, error_model="numpy", inline="always")
 def _filtered_lab(s, x):
     """Hunt-adjusted CIELab of the CSF-filtered YCxCz ``s[:, x]``, clamped to [0, 1] in linear RGB as FLIP does."""
     fy = (s[0, x] + _SIXTEEN) / _K116
@@ -272,15 +274,15 @@ def _filtered_lab(s, x):
     return _rgb_to_hunt_lab(r, g, b)
 
 
-@nb.njit(cache=True, parallel=True)
-def _colour_difference(spatial_ref, spatial_test, spatial, out, y0, y1):
+@nb.njit(cache=True, error_model="numpy", nogil=True)
+def _colour_difference(y0, y1, spatial_ref, spatial_test, spatial, out):
     """Rows ``y0:y1`` of ``out[H, W]``: the vertical CSF passes of both images, then FLIP's colour difference."""
     width = out.shape[1]
     l1, a1, b1 = _rgb_to_hunt_lab(_ZERO, _ONE, _ZERO)
     l2, a2, b2 = _rgb_to_hunt_lab(_ZERO, _ZERO, _ONE)
     cmax = _hyab(l1, a1, b1, l2, a2, b2) ** _GQC  # green to blue: the largest difference
     pccmax = _GPC * cmax
-    for y in nb.prange(y0, y1):
+    for y in range(y0, y1):
         ref = np.zeros((4, width), dtype=np.float32)
         test = np.zeros((4, width), dtype=np.float32)
         for channel in range(4):
@@ -297,12 +299,12 @@ def _colour_difference(spatial_ref, spatial_test, spatial, out, y0, y1):
             out[y, x] = difference
 
 
-@nb.njit(cache=True, parallel=True)
-def _feature_error(feature_ref, feature_test, feature, error, y0, y1):
+@nb.njit(cache=True, error_model="numpy", nogil=True)
+def _feature_error(y0, y1, feature_ref, feature_test, feature, error):
     """Rows ``y0:y1`` of ``error[H, W]`` (holding the colour difference): the vertical feature passes of both
     images, the edge and point difference, and FLIP's error ``colour ** (1 - feature)`` in its place."""
     width = error.shape[1]
-    for y in nb.prange(y0, y1):
+    for y in range(y0, y1):
         sums = np.zeros((8, width), dtype=np.float32)  # dx, ddx, dy, ddy of the reference, then of the test
         for image, planes in ((0, feature_ref), (1, feature_test)):
             _filter_y(sums[4 * image], feature[0], planes[0], y)
@@ -319,11 +321,11 @@ def _feature_error(feature_ref, feature_test, feature, error, y0, y1):
 
 
 def by_bands(kernel, height: int, width: int, *args) -> None:
-    """``kernel(*args, y0, y1)`` for consecutive bands of rows of at most :data:`PIXELS_PER_CALL` pixels: a
-    signal's handler runs between two bands."""
+    """``kernel(y0, y1, *args)`` over every row, on the threads of :func:`harness.threads.run`, band after band of
+    at most :data:`PIXELS_PER_CALL` pixels: a signal's handler runs between two bands."""
     rows = max(1, PIXELS_PER_CALL // max(width, 1))
     for y0 in range(0, height, rows):
-        kernel(*args, y0, min(y0 + rows, height))
+        threads.run(kernel, min(rows, height - y0), *args, first=y0)
 
 
 def _ldr_flip(reference: np.ndarray, test: np.ndarray, *, exposure: float, hdr: bool, ppd: float) -> np.ndarray:

@@ -16,6 +16,7 @@ import numpy as np
 from scipy import ndimage
 from scipy.optimize import least_squares
 
+from harness import threads
 from harness.imageio import aov
 from harness.metrics._core import luminance
 from harness.registry import MASK_NAMES, TERMS
@@ -111,7 +112,7 @@ def _eye(position: np.ndarray, depth: np.ndarray) -> np.ndarray:
 # temporaries (1.4 s and 400 MB at 1920x1080). Every value is computed with the same float64 operations in the
 # same order as the NumPy formulation did (np.cross, np.linalg.norm, np.nan_to_num, np.clip), so the masks are
 # the same bit for bit.
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, error_model="numpy", inline="always")
 def _tangent(ids, depth, position, y, x, dy, dx):
     """The position difference to the neighbour along ``(dy, dx)`` (after) or against it (before) of the same
     object with the smaller depth change; NaN where the image ends."""
@@ -132,7 +133,7 @@ def _tangent(ids, depth, position, y, x, dy, dx):
     return np.nan, np.nan, np.nan
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, error_model="numpy", inline="always")
 def _finite(v):
     """np.nan_to_num of one value."""
     if np.isnan(v):
@@ -142,11 +143,11 @@ def _finite(v):
     return v
 
 
-@nb.njit(cache=True, parallel=True)
-def _rays_and_slopes(ids, depth, position, eye, rays, slopes):
+@nb.njit(cache=True, error_model="numpy", nogil=True)
+def _rays_and_slopes(start, stop, ids, depth, position, eye, rays, slopes):
     """Unit rays from ``eye`` and the tangent of the angle between each ray and its pixel's geometric normal."""
     height, width = ids.shape
-    for y in nb.prange(height):
+    for y in range(start, stop):
         for x in range(width):
             r0, r1, r2 = position[y, x, 0] - eye[0], position[y, x, 1] - eye[1], position[y, x, 2] - eye[2]
             length = max(np.sqrt(r0 * r0 + r1 * r1 + r2 * r2), 1e-300)
@@ -161,7 +162,7 @@ def _rays_and_slopes(ids, depth, position, eye, rays, slopes):
             slopes[y, x] = np.sqrt(1.0 - cosine**2) / cosine
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, error_model="numpy", inline="always")
 def _is_step(ids, depth, rays, slopes, y0, x0, y1, x1):
     """Whether the pair (pixel 0, pixel 1) is a depth step of one object (self_occlusion_band's bound)."""
     if ids[y0, x0] != ids[y1, x1] or ids[y0, x0] <= 0:
@@ -173,12 +174,12 @@ def _is_step(ids, depth, rays, slopes, y0, x0, y1, x1):
     return abs(depth[y1, x1] - depth[y0, x0]) > bound
 
 
-@nb.njit(cache=True, parallel=True)
-def _steps(ids, depth, rays, slopes, steps):
+@nb.njit(cache=True, error_model="numpy", nogil=True)
+def _steps(start, stop, ids, depth, rays, slopes, steps):
     """Both pixels of every step pair: each pixel looks at its pairs with its 8 neighbours, taken in the order
     of :data:`_NEIGHBOURS` (the pixel first for those, the neighbour first for their opposites)."""
     height, width = ids.shape
-    for y in nb.prange(height):
+    for y in range(start, stop):
         for x in range(width):
             found = False
             for dy, dx in _NEIGHBOURS:
@@ -223,8 +224,8 @@ def self_occlusion_band(object_id: np.ndarray, depth: np.ndarray, position: np.n
     if np.count_nonzero(hit) < 4:
         return steps
     rays, slopes = np.empty(position.shape), np.empty(ids.shape)
-    _rays_and_slopes(ids, depth, position, _eye(position[hit], depth[hit]), rays, slopes)
-    _steps(ids, depth, rays, slopes, steps)
+    threads.run(_rays_and_slopes, len(ids), ids, depth, position, _eye(position[hit], depth[hit]), rays, slopes)
+    threads.run(_steps, len(ids), ids, depth, rays, slopes, steps)
     if radius > 1:
         steps = ndimage.binary_dilation(steps, structure=np.ones((2 * radius - 1,) * 2, dtype=bool))
     return steps

@@ -19,12 +19,12 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 
-from harness.raster import threads
+from harness import threads
 
 #: Guard band half-width in NDC units: clip |X|, |Y| <= GUARD·W. 2¹⁰ screens wide keeps |p_screen| below
 #: ~10⁶ pixels, where float64 edge functions are still exact to ~10⁻¹⁰ px.
 GUARD = 1024.0
-#: The fewest vertices or faces per chunk of a parallel stage (:func:`harness.raster.threads.run`).
+#: The fewest vertices or faces per chunk of a parallel stage (:func:`harness.threads.run`).
 _GRAIN = 2048
 _MAX_POLY = 9  # a triangle clipped by 6 planes has at most 3 + 6 vertices
 _POLY_FIELDS = 7  # X, Y, Z, W and the barycentric coordinates b0, b1, b2 in the original triangle
@@ -63,7 +63,7 @@ class RasterTriangles:
         return self.p_screen, self.inv_w, self.face, self.bary_index, self.bary
 
 
-@nb.njit(cache=True, _nrt=False)
+@nb.njit(cache=True, error_model="numpy", _nrt=False)
 def _transform(p_world, m, out):
     # Serial: a few ns per vertex, less than waking the thread pool.
     for i in range(p_world.shape[0]):
@@ -80,7 +80,7 @@ def transform_vertices(p_world: np.ndarray, world_to_clip: np.ndarray) -> np.nda
     return out
 
 
-@nb.njit(cache=True, _nrt=False)
+@nb.njit(cache=True, error_model="numpy", _nrt=False)
 def _plane_distance(plane, v, i):
     """Signed distance-like value of clip-space vertex ``v[i]`` (X, Y, Z, W, …) to a clip plane; >= 0 inside.
 
@@ -100,7 +100,7 @@ def _plane_distance(plane, v, i):
     return GUARD * v[i, 3] + v[i, 1]
 
 
-@nb.njit(cache=True, inline="always", _nrt=False)
+@nb.njit(cache=True, error_model="numpy", inline="always", _nrt=False)
 def _outcode(p_clip, i):
     """Bit k set: vertex i is outside clip plane k (as :func:`_plane_distance` orders them); 64: not finite."""
     x, y, z, w = p_clip[i, 0], p_clip[i, 1], p_clip[i, 2], p_clip[i, 3]
@@ -122,7 +122,7 @@ def _outcode(p_clip, i):
     return code
 
 
-@nb.njit(cache=True, _nrt=False)
+@nb.njit(cache=True, error_model="numpy", _nrt=False)
 def _lex_less(v, i, j):
     """Whether vertex v[i] is lexicographically smaller than v[j] in (X, Y, Z, W)."""
     for q in range(4):
@@ -131,7 +131,7 @@ def _lex_less(v, i, j):
     return False
 
 
-@nb.njit(cache=True, _nrt=False)
+@nb.njit(cache=True, error_model="numpy", _nrt=False)
 def _snap_to_plane(plane, v, i):
     """Put a new vertex v[i] exactly on its clip plane: the coordinate the plane bounds is set, not interpolated,
     so that huge end points (|X| ~ 1e30) cannot leave it far off the plane by cancellation."""
@@ -149,7 +149,7 @@ def _snap_to_plane(plane, v, i):
         v[i, 1] = -GUARD * v[i, 3]
 
 
-@nb.njit(cache=True, _nrt=False)
+@nb.njit(cache=True, error_model="numpy", _nrt=False)
 def _clip_polygon(poly, scratch, n):
     """Clip the polygon ``poly[:n]`` against all planes; returns (vertex count, array holding the result)."""
     src, dst = poly, scratch
@@ -178,25 +178,25 @@ def _clip_polygon(poly, scratch, n):
     return n, src
 
 
-@nb.njit(cache=True, inline="always", _nrt=False)
+@nb.njit(cache=True, error_model="numpy", inline="always", _nrt=False)
 def _project(v, i, half_w, half_h):
     """Screen position and 1/W of row i of the clip-space vertex array v."""
     inv_w = 1.0 / v[i, 3]
     return half_w * (1.0 + v[i, 0] * inv_w), half_h * (1.0 - v[i, 1] * inv_w), inv_w
 
 
-@nb.njit(cache=True, inline="always", _nrt=False)
+@nb.njit(cache=True, error_model="numpy", inline="always", _nrt=False)
 def area2(x0, y0, x1, y1, x2, y2):
     """Twice the signed area of the triangle (x0, y0), (x1, y1), (x2, y2)."""
     return (x1 - x0) * (y2 - y0) - (y1 - y0) * (x2 - x0)
 
 
-@nb.njit(cache=True, inline="always", _nrt=False)
+@nb.njit(cache=True, error_model="numpy", inline="always", _nrt=False)
 def _usable(twice_area):
     return twice_area != 0.0 and abs(twice_area) < np.inf
 
 
-@nb.njit(cache=True, inline="always", _nrt=False)
+@nb.njit(cache=True, error_model="numpy", inline="always", _nrt=False)
 def _emit(k, v, i0, i1, i2, half_w, half_h, xy, iw, write):
     """Project the triangle of rows i0, i1, i2 of the clip-space vertex array v; store it as raster
     triangle k when ``write``. Returns whether it has area."""
@@ -212,7 +212,7 @@ def _emit(k, v, i0, i1, i2, half_w, half_h, xy, iw, write):
     return True
 
 
-@nb.njit(cache=True, nogil=True, _nrt=False)
+@nb.njit(cache=True, error_model="numpy", nogil=True, _nrt=False)
 def _project_vertices(start, stop, p_clip, half_w, half_h, screen, codes):
     """Vertices start … stop − 1: screen position and 1/W (as :func:`_project` computes them) and outcode, so
     that a face inside every plane is projected by lookup, once per vertex instead of once per corner."""
@@ -222,7 +222,7 @@ def _project_vertices(start, stop, p_clip, half_w, half_h, screen, codes):
             screen[i, 0], screen[i, 1], screen[i, 2] = _project(p_clip, i, half_w, half_h)
 
 
-@nb.njit(cache=True, inline="always", _nrt=False)
+@nb.njit(cache=True, error_model="numpy", inline="always", _nrt=False)
 def _clip_face(f, p_clip, screen, codes, faces, half_w, half_h, poly, scratch, start, bary_start, xy, iw, bary,
                write):
     """Clip face ``f``; returns (raster triangle count, whether it was clipped).
@@ -262,7 +262,7 @@ def _clip_face(f, p_clip, screen, codes, faces, half_w, half_h, poly, scratch, s
     return count, True
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, error_model="numpy", nogil=True)
 def _clip_faces(start, stop, p_clip, screen, codes, faces, half_w, half_h, counts, clipped, offsets, bary_offsets,
                 face_out, xy, iw, bary_index, bary, write):
     """Faces start … stop − 1 clipped: without ``write``, their raster triangle ``counts`` and whether each was
@@ -274,7 +274,7 @@ def _clip_faces(start, stop, p_clip, screen, codes, faces, half_w, half_h, count
                 face_out, xy, iw, bary_index, bary, write, poly, scratch)
 
 
-@nb.njit(cache=True, nogil=True, _nrt=False)
+@nb.njit(cache=True, error_model="numpy", nogil=True, _nrt=False)
 def _clip_range(start, stop, p_clip, screen, codes, faces, half_w, half_h, counts, clipped, offsets, bary_offsets,
                 face_out, xy, iw, bary_index, bary, write, poly, scratch):
     for f in range(start, stop):

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from harness.raster import threads
+from harness import threads
 from harness.raster.clip import RasterTriangles, clip_triangles, transform_vertices
 from harness.raster.layout import W_COVERAGE, W_DEPTH, W_NORMAL, W_OBJECT, W_POSITION, W_TERMS, WANT_FIELDS
 from harness.raster.resolve import centre_order, resolve_colours, resolve_samples
@@ -29,7 +29,7 @@ from harness.raster.scan import Visibility, rasterize
 from harness.raster.shaders import ShaderProgram
 from harness.vocabulary import RASTER_AOVS, TERMS
 
-#: The fewest pixels per chunk of the fragment stage (:func:`harness.raster.threads.run`): whole rows of them.
+#: The fewest pixels per chunk of the fragment stage (:func:`harness.threads.run`): whole rows of them.
 _GRAIN_PIXELS = 4096
 
 

@@ -44,7 +44,7 @@ def centre_order(ssaa: int) -> np.ndarray:
     return np.argsort((x * x + y * y).ravel(), kind="stable").astype(np.int64)
 
 
-@nb.njit(cache=True, inline="always", _nrt=False)
+@nb.njit(cache=True, error_model="numpy", inline="always", _nrt=False)
 def _representative(labels, order):
     """Local sample standing for the pixel in the AOVs, −1 for background (see :func:`resolve_samples`)."""
     best, best_count = 0, 0
@@ -59,7 +59,7 @@ def _representative(labels, order):
     return best if labels[best] > 0 else -1
 
 
-@nb.njit(cache=True, inline="always", _nrt=False)
+@nb.njit(cache=True, error_model="numpy", inline="always", _nrt=False)
 def _face_weights(e0, e1, e2, sx, sy, iw, r, bary_index, bary, perspective, need_perspective):
     """Barycentric weights of sample (sx, sy) in the original face of raster triangle r (edges e0, e1, e2):
     (w0, w1, w2) to interpolate the varyings with (perspective-correct with ``perspective``, else linear in
@@ -91,14 +91,14 @@ def _face_weights(e0, e1, e2, sx, sy, iw, r, bary_index, bary, perspective, need
     return s0, s1, s2, p0, p1, p2, z
 
 
-@nb.njit(cache=True, inline="always", _nrt=False)
+@nb.njit(cache=True, error_model="numpy", inline="always", _nrt=False)
 def _interpolate_into(out, weights, vertex_vary, a, b, c, n):
     """out[:n] = the first n vertex varyings of vertices a, b, c, weighted in the varyings' dtype."""
     for q in range(n):
         out[q] = weights[0] * vertex_vary[a, q] + weights[1] * vertex_vary[b, q] + weights[2] * vertex_vary[c, q]
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, error_model="numpy", nogil=True)
 def resolve_colours(start, stop, raster_id, triangles, faces, varyings, ssaa, perspective, interpolate, rgb):
     """The colour alone, for the shaders whose outputs are baked varyings: a lookup of the face's (flat) or an
     interpolation of the vertices' colour (``interpolate``, Gouraud). :func:`resolve_samples` without the AOVs,
@@ -111,7 +111,7 @@ def resolve_colours(start, stop, raster_id, triangles, faces, varyings, ssaa, pe
                          scratch)
 
 
-@nb.njit(cache=True, nogil=True, _nrt=False)
+@nb.njit(cache=True, error_model="numpy", nogil=True, _nrt=False)
 def _resolve_colour_rows(start, stop, raster_id, triangles, faces, varyings, ssaa, perspective, interpolate, rgb,
                          scratch):
     xy, iw, face_of, bary_index, bary = triangles
@@ -157,7 +157,7 @@ def _resolve_colour_rows(start, stop, raster_id, triangles, faces, varyings, ssa
                     rgb[prow, px, q] = acc[q] * inv_kk
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, error_model="numpy", nogil=True)
 def resolve_samples(start, stop, raster_id, triangles, mesh, varyings, shader, uniforms, needs, wants, ssaa,
                     perspective, order, images):
     """Every visible sample shaded by :func:`harness.raster.shaders.fragment`, box-filtered to pixels, with the
@@ -177,7 +177,7 @@ def resolve_samples(start, stop, raster_id, triangles, mesh, varyings, shader, u
                          perspective, order, images, scratch)
 
 
-@nb.njit(cache=True, nogil=True, _nrt=False)
+@nb.njit(cache=True, error_model="numpy", nogil=True, _nrt=False)
 def _resolve_sample_rows(start, stop, raster_id, triangles, mesh, varyings, shader, uniforms, needs, wants, ssaa,
                          perspective, order, images, scratch):
     xy, iw, face_of, bary_index, bary = triangles

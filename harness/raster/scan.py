@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 
-from harness.raster import threads
+from harness import threads
 from harness.raster.clip import RasterTriangles, area2
 
 #: Tile side in samples: a tile's depth and id buffers (16 KiB) stay in L1/L2 cache.
@@ -33,7 +33,7 @@ _SPAN_MARGIN = 1e-3
 #: narrowed to the columns between their edges' crossings (:func:`_span`); narrower ones test their few
 #: samples directly (the crossings cost three divisions).
 _NARROW_FROM = 4
-#: The fewest triangles, and sample rows, per chunk of a parallel stage (:func:`harness.raster.threads.run`).
+#: The fewest triangles, and sample rows, per chunk of a parallel stage (:func:`harness.threads.run`).
 _GRAIN, _GRAIN_ROWS = 2048, 16
 
 
@@ -58,7 +58,7 @@ class Visibility:
 #: The fields of an edge tuple (:func:`_edge`).
 _SX, _SY, _DX, _DY, _SIGN, _TOP_LEFT = range(6)
 
-@nb.njit(cache=True, _nrt=False)
+@nb.njit(cache=True, error_model="numpy", _nrt=False)
 def _edge(ax, ay, bx, by, orient):
     """Canonical form of the edge a→b of a triangle of orientation ``orient`` (±1, sign of its area).
 
@@ -75,12 +75,12 @@ def _edge(ax, ay, bx, by, orient):
     return sx, sy, dx, dy, sign, top_left
 
 
-@nb.njit(cache=True, _nrt=False)
+@nb.njit(cache=True, error_model="numpy", _nrt=False)
 def _inside(e, top_left):
     return e > 0.0 or (e == 0.0 and top_left)
 
 
-@nb.njit(cache=True, _nrt=False)
+@nb.njit(cache=True, error_model="numpy", _nrt=False)
 def triangle_edges(xy, r):
     """The three edges (:func:`_edge`) of raster triangle r, each opposite the vertex after its end."""
     x0, y0 = xy[r, 0, 0], xy[r, 0, 1]
@@ -93,7 +93,7 @@ def triangle_edges(xy, r):
     return e0, e1, e2
 
 
-@nb.njit(cache=True, _nrt=False)
+@nb.njit(cache=True, error_model="numpy", _nrt=False)
 def edge_value(e, px, py):
     """Edge e's function at (px, py): positive inside; the same bits for both triangles sharing the edge."""
     return e[_SIGN] * (e[_DX] * (py - e[_SY]) - e[_DY] * (px - e[_SX]))
@@ -109,7 +109,7 @@ def edge_value(e, px, py):
 _BBOX_MARGIN = 1e-7
 
 
-@nb.njit(cache=True, inline="always", _nrt=False)
+@nb.njit(cache=True, error_model="numpy", inline="always", _nrt=False)
 def _sample_bbox(xy, r, ssaa, n_cols, n_rows):
     """Inclusive sample-index bounds (c0, c1, r0, r1) of the samples whose centres lie within raster
     triangle r's bounds (empty, c0 > c1 or r0 > r1, for a triangle between sample centres)."""
@@ -125,7 +125,7 @@ def _sample_bbox(xy, r, ssaa, n_cols, n_rows):
     return c0, c1, r0, r1
 
 
-@nb.njit(cache=True, nogil=True, _nrt=False)
+@nb.njit(cache=True, error_model="numpy", nogil=True, _nrt=False)
 def _tile_ranges(start, stop, xy, ssaa, n_cols, n_rows, ranges):
     """Tile column and row ranges (R, 4) of raster triangles start … stop − 1's samples; empty (1, 0, 1, 0) when
     it has none."""
@@ -137,7 +137,7 @@ def _tile_ranges(start, stop, xy, ssaa, n_cols, n_rows, ranges):
             ranges[r, 0], ranges[r, 1], ranges[r, 2], ranges[r, 3] = c0 // TILE, c1 // TILE, r0 // TILE, r1 // TILE
 
 
-@nb.njit(cache=True, nogil=True, _nrt=False)
+@nb.njit(cache=True, error_model="numpy", nogil=True, _nrt=False)
 def _bin(start, stop, ranges, tiles_x, tiles_y, band_rows, fill, entries, write):
     """Bands start … stop − 1 of ``band_rows`` tile rows: without ``write``, count each tile's triangles into
     ``fill[tile + 1]``; with it, list them in ``entries`` from ``fill[tile]`` (the running sums) on.
@@ -175,7 +175,7 @@ def bin_triangles(raster: RasterTriangles, n_cols: int, n_rows: int, ssaa: int) 
     return offsets, entries
 
 
-@nb.njit(cache=True, _nrt=False)
+@nb.njit(cache=True, error_model="numpy", _nrt=False)
 def _crossing(e, ssaa):
     """The edge's zero crossing on sample row ``row`` is at column coordinate A + B·row; returns (A, B).
 
@@ -188,7 +188,7 @@ def _crossing(e, ssaa):
     return ssaa * sx - 0.5 + slope * (0.5 - ssaa * sy), slope
 
 
-@nb.njit(cache=True, _nrt=False)
+@nb.njit(cache=True, error_model="numpy", _nrt=False)
 def _span(e, q, a, b, row, lo, hi):
     """Narrow the sample columns [lo, hi] of a row to those that may lie inside edge e.
 
@@ -204,7 +204,7 @@ def _span(e, q, a, b, row, lo, hi):
     return lo, min(hi, int(np.floor(bound + _SPAN_MARGIN)))
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, error_model="numpy", nogil=True)
 def _rasterize(start, stop, xy, iw, offsets, entries, ssaa, n_cols, n_rows, raster_id, count, counting):
     """Tiles start … stop − 1 scan-converted into ``raster_id`` (and ``count``, when ``counting``)."""
     tile_id, tile_depth = np.empty((TILE, TILE), np.int32), np.empty((TILE, TILE))
@@ -212,7 +212,7 @@ def _rasterize(start, stop, xy, iw, offsets, entries, ssaa, n_cols, n_rows, rast
                      tile_depth)
 
 
-@nb.njit(cache=True, nogil=True, _nrt=False)
+@nb.njit(cache=True, error_model="numpy", nogil=True, _nrt=False)
 def _rasterize_tiles(start, stop, xy, iw, offsets, entries, ssaa, n_cols, n_rows, raster_id, count, counting, tile_id,
                      tile_depth):
     tiles_x = (n_cols + TILE - 1) // TILE
@@ -287,7 +287,7 @@ def rasterize(raster: RasterTriangles, width: int, height: int, ssaa: int = 1, *
     return Visibility(raster_id, ssaa, count if count_fragments else None)
 
 
-@nb.njit(cache=True, nogil=True, _nrt=False)
+@nb.njit(cache=True, error_model="numpy", nogil=True, _nrt=False)
 def _mark_visible(start, stop, raster_id, face_of, faces, face_seen, vertex_seen):
     for row in range(start, stop):
         last = -1

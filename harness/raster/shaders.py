@@ -36,7 +36,7 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 
-from harness.raster import threads
+from harness import threads
 from harness.raster.inputs import ShadingInputs
 from harness.raster.layout import (
     BLINN_PHONG,
@@ -66,13 +66,13 @@ from harness.raster.layout import (
 from harness.raster.shadows import BVH, STACK_DEPTH, occluded
 from harness.shading.visibility import RAY_EPSILON, SHADOW_EPSILON
 
-#: The fewest points per chunk of the vertex stage (:func:`harness.raster.threads.run`).
+#: The fewest points per chunk of the vertex stage (:func:`harness.threads.run`).
 _GRAIN = 1024
 #: Shader ids of :func:`fragment`.
 FLAT, GOURAUD, PHONG = 0, 1, 2
 
 
-@nb.njit(cache=True, _nrt=False)
+@nb.njit(cache=True, error_model="numpy", _nrt=False)
 def _visible(lights, k, px, py, pz, ngx, ngy, ngz, lx, ly, lz, bvh, stack, unit):
     """Mitsuba's shadow ray from p (offset along the geometric normal ng) towards light k.
 
@@ -95,7 +95,7 @@ def _visible(lights, k, px, py, pz, ngx, ngy, ngz, lx, ly, lz, bvh, stack, unit)
     return not occluded(bvh[0], bvh[1], bvh[2], bvh[3], bvh[4], bvh[5], bvh[6], stack, ox, oy, oz, dx, dy, dz, tmax)
 
 
-@nb.njit(cache=True, inline="always", _nrt=False)
+@nb.njit(cache=True, error_model="numpy", inline="always", _nrt=False)
 def _length(x, y, z, zero, one):
     """|(x, y, z)| without overflow or underflow of the squares (scaled by the largest component)."""
     big = max(abs(x), abs(y), abs(z))
@@ -106,7 +106,7 @@ def _length(x, y, z, zero, one):
     return big * math.sqrt(x * x + y * y + z * z)
 
 
-@nb.njit(cache=True, inline="always", _nrt=False)
+@nb.njit(cache=True, error_model="numpy", inline="always", _nrt=False)
 def _illuminate(px, py, pz, n0, n1, n2, ngx, ngy, ngz, obj, materials, lights, ambient, eye, consts, bvh, use_bvh,
                 stack, out, at):
     """The seed's model at point p with normal n (unnormalised) into the terms out[at:at + TERM_FIELDS].
@@ -189,7 +189,7 @@ def _illuminate(px, py, pz, n0, n1, n2, ngx, ngy, ngz, obj, materials, lights, a
                 out[at + T_SPECULAR + q] += specular * intensity * scale
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, error_model="numpy", nogil=True)
 def _shade_rows(start, stop, p, n, ng, obj, rows, uniforms, out, at_colour, at_terms):
     """The model at the points ``rows[start:stop]`` selects, into those rows of ``out``: the colour (ambient +
     diffuse + specular) at column ``at_colour`` and the terms at ``at_terms`` (-1: not written)."""
@@ -198,7 +198,7 @@ def _shade_rows(start, stop, p, n, ng, obj, rows, uniforms, out, at_colour, at_t
     _shade_points(start, stop, p, n, ng, obj, rows, uniforms, out, at_colour, at_terms, scratch)
 
 
-@nb.njit(cache=True, nogil=True, _nrt=False)
+@nb.njit(cache=True, error_model="numpy", nogil=True, _nrt=False)
 def _shade_points(start, stop, p, n, ng, obj, rows, uniforms, out, at_colour, at_terms, scratch):
     stack, point, terms = scratch
     materials, lights, ambient, eye, consts, bvh, use_bvh = bind(uniforms)
@@ -351,7 +351,7 @@ def phong_program(n_world: np.ndarray, face_normals: np.ndarray, inputs: Shading
                          np.ascontiguousarray(face_normals, dtype=dtype), _uniforms(inputs))
 
 
-@nb.njit(cache=True, _nrt=False)
+@nb.njit(cache=True, error_model="numpy", _nrt=False)
 def _unit_into(x, y, z, out):
     length = math.sqrt(x * x + y * y + z * z)
     if length > 0:
@@ -359,7 +359,7 @@ def _unit_into(x, y, z, out):
     out[0], out[1], out[2] = x, y, z
 
 
-@nb.njit(cache=True, inline="always", _nrt=False)
+@nb.njit(cache=True, error_model="numpy", inline="always", _nrt=False)
 def bind(uniforms):
     """The uniforms as the model takes them (materials, lights, ambient, eye, consts, the BVH's arrays, whether
     there is a BVH), unpacked by the pipeline once per thread: taken out of the flat tuple per sample they
@@ -368,7 +368,7 @@ def bind(uniforms):
     return materials, lights, ambient, eye, consts, (b0, b1, b2, b3, b4, b5, b6), has_bvh[0]
 
 
-@nb.njit(cache=True, inline="always", _nrt=False)
+@nb.njit(cache=True, error_model="numpy", inline="always", _nrt=False)
 def fragment(shader, vary, face_vary, face, p, obj, materials, lights, ambient, eye, consts, bvh, use_bvh, stack, out,
              normal, terms, normals):
     """The fragment stage of ``shader`` (FLAT, GOURAUD or PHONG) for one sample.

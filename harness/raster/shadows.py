@@ -37,7 +37,7 @@ class BVH:
     e2: np.ndarray
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _build(tri_min, tri_max, centroid):
     n = centroid.shape[0]
     order = np.arange(n)
@@ -92,7 +92,7 @@ def build_bvh(p_world: np.ndarray, faces: np.ndarray) -> BVH:
                np.ascontiguousarray(tri[:, 1] - tri[:, 0]), np.ascontiguousarray(tri[:, 2] - tri[:, 0]))
 
 
-@nb.njit(cache=True, _nrt=False)
+@nb.njit(cache=True, error_model="numpy", _nrt=False)
 def _slab(box_min, box_max, node, o, inv_d, tmax):
     """Does the ray segment [0, tmax] meet the node's box? (An axis with d = 0 tests the origin instead.)"""
     near, far = 0.0, tmax
@@ -107,7 +107,7 @@ def _slab(box_min, box_max, node, o, inv_d, tmax):
     return near <= far
 
 
-@nb.njit(cache=True, _nrt=False)
+@nb.njit(cache=True, error_model="numpy", _nrt=False)
 def _hits(v0, e1, e2, t, ox, oy, oz, dx, dy, dz, tmax):
     """Möller–Trumbore: does the ray hit triangle t at 0 < distance < tmax?"""
     px = dy * e2[t, 2] - dz * e2[t, 1]
@@ -131,7 +131,7 @@ def _hits(v0, e1, e2, t, ox, oy, oz, dx, dy, dz, tmax):
     return 0.0 < dist < tmax
 
 
-@nb.njit(cache=True, _nrt=False)
+@nb.njit(cache=True, error_model="numpy", _nrt=False)
 def occluded(box_min, box_max, first, count, v0, e1, e2, stack, ox, oy, oz, dx, dy, dz, tmax):
     """Whether any triangle lies on the ray o + t·d, 0 < t < tmax (d need not be unit; t in units of |d|).
 

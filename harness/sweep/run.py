@@ -247,8 +247,8 @@ def thread_count(threads: int | None):
         return
     if isinstance(threads, bool) or not isinstance(threads, int) or threads < 1:
         raise ValueError(f"threads: must be an integer >= 1 or None (all cores), got {threads!r}")
+    from harness import threads as stage_threads
     from harness.mitsuba.variant import configure_llvm
-    from harness.raster import threads as raster_threads
 
     configure_llvm()
     import drjit as dr
@@ -256,7 +256,7 @@ def thread_count(threads: int | None):
     before = dr.thread_count()
     dr.set_thread_count(threads)
     try:
-        with raster_threads.limited(threads):
+        with stage_threads.limited(threads):
             yield
     finally:
         dr.set_thread_count(before)

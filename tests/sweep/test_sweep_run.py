@@ -134,12 +134,12 @@ def test_thread_count_applies_inside_the_block_and_is_restored_after():
     configure_llvm()  # before Dr.Jit is imported
     import drjit as dr
 
-    from harness.raster import threads as raster_threads
+    from harness import threads as stage_threads
 
-    before = raster_threads.thread_count(), dr.thread_count()
+    before = stage_threads.thread_count(), dr.thread_count()
     with sweep_run.thread_count(1):
-        assert (raster_threads.thread_count(), dr.thread_count()) == (1, 1)
-    assert (raster_threads.thread_count(), dr.thread_count()) == before
+        assert (stage_threads.thread_count(), dr.thread_count()) == (1, 1)
+    assert (stage_threads.thread_count(), dr.thread_count()) == before
     with pytest.raises(ValueError, match="^threads"):
         with sweep_run.thread_count(0):
             pass

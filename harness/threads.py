@@ -1,4 +1,4 @@
-"""The rasterizer's parallelism: serial kernels over a range of their items, run in chunks on Python threads.
+"""Parallel numba stages (the rasterizer's, the metrics'): serial kernels over ranges of items, on Python threads.
 
 Every parallel stage is a numba kernel ``kernel(start, stop, *args)`` compiled with ``nogil=True`` that
 handles items ``start … stop − 1`` (vertices, faces, tiles or pixel rows) in a plain loop; :func:`run` splits the
@@ -14,7 +14,9 @@ Why each kernel is two functions, a shell that allocates its scratch arrays once
 with ``_nrt=False``: numba counts references to every array an inlined helper receives, an atomic increment and
 decrement per array per item (clipping a million faces: 130 ms with them, 31 ms without), and a loop that
 allocates nothing needs no reference counting. Helpers that such loops call are compiled with ``_nrt=False``
-too; none of them allocates or returns a new array.
+too; none of them allocates or returns a new array. Every kernel and helper is compiled with
+``error_model="numpy"``: a division by zero gives IEEE's inf or NaN, which the code handles where it matters, as
+numba's parallel loops computed it, instead of Python's ZeroDivisionError (and a test per division).
 """
 
 from __future__ import annotations
@@ -67,8 +69,9 @@ def _executor(workers: int) -> ThreadPoolExecutor:
         return _pool
 
 
-def run(kernel: Callable[..., None], count: int, *args, grain: int = 1) -> None:
-    """``kernel(start, stop, *args)`` over items 0 … ``count`` − 1, in chunks of at least ``grain`` items.
+def run(kernel: Callable[..., None], count: int, *args, grain: int = 1, first: int = 0) -> None:
+    """``kernel(start, stop, *args)`` over items ``first`` … ``first + count − 1``, in chunks of at least ``grain``
+    items.
 
     The chunks run on :func:`thread_count` threads (this one included) and are done, in any order, when this
     returns; a kernel's chunks must not write the same outputs. If a chunk fails or the calling thread is
@@ -78,9 +81,9 @@ def run(kernel: Callable[..., None], count: int, *args, grain: int = 1) -> None:
     chunks = max(1, min(threads * _CHUNKS_PER_THREAD, count // max(grain, 1)))
     if threads == 1 or chunks == 1:
         if count > 0:
-            kernel(0, count, *args)
+            kernel(first, first + count, *args)
         return
-    bounds = [count * i // chunks for i in range(chunks + 1)]
+    bounds = [first + count * i // chunks for i in range(chunks + 1)]
     pending = iter(range(chunks))  # next() on it is atomic under the GIL: each chunk is taken once
     stopped = threading.Event()
 

@@ -5,7 +5,8 @@ import threading
 import numpy as np
 import pytest
 
-from harness.raster import render, threads
+from harness import threads
+from harness.raster import render
 from harness.scene import load_scene
 
 
