@@ -283,12 +283,12 @@ def warn(message: str) -> None:
 
 def announce_raster_compiling() -> None:
     """One line on stderr before a render compiles the rasterizer's kernels (none in numba's cache yet:
-    the first run after installing), so that minutes without output are not taken for a hang."""
+    the first run after installing), so that seconds without output are not taken for a hang."""
     from harness.raster.render import kernels_cached
 
     if not kernels_cached():
-        print("harness: compiling the rasterizer's kernels (first run: this takes minutes once; numba caches "
-              "them for every later run)…", file=sys.stderr)
+        print("harness: compiling the rasterizer's kernels (first run only: numba caches them for every later "
+              "run)…", file=sys.stderr)
 
 
 @contextlib.contextmanager

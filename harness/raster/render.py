@@ -269,8 +269,9 @@ shadows = true
 def kernels_cached() -> bool:
     """Whether numba's on-disk cache holds a compiled version of every kernel of the rasterizer for this
     source (an index that names the source's current stamp). When it does not, the first render compiles
-    them, which takes minutes. Only the kernels called from Python count: one called by other kernels (or
-    inlined, ``inline="always"``) is compiled into its callers and cached with them, never on its own."""
+    them (15–18 s for the first shading on these 2 cores). Only the kernels called from Python count: one
+    called by other kernels (or inlined, ``inline="always"``) is compiled into its callers and cached with
+    them, never on its own."""
     import sys
 
     from numba.core.registry import CPUDispatcher
