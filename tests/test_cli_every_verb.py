@@ -204,6 +204,13 @@ def test_bench_refs(small, capsys):
     run_ok(capsys, "bench", "refs", small["diffuse_sphere"], "--workers", "1", "--repeat", "1")
 
 
+def test_bench_startup_times_the_help_beside_its_baselines(capsys):
+    out, _ = run_ok(capsys, "bench", "startup", "--only", "help", "--repeats", "1", "--json")
+    result = json.loads(out)
+    assert [row["name"] for row in result["warm"]] == ["help"]
+    assert all(row["exit_code"] == 0 for row in [*result["baselines"], *result["warm"]])
+
+
 @pytest.fixture(scope="module")
 def mitsuba_renders(small, tmp_path_factory):
     """Scene name -> its Mitsuba render (EXR with AOVs), on first use."""

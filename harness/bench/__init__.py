@@ -10,5 +10,6 @@ Modules: :mod:`~harness.bench.mitsuba` (our plugins against Mitsuba's built-ins)
 (rasterizer frame times beside a real OpenGL pipeline's and Mitsuba's on the same mesh),
 :mod:`~harness.bench.opengl` (that OpenGL baseline: moderngl on Mesa's llvmpipe, the rasterizer's triangles and
 shading), :mod:`~harness.bench.refs` (reference-set build speed per worker count), :mod:`~harness.bench.plans`
-(the time minimal render plans save).
+(the time minimal render plans save), :mod:`~harness.bench.startup` (each verb's latency in fresh processes
+beside the interpreter's start-up, and numba's compile time per kernel with an empty cache).
 """

@@ -1,4 +1,4 @@
-"""``harness bench mitsuba|raster|plans|refs``: benchmarks, as ratios against a baseline of the same run."""
+"""``harness bench mitsuba|raster|plans|refs|startup``: benchmarks, as ratios against a baseline of the same run."""
 
 from __future__ import annotations
 
@@ -126,6 +126,36 @@ def cmd_bench_refs(args) -> int:
     return EXIT_OK
 
 
+def cmd_bench_startup(args) -> int:
+    from harness.bench.startup import bench_startup
+
+    result = bench_startup(repeats=args.repeats, cold=args.cold, suite=args.suite, only=tuple(args.only or ()))
+    if args.json:
+        print_json(result)
+        return EXIT_OK
+    rows = [*result["baselines"], *result["warm"], *(result["cold"] or []), *filter(None, [result["suite"]])]
+    table(f"start-up: fresh processes of {result['python']} (python below), median of {args.repeats} "
+          "(cold and suite: one run)", ["row", "command", "seconds", "min", "runs", "relative to", "ratio",
+                                        "ratio to python"],
+          [[r["name"], r["command"], _number(r["seconds"], ".3f"), _number(r["seconds_min"], ".3f"), r["repeats"],
+            fmt(r["baseline"]), _number(r["ratio"], ".2f"), _number(r["ratio_to_python"], ".2f")] for r in rows])
+    for r in rows:
+        if r["exit_code"]:
+            print(f"{r['name']}: exit {r['exit_code']} ({r['error']}); its times are of failed runs")
+        if r.get("note"):
+            print(f"{r['name']}: {r['note']}")
+    if result["cold"]:
+        cold = result["cold"]
+        seconds = {(r["name"], k["kernel"]): k["self_seconds"] for r in cold for k in r["kernels"] or ()}
+        kernels = sorted({kernel for _, kernel in seconds},
+                         key=lambda kernel: -max(s for (_, k), s in seconds.items() if k == kernel))
+        table("compile seconds per kernel with an empty numba cache (its own: without the kernels it called)",
+              ["kernel", *(r["name"] for r in cold)],
+              [[kernel, *(_number(seconds.get((r["name"], kernel)), ".2f") for r in cold)] for kernel in kernels]
+              + [["all kernels", *(_number(r["compile_seconds"], ".2f") for r in cold)]])
+    return EXIT_OK
+
+
 #: The largest side of a square ``bench`` image: :data:`harness.scene.load.MAX_PIXELS` is 4096².
 MAX_SQUARE_SIDE = 4096
 
@@ -174,3 +204,15 @@ def add_commands(sub, Parser) -> None:
     br.add_argument("--repeat", type=int_option("--repeat", 1), default=1)
     br.add_argument("--json", action="store_true")
     br.set_defaults(func=cmd_bench_refs)
+    bs = bench.add_parser("startup", help="how long each verb takes to answer, in fresh processes, beside python's "
+                                          "own start-up and the imports of NumPy and Mitsuba")
+    bs.add_argument("--repeats", type=int_option("--repeats", 1), default=5)
+    bs.add_argument("--only", action="append", metavar="ROW",
+                    help="time only this warm row, e.g. help, plan, render-raster-phong, compare (repeatable; "
+                         "default all; the baselines always run)")
+    bs.add_argument("--cold", action="store_true",
+                    help="also the first raster renders, compare and raster compile with an empty numba cache, "
+                         "with each kernel's compile time (minutes)")
+    bs.add_argument("--suite", action="store_true", help="also the test suite's wall time (a checkout only; minutes)")
+    bs.add_argument("--json", action="store_true")
+    bs.set_defaults(func=cmd_bench_startup)
