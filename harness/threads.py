@@ -10,13 +10,15 @@ Why not numba's ``parallel=True``: its parallel-loop transform more than doubles
 which is what a user waits for on the first render after installing (a cold Phong render of the teapot: 40 s
 with it, 14.6 s this way, on one core of these machines).
 
-Why each kernel is two functions, a shell that allocates its scratch arrays once per chunk and a loop compiled
-with ``_nrt=False``: numba counts references to every array an inlined helper receives, an atomic increment and
-decrement per array per item (clipping a million faces: 130 ms with them, 31 ms without), and a loop that
-allocates nothing needs no reference counting. Helpers that such loops call are compiled with ``_nrt=False``
-too; none of them allocates or returns a new array. Every kernel and helper is compiled with
-``error_model="numpy"``: a division by zero gives IEEE's inf or NaN, which the code handles where it matters, as
-numba's parallel loops computed it, instead of Python's ZeroDivisionError (and a test per division).
+Why the kernels are compiled with ``_nrt=False`` and get their scratch arrays from :func:`run` (a fresh set per
+chunk, made by the caller's ``scratch`` function): numba counts references to every array an inlined helper
+receives, an atomic increment and decrement per array per item (clipping a million faces: 130 ms with them,
+31 ms without), and a kernel that allocates nothing needs no reference counting; a kernel that allocated its
+own scratch would need it, and a shell around it costs a second of compiling. The helpers such kernels call
+are compiled with ``_nrt=False`` too; none of them allocates or returns a new array. Every kernel and helper
+is compiled with ``error_model="numpy"``: a division by zero gives IEEE's inf or NaN, which the code handles
+where it matters, as numba's parallel loops computed it, instead of Python's ZeroDivisionError (and a test per
+division).
 """
 
 from __future__ import annotations
@@ -69,9 +71,14 @@ def _executor(workers: int) -> ThreadPoolExecutor:
         return _pool
 
 
-def run(kernel: Callable[..., None], count: int, *args, grain: int = 1, first: int = 0) -> None:
+def _own(scratch: Callable[[], tuple] | None) -> tuple:
+    return () if scratch is None else (scratch(),)
+
+
+def run(kernel: Callable[..., None], count: int, *args, grain: int = 1, first: int = 0,
+        scratch: Callable[[], tuple] | None = None) -> None:
     """``kernel(start, stop, *args)`` over items ``first`` … ``first + count − 1``, in chunks of at least ``grain``
-    items.
+    items; with ``scratch``, ``kernel(start, stop, *args, scratch())``: each chunk gets arrays of its own.
 
     The chunks run on :func:`thread_count` threads (this one included) and are done, in any order, when this
     returns; a kernel's chunks must not write the same outputs. If a chunk fails or the calling thread is
@@ -81,7 +88,7 @@ def run(kernel: Callable[..., None], count: int, *args, grain: int = 1, first: i
     chunks = max(1, min(threads * _CHUNKS_PER_THREAD, count // max(grain, 1)))
     if threads == 1 or chunks == 1:
         if count > 0:
-            kernel(first, first + count, *args)
+            kernel(first, first + count, *args, *_own(scratch))
         return
     bounds = [first + count * i // chunks for i in range(chunks + 1)]
     pending = iter(range(chunks))  # next() on it is atomic under the GIL: each chunk is taken once
@@ -92,7 +99,7 @@ def run(kernel: Callable[..., None], count: int, *args, grain: int = 1, first: i
             for i in pending:
                 if stopped.is_set():
                     return
-                kernel(bounds[i], bounds[i + 1], *args)
+                kernel(bounds[i], bounds[i + 1], *args, *_own(scratch))
         except BaseException:
             stopped.set()  # a failed chunk: no thread takes another
             raise

@@ -81,3 +81,21 @@ def test_frames_are_the_same_bits_on_any_number_of_threads(monkeypatch, scenes_d
         np.testing.assert_array_equal(rgb, frames[0][0])
         for name, image in aovs.items():
             np.testing.assert_array_equal(image, frames[0][1][name])
+
+
+@pytest.mark.parametrize("workers", ["1", "3"])
+def test_each_chunk_gets_scratch_of_its_own(monkeypatch, workers):
+    monkeypatch.setenv("NUMBA_NUM_THREADS", workers)
+    scratches = []
+
+    def kernel(start, stop, out, scratch):
+        (buffer,) = scratch
+        assert not buffer.any()  # fresh: no other chunk wrote it
+        buffer[:] = start
+        scratches.append(buffer)
+        out[start:stop] = stop - start
+
+    out = np.zeros(64, np.int64)
+    threads.run(kernel, 64, out, grain=4, scratch=lambda: (np.zeros(1),))
+    assert len({id(buffer) for buffer in scratches}) == len(scratches) >= int(workers)
+    assert out.all()

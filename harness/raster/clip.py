@@ -262,21 +262,13 @@ def _clip_face(f, p_clip, screen, codes, faces, half_w, half_h, poly, scratch, s
     return count, True
 
 
-@nb.njit(cache=True, error_model="numpy", nogil=True)
+@nb.njit(cache=True, error_model="numpy", nogil=True, _nrt=False)
 def _clip_faces(start, stop, p_clip, screen, codes, faces, half_w, half_h, counts, clipped, offsets, bary_offsets,
-                face_out, xy, iw, bary_index, bary, write):
+                face_out, xy, iw, bary_index, bary, write, polygons):
     """Faces start … stop − 1 clipped: without ``write``, their raster triangle ``counts`` and whether each was
     ``clipped``; with it (``offsets`` and ``bary_offsets`` their running sums), their triangles. One kernel
-    for both passes: one compilation."""
-    poly = np.empty((_MAX_POLY, _POLY_FIELDS))
-    scratch = np.empty((_MAX_POLY, _POLY_FIELDS))
-    _clip_range(start, stop, p_clip, screen, codes, faces, half_w, half_h, counts, clipped, offsets, bary_offsets,
-                face_out, xy, iw, bary_index, bary, write, poly, scratch)
-
-
-@nb.njit(cache=True, error_model="numpy", nogil=True, _nrt=False)
-def _clip_range(start, stop, p_clip, screen, codes, faces, half_w, half_h, counts, clipped, offsets, bary_offsets,
-                face_out, xy, iw, bary_index, bary, write, poly, scratch):
+    for both passes: one compilation. ``polygons``: two scratch polygons (:func:`_polygons`)."""
+    poly, scratch = polygons
     for f in range(start, stop):
         first, bary_first = (offsets[f], bary_offsets[f]) if write else (0, 0)
         if write and offsets[f + 1] == first:
@@ -290,6 +282,10 @@ def _clip_range(start, stop, p_clip, screen, codes, faces, half_w, half_h, count
         for k in range(first, first + count):
             face_out[k] = f
             bary_index[k] = bary_first + k - first if was_clipped else -1
+
+
+def _polygons() -> tuple[np.ndarray, np.ndarray]:
+    return np.empty((_MAX_POLY, _POLY_FIELDS)), np.empty((_MAX_POLY, _POLY_FIELDS))
 
 
 def clip_triangles(p_clip: np.ndarray, faces: np.ndarray, width: int, height: int) -> RasterTriangles:
@@ -308,7 +304,7 @@ def clip_triangles(p_clip: np.ndarray, faces: np.ndarray, width: int, height: in
     bary_offsets = np.zeros(len(faces) + 1, np.int64)
     no_index, no_xy, no_iw, no_bary = np.empty(0, np.int64), np.empty((0, 3, 2)), np.empty((0, 3)), np.empty((0, 3, 3))
     threads.run(_clip_faces, len(faces), p_clip, screen, codes, faces, half_w, half_h, counts, clipped, offsets,
-                bary_offsets, no_index, no_xy, no_iw, no_index, no_bary, False, grain=_GRAIN)
+                bary_offsets, no_index, no_xy, no_iw, no_index, no_bary, False, grain=_GRAIN, scratch=_polygons)
     np.cumsum(counts, out=offsets[1:])
     np.cumsum(np.where(clipped, counts, 0), out=bary_offsets[1:])
     n_raster = int(offsets[-1])
@@ -318,6 +314,6 @@ def clip_triangles(p_clip: np.ndarray, faces: np.ndarray, width: int, height: in
     bary_index = np.empty(n_raster, np.int64)
     bary = np.empty((int(bary_offsets[-1]), 3, 3))
     threads.run(_clip_faces, len(faces), p_clip, screen, codes, faces, half_w, half_h, counts, clipped, offsets,
-                bary_offsets, face_out, xy, iw, bary_index, bary, True, grain=_GRAIN)
+                bary_offsets, face_out, xy, iw, bary_index, bary, True, grain=_GRAIN, scratch=_polygons)
     return RasterTriangles(face_out, xy, iw, bary_index, bary)
 

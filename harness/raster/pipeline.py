@@ -16,6 +16,7 @@ This module runs them in order. What a shader's fragment stage reads and writes 
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -24,7 +25,7 @@ import numpy as np
 from harness import threads
 from harness.raster.clip import RasterTriangles, clip_triangles, transform_vertices
 from harness.raster.layout import W_COVERAGE, W_DEPTH, W_NORMAL, W_OBJECT, W_POSITION, W_TERMS, WANT_FIELDS
-from harness.raster.resolve import centre_order, resolve_colours, resolve_samples
+from harness.raster.resolve import centre_order, colour_scratch, resolve_colours, resolve_samples, sample_scratch
 from harness.raster.scan import Visibility, rasterize
 from harness.raster.shaders import ShaderProgram
 from harness.vocabulary import RASTER_AOVS, TERMS
@@ -94,12 +95,15 @@ def shade_pixels(visibility: Visibility, raster: RasterTriangles, faces: np.ndar
     perspective = interp == "perspective"
     if len(raster) and needs.baked and not wanted:
         threads.run(resolve_colours, height, visibility.raster_id, raster.arrays(), faces, varyings, visibility.ssaa,
-                    perspective, needs.weights, out["rgb"], grain=_GRAIN_PIXELS // width)
+                    perspective, needs.weights, out["rgb"], grain=_GRAIN_PIXELS // width,
+                    scratch=functools.partial(colour_scratch, program.vertex_varyings.dtype))
     elif len(raster):
         threads.run(resolve_samples, height, visibility.raster_id, raster.arrays(), (faces, p_world, face_object),
                     varyings, program.shader, program.uniforms, (needs.weights, needs.position, needs.channels(terms)),
                     wants, visibility.ssaa, perspective, centre_order(visibility.ssaa),
-                    tuple(out[name] for name in ("rgb", *RASTER_AOVS)), grain=_GRAIN_PIXELS // width)
+                    tuple(out[name] for name in ("rgb", *RASTER_AOVS)), grain=_GRAIN_PIXELS // width,
+                    scratch=functools.partial(sample_scratch, program.vertex_varyings.dtype,
+                                              program.vertex_varyings.shape[1], visibility.ssaa))
     return {name: image for name, image in out.items() if name == "rgb" or name in wanted}
 
 

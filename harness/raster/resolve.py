@@ -37,6 +37,20 @@ from harness.raster.shaders import bind, fragment
 from harness.raster.shadows import STACK_DEPTH
 
 
+def colour_scratch(dtype) -> tuple[np.ndarray, ...]:
+    """:func:`resolve_colours`' scratch for a chunk: weights, sum and sample colour, in the varyings' ``dtype`` (so
+    rounded as :func:`resolve_samples` rounds them)."""
+    return np.empty(3, dtype), np.empty(3, dtype), np.empty(3, dtype)
+
+
+def sample_scratch(dtype, n_vary: int, ssaa: int) -> tuple[np.ndarray, ...]:
+    """:func:`resolve_samples`' scratch for a chunk, as its loop names them: weights, vary, p, out, nrm, acc,
+    labels and the shadow rays' stack."""
+    return (np.empty(3, dtype), np.empty(n_vary, dtype), np.zeros(3, dtype), np.empty(OUT_FIELDS, dtype),
+            np.empty(3, dtype), np.empty(OUT_FIELDS, dtype), np.empty(ssaa * ssaa, np.int64),
+            np.empty(STACK_DEPTH, np.int64))
+
+
 def centre_order(ssaa: int) -> np.ndarray:
     """Local sample indices of a pixel sorted by distance to the pixel centre (ties: row-major order)."""
     offsets = np.arange(ssaa) + 0.5 - ssaa / 2
@@ -98,22 +112,14 @@ def _interpolate_into(out, weights, vertex_vary, a, b, c, n):
         out[q] = weights[0] * vertex_vary[a, q] + weights[1] * vertex_vary[b, q] + weights[2] * vertex_vary[c, q]
 
 
-@nb.njit(cache=True, error_model="numpy", nogil=True)
-def resolve_colours(start, stop, raster_id, triangles, faces, varyings, ssaa, perspective, interpolate, rgb):
+@nb.njit(cache=True, error_model="numpy", nogil=True, _nrt=False)
+def resolve_colours(start, stop, raster_id, triangles, faces, varyings, ssaa, perspective, interpolate, rgb,
+                    scratch):
     """The colour alone, for the shaders whose outputs are baked varyings: a lookup of the face's (flat) or an
     interpolation of the vertices' colour (``interpolate``, Gouraud). :func:`resolve_samples` without the AOVs,
     the model and their bookkeeping, whose code (compiled in, if never run) costs that kernel registers at
-    every sample. The same operations in the same order, so the same bits. Pixel rows start … stop − 1."""
-    dtype = varyings[0].dtype
-    # Rounded to the varyings' dtype, as resolve_samples rounds them.
-    scratch = np.empty(3, dtype), np.empty(3, dtype), np.empty(3, dtype)
-    _resolve_colour_rows(start, stop, raster_id, triangles, faces, varyings, ssaa, perspective, interpolate, rgb,
-                         scratch)
-
-
-@nb.njit(cache=True, error_model="numpy", nogil=True, _nrt=False)
-def _resolve_colour_rows(start, stop, raster_id, triangles, faces, varyings, ssaa, perspective, interpolate, rgb,
-                         scratch):
+    every sample. The same operations in the same order, so the same bits. Pixel rows start … stop − 1;
+    ``scratch``: :func:`colour_scratch`."""
     xy, iw, face_of, bary_index, bary = triangles
     vertex_vary, face_vary = varyings
     weights, acc, out = scratch
@@ -157,29 +163,17 @@ def _resolve_colour_rows(start, stop, raster_id, triangles, faces, varyings, ssa
                     rgb[prow, px, q] = acc[q] * inv_kk
 
 
-@nb.njit(cache=True, error_model="numpy", nogil=True)
+@nb.njit(cache=True, error_model="numpy", nogil=True, _nrt=False)
 def resolve_samples(start, stop, raster_id, triangles, mesh, varyings, shader, uniforms, needs, wants, ssaa,
-                    perspective, order, images):
+                    perspective, order, images, scratch):
     """Every visible sample shaded by :func:`harness.raster.shaders.fragment`, box-filtered to pixels, with the
     AOVs ``wants`` flags (:mod:`harness.raster.layout`) from each pixel's representative sample, for pixel rows
     start … stop − 1.
 
     ``needs`` = (weights, position, channels): whether the shader reads the sample's barycentric weights and
     world position, and how many columns of the output row it fills (the shader's declaration, for the AOVs
-    asked for).
+    asked for); ``scratch``: :func:`sample_scratch`.
     """
-    dtype = varyings[0].dtype
-    # weights, vary, p, out, nrm, acc, labels and the shadow rays' stack, as the rows' loop names them.
-    scratch = (np.empty(3, dtype), np.empty(varyings[0].shape[1], dtype), np.zeros(3, dtype),
-               np.empty(OUT_FIELDS, dtype), np.empty(3, dtype), np.empty(OUT_FIELDS, dtype),
-               np.empty(ssaa * ssaa, np.int64), np.empty(STACK_DEPTH, np.int64))
-    _resolve_sample_rows(start, stop, raster_id, triangles, mesh, varyings, shader, uniforms, needs, wants, ssaa,
-                         perspective, order, images, scratch)
-
-
-@nb.njit(cache=True, error_model="numpy", nogil=True, _nrt=False)
-def _resolve_sample_rows(start, stop, raster_id, triangles, mesh, varyings, shader, uniforms, needs, wants, ssaa,
-                         perspective, order, images, scratch):
     xy, iw, face_of, bary_index, bary = triangles
     faces, p_world, face_object = mesh
     vertex_vary, face_vary = varyings

@@ -204,17 +204,11 @@ def _span(e, q, a, b, row, lo, hi):
     return lo, min(hi, int(np.floor(bound + _SPAN_MARGIN)))
 
 
-@nb.njit(cache=True, error_model="numpy", nogil=True)
-def _rasterize(start, stop, xy, iw, offsets, entries, ssaa, n_cols, n_rows, raster_id, count, counting):
-    """Tiles start … stop − 1 scan-converted into ``raster_id`` (and ``count``, when ``counting``)."""
-    tile_id, tile_depth = np.empty((TILE, TILE), np.int32), np.empty((TILE, TILE))
-    _rasterize_tiles(start, stop, xy, iw, offsets, entries, ssaa, n_cols, n_rows, raster_id, count, counting, tile_id,
-                     tile_depth)
-
-
 @nb.njit(cache=True, error_model="numpy", nogil=True, _nrt=False)
-def _rasterize_tiles(start, stop, xy, iw, offsets, entries, ssaa, n_cols, n_rows, raster_id, count, counting, tile_id,
-                     tile_depth):
+def _rasterize(start, stop, xy, iw, offsets, entries, ssaa, n_cols, n_rows, raster_id, count, counting, tile):
+    """Tiles start … stop − 1 scan-converted into ``raster_id`` (and ``count``, when ``counting``); ``tile``: a
+    tile's id and depth buffers (:func:`_tile_buffers`)."""
+    tile_id, tile_depth = tile
     tiles_x = (n_cols + TILE - 1) // TILE
     inv_k = 1.0 / ssaa
     for t in range(start, stop):
@@ -271,6 +265,10 @@ def _rasterize_tiles(start, stop, xy, iw, offsets, entries, ssaa, n_cols, n_rows
                 raster_id[row, col] = tile_id[row - tr0, col - tc0]
 
 
+def _tile_buffers() -> tuple[np.ndarray, np.ndarray]:
+    return np.empty((TILE, TILE), np.int32), np.empty((TILE, TILE))
+
+
 def rasterize(raster: RasterTriangles, width: int, height: int, ssaa: int = 1, *,
               count_fragments: bool = False) -> Visibility:
     """Scan-convert ``raster`` on the (height·K, width·K) sample grid with a z-buffer: the visibility buffer.
@@ -283,7 +281,7 @@ def rasterize(raster: RasterTriangles, width: int, height: int, ssaa: int = 1, *
     raster_id = np.empty((n_rows, n_cols), np.int32)
     count = np.zeros((n_rows, n_cols) if count_fragments else (1, 1), np.int32)
     threads.run(_rasterize, len(offsets) - 1, raster.p_screen, raster.inv_w, offsets, entries, ssaa, n_cols, n_rows,
-                raster_id, count, count_fragments)
+                raster_id, count, count_fragments, scratch=_tile_buffers)
     return Visibility(raster_id, ssaa, count if count_fragments else None)
 
 

@@ -189,17 +189,11 @@ def _illuminate(px, py, pz, n0, n1, n2, ngx, ngy, ngz, obj, materials, lights, a
                 out[at + T_SPECULAR + q] += specular * intensity * scale
 
 
-@nb.njit(cache=True, error_model="numpy", nogil=True)
-def _shade_rows(start, stop, p, n, ng, obj, rows, uniforms, out, at_colour, at_terms):
-    """The model at the points ``rows[start:stop]`` selects, into those rows of ``out``: the colour (ambient +
-    diffuse + specular) at column ``at_colour`` and the terms at ``at_terms`` (-1: not written)."""
-    # The shadow rays' stack; p, n, ng cast to the model's dtype (rounded as astype rounds); the terms.
-    scratch = np.empty(STACK_DEPTH, np.int64), np.empty(9, out.dtype), np.empty(TERM_FIELDS, out.dtype)
-    _shade_points(start, stop, p, n, ng, obj, rows, uniforms, out, at_colour, at_terms, scratch)
-
-
 @nb.njit(cache=True, error_model="numpy", nogil=True, _nrt=False)
-def _shade_points(start, stop, p, n, ng, obj, rows, uniforms, out, at_colour, at_terms, scratch):
+def _shade_rows(start, stop, p, n, ng, obj, rows, uniforms, out, at_colour, at_terms, scratch):
+    """The model at the points ``rows[start:stop]`` selects, into those rows of ``out``: the colour (ambient +
+    diffuse + specular) at column ``at_colour`` and the terms at ``at_terms`` (-1: not written); ``scratch``:
+    :func:`_point_scratch`."""
     stack, point, terms = scratch
     materials, lights, ambient, eye, consts, bvh, use_bvh = bind(uniforms)
     for k in range(start, stop):
@@ -216,13 +210,19 @@ def _shade_points(start, stop, p, n, ng, obj, rows, uniforms, out, at_colour, at
                 out[i, at_terms + q] = terms[q]
 
 
+def _point_scratch(dtype) -> tuple[np.ndarray, ...]:
+    """A chunk's scratch: the shadow rays' stack; p, n, ng cast to the model's ``dtype`` (rounded as astype
+    rounds); the terms."""
+    return np.empty(STACK_DEPTH, np.int64), np.empty(9, dtype), np.empty(TERM_FIELDS, dtype)
+
+
 def _shade_into(out: np.ndarray, p_world, n_world, n_geometric, object_index, inputs: ShadingInputs, rows, *,
                 at_colour: int, at_terms: int) -> None:
     as_float64 = functools.partial(np.ascontiguousarray, dtype=np.float64)
     if len(rows):
         threads.run(_shade_rows, len(rows), as_float64(p_world), as_float64(n_world), as_float64(n_geometric),
                     np.ascontiguousarray(object_index, dtype=np.int64), rows, _uniforms(inputs), out, at_colour,
-                    at_terms, grain=_GRAIN)
+                    at_terms, grain=_GRAIN, scratch=functools.partial(_point_scratch, out.dtype))
 
 
 def shade_points(p_world: np.ndarray, n_world: np.ndarray, n_geometric: np.ndarray, object_index: np.ndarray,
