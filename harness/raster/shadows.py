@@ -37,48 +37,73 @@ class BVH:
     e2: np.ndarray
 
 
-@nb.njit(cache=True, error_model="numpy")
-def _build(tri_min, tri_max, centroid):
+@nb.njit(cache=True, error_model="numpy", inline="always", _nrt=False)
+def _before(a, b):
+    """a sorts strictly before b, NaN last (NumPy's order)."""
+    return a < b or (b != b and a == a)
+
+
+@nb.njit(cache=True, error_model="numpy", _nrt=False)
+def _sort_segment(order, keys, start, stop, spare_order, spare_keys):
+    """Sort ``order[start:stop]`` by ``keys[start:stop]`` (moved with it), stably, NaN last: NumPy's mergesort
+    order, bottom-up, in scalar loops (np.argsort costs seconds of compiling)."""
+    src_o, src_k, dst_o, dst_k = order, keys, spare_order, spare_keys
+    width = 1
+    n = stop - start
+    while width < n:
+        for left in range(start, stop, 2 * width):
+            mid, right = min(left + width, stop), min(left + 2 * width, stop)
+            i, j = left, mid
+            for k in range(left, right):
+                if j < right and (i >= mid or _before(src_k[j], src_k[i])):
+                    dst_o[k], dst_k[k] = src_o[j], src_k[j]
+                    j += 1
+                else:
+                    dst_o[k], dst_k[k] = src_o[i], src_k[i]
+                    i += 1
+        src_o, src_k, dst_o, dst_k = dst_o, dst_k, src_o, src_k
+        width *= 2
+    if src_o is not order:  # the sorted run ended in the spare arrays
+        for k in range(start, stop):
+            order[k] = src_o[k]
+
+
+@nb.njit(cache=True, error_model="numpy", nogil=True, _nrt=False)
+def _build(tri_min, tri_max, centroid, order, box_min, box_max, first, count, todo, keys, spare_order, spare_keys):
+    """Median splits along the longest axis of the centroids' box, into the arrays given (:func:`build_bvh`);
+    returns the node count."""
     n = centroid.shape[0]
-    order = np.arange(n)
-    max_nodes = 2 * n + 1
-    box_min = np.empty((max_nodes, 3))
-    box_max = np.empty((max_nodes, 3))
-    first = np.zeros(max_nodes, np.int64)
-    count = np.zeros(max_nodes, np.int64)
-    todo = np.empty((max_nodes, 3), np.int64)  # node, start, stop
-    todo[0, 0], todo[0, 1], todo[0, 2] = 0, 0, n
+    for i in range(n):
+        order[i] = i
+    todo[0, 0], todo[0, 1], todo[0, 2] = 0, 0, n  # node, start, stop
     n_todo, n_nodes = 1, 1
     while n_todo > 0:
         n_todo -= 1
         node, start, stop = todo[n_todo, 0], todo[n_todo, 1], todo[n_todo, 2]
-        lo = np.full(3, np.inf)
-        hi = np.full(3, -np.inf)
-        clo = np.full(3, np.inf)
-        chi = np.full(3, -np.inf)
-        for i in range(start, stop):
-            t = order[i]
-            for q in range(3):
-                lo[q] = min(lo[q], tri_min[t, q])
-                hi[q] = max(hi[q], tri_max[t, q])
-                clo[q] = min(clo[q], centroid[t, q])
-                chi[q] = max(chi[q], centroid[t, q])
-        box_min[node], box_max[node] = lo, hi
-        extent = chi - clo
-        axis = int(np.argmax(extent))
-        if stop - start <= _LEAF or extent[axis] <= 0.0:
+        axis, widest, nan = 0, -np.inf, False
+        for q in range(3):
+            lo, hi, clo, chi = np.inf, -np.inf, np.inf, -np.inf
+            for i in range(start, stop):
+                t = order[i]
+                lo, hi = min(lo, tri_min[t, q]), max(hi, tri_max[t, q])
+                clo, chi = min(clo, centroid[t, q]), max(chi, centroid[t, q])
+            box_min[node, q], box_max[node, q] = lo, hi
+            extent = chi - clo
+            if not nan and (extent != extent or extent > widest):  # np.argmax's: the first NaN, else the first max
+                axis, widest, nan = q, extent, extent != extent
+        if stop - start <= _LEAF or widest <= 0.0:
             first[node], count[node] = start, stop - start
             continue
-        # Median split along the widest centroid extent.
-        part = order[start:stop]
-        order[start:stop] = part[np.argsort(centroid[part, axis], kind="mergesort")]
+        for i in range(start, stop):
+            keys[i] = centroid[order[i], axis]
+        _sort_segment(order, keys, start, stop, spare_order, spare_keys)
         mid = (start + stop) // 2
         first[node] = n_nodes
         todo[n_todo, 0], todo[n_todo, 1], todo[n_todo, 2] = n_nodes, start, mid
         todo[n_todo + 1, 0], todo[n_todo + 1, 1], todo[n_todo + 1, 2] = n_nodes + 1, mid, stop
         n_todo += 2
         n_nodes += 2
-    return box_min[:n_nodes].copy(), box_max[:n_nodes].copy(), first[:n_nodes].copy(), count[:n_nodes].copy(), order
+    return n_nodes
 
 
 def build_bvh(p_world: np.ndarray, faces: np.ndarray) -> BVH:
@@ -86,10 +111,18 @@ def build_bvh(p_world: np.ndarray, faces: np.ndarray) -> BVH:
     tri = np.asarray(p_world, dtype=np.float64)[np.asarray(faces)]
     if len(tri) == 0:
         tri = np.full((1, 3, 3), np.inf)  # one unreachable triangle keeps the arrays non-empty
-    box_min, box_max, first, count, order = _build(tri.min(axis=1), tri.max(axis=1), tri.mean(axis=1))
+    n = len(tri)
+    max_nodes = 2 * n + 1
+    order, spare_order = np.empty(n, np.int64), np.empty(n, np.int64)
+    keys, spare_keys = np.empty(n), np.empty(n)
+    box_min, box_max = np.empty((max_nodes, 3)), np.empty((max_nodes, 3))
+    first, count = np.zeros(max_nodes, np.int64), np.zeros(max_nodes, np.int64)
+    n_nodes = _build(tri.min(axis=1), tri.max(axis=1), tri.mean(axis=1), order, box_min, box_max, first, count,
+                     np.empty((max_nodes, 3), np.int64), keys, spare_order, spare_keys)
     tri = tri[order]
-    return BVH(box_min, box_max, first, count, np.ascontiguousarray(tri[:, 0]),
-               np.ascontiguousarray(tri[:, 1] - tri[:, 0]), np.ascontiguousarray(tri[:, 2] - tri[:, 0]))
+    return BVH(box_min[:n_nodes].copy(), box_max[:n_nodes].copy(), first[:n_nodes].copy(), count[:n_nodes].copy(),
+               np.ascontiguousarray(tri[:, 0]), np.ascontiguousarray(tri[:, 1] - tri[:, 0]),
+               np.ascontiguousarray(tri[:, 2] - tri[:, 0]))
 
 
 @nb.njit(cache=True, error_model="numpy", _nrt=False)
