@@ -8,17 +8,20 @@ thread.
 
 Why not numba's ``parallel=True``: its parallel-loop transform more than doubles every kernel's compile time,
 which is what a user waits for on the first render after installing (a cold Phong render of the teapot: 40 s
-with it, 14.6 s this way, on one core of these machines).
+with it, 13.1 s this way, on one core of these machines).
 
-Why the kernels are compiled with ``_nrt=False`` and get their scratch arrays from :func:`run` (a fresh set per
-chunk, made by the caller's ``scratch`` function): numba counts references to every array an inlined helper
-receives, an atomic increment and decrement per array per item (clipping a million faces: 130 ms with them,
-31 ms without), and a kernel that allocates nothing needs no reference counting; a kernel that allocated its
-own scratch would need it, and a shell around it costs a second of compiling. The helpers such kernels call
-are compiled with ``_nrt=False`` too; none of them allocates or returns a new array. Every kernel and helper
-is compiled with ``error_model="numpy"``: a division by zero gives IEEE's inf or NaN, which the code handles
-where it matters, as numba's parallel loops computed it, instead of Python's ZeroDivisionError (and a test per
-division).
+Why a kernel that hands arrays to inlined helpers per item is compiled with ``_nrt=False`` and gets its
+scratch arrays from :func:`run` (a fresh set per chunk, made by the caller's ``scratch`` function): numba counts
+references to every array an inlined helper receives, an atomic increment and decrement per array per item
+(clipping a million faces: 130 ms with them, 31 ms without; the self-occlusion mask of a 1920x1080 render
+0.69 s against 0.35 s), and a kernel that allocates nothing needs no reference counting; a kernel that
+allocated its own scratch would need it, and a shell around it costs a second of compiling. The helpers such
+kernels call are compiled with ``_nrt=False`` too; none of them allocates or returns a new array. FLIP's
+kernels allocate a few rows per image row and keep the counting: per row it costs little (7 % of FLIP).
+
+Every kernel and helper is compiled with ``error_model="numpy"``: a division by zero gives IEEE's inf or NaN,
+which the code handles where it matters, as numba's parallel loops computed it, instead of Python's
+ZeroDivisionError (and a test per division).
 """
 
 from __future__ import annotations

@@ -112,7 +112,7 @@ def _eye(position: np.ndarray, depth: np.ndarray) -> np.ndarray:
 # temporaries (1.4 s and 400 MB at 1920x1080). Every value is computed with the same float64 operations in the
 # same order as the NumPy formulation did (np.cross, np.linalg.norm, np.nan_to_num, np.clip), so the masks are
 # the same bit for bit.
-@nb.njit(cache=True, error_model="numpy", inline="always")
+@nb.njit(cache=True, error_model="numpy", inline="always", _nrt=False)
 def _tangent(ids, depth, position, y, x, dy, dx):
     """The position difference to the neighbour along ``(dy, dx)`` (after) or against it (before) of the same
     object with the smaller depth change; NaN where the image ends."""
@@ -133,7 +133,7 @@ def _tangent(ids, depth, position, y, x, dy, dx):
     return np.nan, np.nan, np.nan
 
 
-@nb.njit(cache=True, error_model="numpy", inline="always")
+@nb.njit(cache=True, error_model="numpy", inline="always", _nrt=False)
 def _finite(v):
     """np.nan_to_num of one value."""
     if np.isnan(v):
@@ -143,7 +143,7 @@ def _finite(v):
     return v
 
 
-@nb.njit(cache=True, error_model="numpy", nogil=True)
+@nb.njit(cache=True, error_model="numpy", nogil=True, _nrt=False)
 def _rays_and_slopes(start, stop, ids, depth, position, eye, rays, slopes):
     """Unit rays from ``eye`` and the tangent of the angle between each ray and its pixel's geometric normal."""
     height, width = ids.shape
@@ -162,7 +162,7 @@ def _rays_and_slopes(start, stop, ids, depth, position, eye, rays, slopes):
             slopes[y, x] = np.sqrt(1.0 - cosine**2) / cosine
 
 
-@nb.njit(cache=True, error_model="numpy", inline="always")
+@nb.njit(cache=True, error_model="numpy", inline="always", _nrt=False)
 def _is_step(ids, depth, rays, slopes, y0, x0, y1, x1):
     """Whether the pair (pixel 0, pixel 1) is a depth step of one object (self_occlusion_band's bound)."""
     if ids[y0, x0] != ids[y1, x1] or ids[y0, x0] <= 0:
@@ -174,7 +174,7 @@ def _is_step(ids, depth, rays, slopes, y0, x0, y1, x1):
     return abs(depth[y1, x1] - depth[y0, x0]) > bound
 
 
-@nb.njit(cache=True, error_model="numpy", nogil=True)
+@nb.njit(cache=True, error_model="numpy", nogil=True, _nrt=False)
 def _steps(start, stop, ids, depth, rays, slopes, steps):
     """Both pixels of every step pair: each pixel looks at its pairs with its 8 neighbours, taken in the order
     of :data:`_NEIGHBOURS` (the pixel first for those, the neighbour first for their opposites)."""
