@@ -26,13 +26,13 @@ from harness.raster.clip import RasterTriangles, area2
 
 #: Tile side in samples: a tile's depth and id buffers (16 KiB) stay in L1/L2 cache.
 TILE = 32
-#: Slack (in samples) of the per-row column ranges of :func:`_span`, which only skip samples that are
+#: Slack (in samples) of the per-row column ranges of :func:`_narrow`, which only skip samples that are
 #: certainly outside; the crossing points it bounds are computed to ~1e-10 samples.
 _SPAN_MARGIN = 1e-3
 #: Triangles whose sample bounding box spans at least this many columns beyond the first have each row
-#: narrowed to the columns between their edges' crossings (:func:`_span`); narrower ones test their few
-#: samples directly (the crossings cost three divisions).
-_NARROW_FROM = 4
+#: narrowed to the columns between their edges' crossings (:func:`_narrow`); narrower ones test their two
+#: samples per row directly (the crossings cost three divisions per triangle).
+_NARROW_FROM = 2
 #: The fewest triangles, and sample rows, per chunk of a parallel stage (:func:`harness.threads.run`).
 _GRAIN, _GRAIN_ROWS = 2048, 16
 
@@ -58,7 +58,7 @@ class Visibility:
 #: The fields of an edge tuple (:func:`_edge`).
 _SX, _SY, _DX, _DY, _SIGN, _TOP_LEFT = range(6)
 
-@nb.njit(cache=True, error_model="numpy", _nrt=False)
+@nb.njit(cache=True, error_model="numpy", inline="always", _nrt=False)
 def _edge(ax, ay, bx, by, orient):
     """Canonical form of the edge a→b of a triangle of orientation ``orient`` (±1, sign of its area).
 
@@ -75,12 +75,12 @@ def _edge(ax, ay, bx, by, orient):
     return sx, sy, dx, dy, sign, top_left
 
 
-@nb.njit(cache=True, error_model="numpy", _nrt=False)
+@nb.njit(cache=True, error_model="numpy", inline="always", _nrt=False)
 def _inside(e, top_left):
     return e > 0.0 or (e == 0.0 and top_left)
 
 
-@nb.njit(cache=True, error_model="numpy", _nrt=False)
+@nb.njit(cache=True, error_model="numpy", inline="always", _nrt=False)
 def triangle_edges(xy, r):
     """The three edges (:func:`_edge`) of raster triangle r, each opposite the vertex after its end."""
     x0, y0 = xy[r, 0, 0], xy[r, 0, 1]
@@ -93,7 +93,7 @@ def triangle_edges(xy, r):
     return e0, e1, e2
 
 
-@nb.njit(cache=True, error_model="numpy", _nrt=False)
+@nb.njit(cache=True, error_model="numpy", inline="always", _nrt=False)
 def edge_value(e, px, py):
     """Edge e's function at (px, py): positive inside; the same bits for both triangles sharing the edge."""
     return e[_SIGN] * (e[_DX] * (py - e[_SY]) - e[_DY] * (px - e[_SX]))
@@ -175,7 +175,7 @@ def bin_triangles(raster: RasterTriangles, n_cols: int, n_rows: int, ssaa: int) 
     return offsets, entries
 
 
-@nb.njit(cache=True, error_model="numpy", _nrt=False)
+@nb.njit(cache=True, error_model="numpy", inline="always", _nrt=False)
 def _crossing(e, ssaa):
     """The edge's zero crossing on sample row ``row`` is at column coordinate A + B·row; returns (A, B).
 
@@ -188,20 +188,32 @@ def _crossing(e, ssaa):
     return ssaa * sx - 0.5 + slope * (0.5 - ssaa * sy), slope
 
 
-@nb.njit(cache=True, error_model="numpy", _nrt=False)
-def _span(e, q, a, b, row, lo, hi):
-    """Narrow the sample columns [lo, hi] of a row to those that may lie inside edge e.
+@nb.njit(cache=True, error_model="numpy", inline="always", _nrt=False)
+def _bound_side(e):
+    """Which side of its crossing an edge keeps on a sample row: 1 the columns right of it (the value grows
+    with x), −1 those left of it, 0 none (an edge parallel to the rows keeps all or none of a row)."""
+    if e[_DY] == 0.0:
+        return 0
+    return 1 if e[_SIGN] * e[_DY] < 0.0 else -1
 
-    ``q`` is the row's part of the edge value, (a, b) from :func:`_crossing`. Only a speed-up: the
-    columns kept are still tested exactly; conservative by ``_SPAN_MARGIN`` samples, far more than the
-    rounding of the crossing point.
-    """
-    if np.isnan(b):  # parallel to the row: all inside or all outside
-        return (lo, hi) if _inside(e[_SIGN] * q, e[_TOP_LEFT]) else (1, 0)
-    bound = min(max(a + b * row, lo - 1.0), hi + 1.0)
-    if e[_SIGN] * e[_DY] < 0.0:  # the value grows with x: the columns right of the crossing
-        return max(lo, int(np.ceil(bound - _SPAN_MARGIN))), hi
-    return lo, min(hi, int(np.floor(bound + _SPAN_MARGIN)))
+
+@nb.njit(cache=True, error_model="numpy", inline="always", _nrt=False)
+def _narrow(e, side, q, a, b, row, left, right):
+    """The row's crossing bounds (left, right) in column coordinates narrowed by edge e; (inf, −inf) where
+    e, parallel to the rows, keeps none of it. ``q`` is the row's part of the edge value, (a, b) from
+    :func:`_crossing`. Only a speed-up: the columns kept are still tested exactly. A NaN crossing (an
+    overflowing slope) narrows nothing."""
+    if side == 0:
+        if not _inside(e[_SIGN] * q, e[_TOP_LEFT]):
+            return np.inf, -np.inf
+        return left, right
+    x = a + b * row
+    if side > 0:
+        if x > left:
+            left = x
+    elif x < right:
+        right = x
+    return left, right
 
 
 @nb.njit(cache=True, error_model="numpy", nogil=True, _nrt=False)
@@ -234,15 +246,21 @@ def _rasterize(start, stop, xy, iw, offsets, entries, ssaa, n_cols, n_rows, rast
                 a0, b0 = _crossing(e0, ssaa)
                 a1, b1 = _crossing(e1, ssaa)
                 a2, b2 = _crossing(e2, ssaa)
+                side0, side1, side2 = _bound_side(e0), _bound_side(e1), _bound_side(e2)
             for row in range(r0, r1 + 1):
                 py = (row + 0.5) * inv_k
                 # The row's part of each edge value, dx·(py − sy): the same bits for both owners of an edge.
                 q0, q1, q2 = e0[_DX] * (py - e0[_SY]), e1[_DX] * (py - e1[_SY]), e2[_DX] * (py - e2[_SY])
                 lo, hi = c0, c1
                 if narrow:
-                    lo, hi = _span(e0, q0, a0, b0, row, lo, hi)
-                    lo, hi = _span(e1, q1, a1, b1, row, lo, hi)
-                    lo, hi = _span(e2, q2, a2, b2, row, lo, hi)
+                    # Columns between the edges' crossings, conservative by _SPAN_MARGIN samples (far more than
+                    # the crossings' rounding); clamped to the box first, so that the casts cannot overflow.
+                    left, right = -np.inf, np.inf
+                    left, right = _narrow(e0, side0, q0, a0, b0, row, left, right)
+                    left, right = _narrow(e1, side1, q1, a1, b1, row, left, right)
+                    left, right = _narrow(e2, side2, q2, a2, b2, row, left, right)
+                    lo = max(lo, int(np.ceil(min(max(left, c0 - 1.0), c1 + 1.0) - _SPAN_MARGIN)))
+                    hi = min(hi, int(np.floor(min(max(right, c0 - 1.0), c1 + 1.0) + _SPAN_MARGIN)))
                 for col in range(lo, hi + 1):
                     px = (col + 0.5) * inv_k
                     v0 = e0[_SIGN] * (q0 - e0[_DY] * (px - e0[_SX]))

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import example, given
+from hypothesis import strategies as st
 from raster_support import PLACEHOLDER
 
 from harness.raster import clip, projection, ray_directions, render, scan
@@ -64,6 +66,31 @@ def test_fan_around_a_vertex_on_a_pixel_centre_covers_it_once():
              (b[:, 1] - a[:, 1])[None, None] * (s[..., 0, None] - a[:, 0]))
     strictly_inside = (cross > 0).all(axis=-1) | (cross < 0).all(axis=-1)
     assert (vis.fragment_count[strictly_inside] == 1).all()
+
+
+def _covered_by_every_sample_test(tri, width, height, ssaa):
+    """Samples inside raster triangle 0 by the fill rule, each tested (no bounding box, no row narrowing)."""
+    e0, e1, e2 = scan.triangle_edges(tri, 0)
+    s = sample_centres(width, height, ssaa)
+    inside = np.ones(s.shape[:2], bool)
+    for e in (e0, e1, e2):
+        value = e[4] * (e[2] * (s[..., 1] - e[1]) - e[3] * (s[..., 0] - e[0]))  # edge_value, vectorised
+        inside &= (value > 0) | ((value == 0) & e[5])
+    return inside
+
+
+_coordinate = st.floats(-3.0, 19.0, allow_nan=False).map(lambda v: round(v * 4) / 4)  # often on sample centres
+
+
+@given(st.lists(st.tuples(_coordinate, _coordinate), min_size=3, max_size=3), st.sampled_from([1, 2]))
+@example([(0.5, 0.5), (15.5, 0.5 + 1e-12), (8.0, 15.0)], 1)  # a nearly horizontal edge: a huge slope
+@example([(0.25, 3.0), (15.75, 3.5), (15.75, 3.75)], 2)  # a sliver a fraction of a sample tall
+def test_row_narrowing_skips_no_sample_inside(vertices, ssaa):
+    tri = np.array([vertices], dtype=np.float64)
+    if clip.area2(*tri[0].ravel()) == 0.0:
+        return  # zero-area triangles are dropped before scan conversion
+    count = scan.rasterize(screen_triangles(tri), 16, 16, ssaa, count_fragments=True).fragment_count
+    np.testing.assert_array_equal(count, _covered_by_every_sample_test(tri, 16, 16, ssaa).astype(np.int32))
 
 
 def test_both_windings_cover_the_same_samples():
