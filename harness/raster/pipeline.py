@@ -99,7 +99,7 @@ def shade_pixels(visibility: Visibility, raster: RasterTriangles, faces: np.ndar
                     scratch=functools.partial(colour_scratch, program.vertex_varyings.dtype))
     elif len(raster):
         threads.run(resolve_samples, height, visibility.raster_id, raster.arrays(), (faces, p_world, face_object),
-                    varyings, program.shader, program.uniforms, (needs.weights, needs.position, needs.channels(terms)),
+                    varyings, program.shader, program.uniforms, (needs.weights, needs.position),
                     wants, visibility.ssaa, perspective, centre_order(visibility.ssaa),
                     tuple(out[name] for name in ("rgb", *RASTER_AOVS)), grain=_GRAIN_PIXELS // width,
                     scratch=functools.partial(sample_scratch, program.vertex_varyings.dtype,

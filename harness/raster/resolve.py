@@ -170,9 +170,9 @@ def resolve_samples(start, stop, raster_id, triangles, mesh, varyings, shader, u
     AOVs ``wants`` flags (:mod:`harness.raster.layout`) from each pixel's representative sample, for pixel rows
     start … stop − 1.
 
-    ``needs`` = (weights, position, channels): whether the shader reads the sample's barycentric weights and
-    world position, and how many columns of the output row it fills (the shader's declaration, for the AOVs
-    asked for); ``scratch``: :func:`sample_scratch`.
+    ``needs`` = (weights, position): whether the shader reads the sample's barycentric weights and world
+    position (its declaration); ``scratch``: :func:`sample_scratch`. The samples' colours, and their terms where
+    asked for, are averaged (a shader that computes the terms anyway has summed them into the colour).
     """
     xy, iw, face_of, bary_index, bary = triangles
     faces, p_world, face_object = mesh
@@ -192,7 +192,7 @@ def resolve_samples(start, stop, raster_id, triangles, mesh, varyings, shader, u
     need_position = needs[1] or w_position
     # Perspective-correct weights (and the depth, a by-product) only where they are read.
     need_perspective = perspective or need_position or w_depth
-    n_out = needs[2]
+    n_out = OUT_FIELDS if w_terms else O_TERMS
     weights, vary, p, out, nrm, acc, labels, stack = scratch
     # The uniforms, unpacked once per chunk (``ambient`` is the ambient AOV here).
     materials, lights, ambient_light, eye, consts, bvh, use_bvh = bind(uniforms)

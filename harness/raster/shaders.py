@@ -260,10 +260,6 @@ class FragmentNeeds:
     position: bool
     baked: bool
 
-    def channels(self, terms: bool) -> int:
-        """The columns of the output row a sample fills: the colour, and the terms if asked for or computed."""
-        return OUT_FIELDS if terms or not self.baked else O_TERMS
-
 
 #: Each shader's declaration.
 NEEDS = {FLAT: FragmentNeeds(weights=False, position=False, baked=True),
@@ -393,8 +389,10 @@ def fragment(shader, vary, face_vary, face, p, obj, materials, lights, ambient, 
         if normals:
             _unit_into(vary[baked], vary[baked + 1], vary[baked + 2], normal)
     else:
-        _unit_into(vary[0], vary[1], vary[2], normal)
-        _illuminate(p[0], p[1], p[2], normal[0], normal[1], normal[2], face_vary[face, 0], face_vary[face, 1],
+        # The model normalises the interpolated normal itself; the AOV's unit normal only where asked for.
+        if normals:
+            _unit_into(vary[0], vary[1], vary[2], normal)
+        _illuminate(p[0], p[1], p[2], vary[0], vary[1], vary[2], face_vary[face, 0], face_vary[face, 1],
                     face_vary[face, 2], obj, materials, lights, ambient, eye, consts, bvh, use_bvh, stack, out, O_TERMS)
         for q in range(3):
             out[O_RGB + q] = out[O_TERMS + T_AMBIENT + q] + out[O_TERMS + T_DIFFUSE + q] + out[O_TERMS + T_SPECULAR + q]
