@@ -13,7 +13,10 @@ import math
 import numba as nb
 import numpy as np
 
+from harness import kernel_cache
 from harness.metrics._flip import by_bands
+
+kernel_cache.ensure_fresh()  # before this module's kernels load numba's cache (see harness.kernel_cache)
 
 #: Linear sRGB -> XYZ as colour-science's "sRGB" colourspace has it (IEC 61966-2-1, four decimals).
 SRGB_TO_XYZ = np.array([[0.4124, 0.3576, 0.1805], [0.2126, 0.7152, 0.0722], [0.0193, 0.1192, 0.9505]])

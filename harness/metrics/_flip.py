@@ -18,7 +18,9 @@ import math
 import numba as nb
 import numpy as np
 
-from harness import threads
+from harness import kernel_cache, threads
+
+kernel_cache.ensure_fresh()  # before this module's kernels load numba's cache (see harness.kernel_cache)
 
 _F = np.float32
 _PI = _F(3.14159265358979)

@@ -16,10 +16,12 @@ import numpy as np
 from scipy import ndimage
 from scipy.optimize import least_squares
 
-from harness import threads
+from harness import kernel_cache, threads
 from harness.imageio import aov
 from harness.metrics._core import luminance
 from harness.registry import MASK_NAMES, TERMS
+
+kernel_cache.ensure_fresh()  # before this module's kernels load numba's cache (see harness.kernel_cache)
 
 #: Default relative drop of direct light below which a pixel counts as unshadowed; it absorbs float32
 #: rounding of two renders that differ only in shadow rays.

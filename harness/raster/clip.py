@@ -19,7 +19,9 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 
-from harness import threads
+from harness import kernel_cache, threads
+
+kernel_cache.ensure_fresh()  # before this module's kernels load numba's cache (see harness.kernel_cache)
 
 #: Guard band half-width in NDC units: clip |X|, |Y| <= GUARD·W. 2¹⁰ screens wide keeps |p_screen| below
 #: ~10⁶ pixels, where float64 edge functions are still exact to ~10⁻¹⁰ px.

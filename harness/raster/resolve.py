@@ -18,6 +18,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
+from harness import kernel_cache
 from harness.raster.layout import (
     O_RGB,
     O_TERMS,
@@ -35,6 +36,8 @@ from harness.raster.layout import (
 from harness.raster.scan import edge_value, triangle_edges
 from harness.raster.shaders import bind, fragment
 from harness.raster.shadows import STACK_DEPTH
+
+kernel_cache.ensure_fresh()  # before this module's kernels load numba's cache (see harness.kernel_cache)
 
 
 def colour_scratch(dtype) -> tuple[np.ndarray, ...]:

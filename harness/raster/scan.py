@@ -21,8 +21,10 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 
-from harness import threads
+from harness import kernel_cache, threads
 from harness.raster.clip import RasterTriangles, area2
+
+kernel_cache.ensure_fresh()  # before this module's kernels load numba's cache (see harness.kernel_cache)
 
 #: Tile side in samples: a tile's depth and id buffers (16 KiB) stay in L1/L2 cache.
 TILE = 32

@@ -36,7 +36,7 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 
-from harness import threads
+from harness import kernel_cache, threads
 from harness.raster.inputs import ShadingInputs
 from harness.raster.layout import (
     BLINN_PHONG,
@@ -65,6 +65,8 @@ from harness.raster.layout import (
 )
 from harness.raster.shadows import BVH, STACK_DEPTH, occluded
 from harness.shading.visibility import RAY_EPSILON, SHADOW_EPSILON
+
+kernel_cache.ensure_fresh()  # before this module's kernels load numba's cache (see harness.kernel_cache)
 
 #: The fewest points per chunk of the vertex stage (:func:`harness.threads.run`).
 _GRAIN = 1024

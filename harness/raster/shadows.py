@@ -15,6 +15,10 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 
+from harness import kernel_cache
+
+kernel_cache.ensure_fresh()  # before this module's kernels load numba's cache (see harness.kernel_cache)
+
 _LEAF = 4
 STACK_DEPTH = 128  # BVH depth is about log2(F / _LEAF) <= 40 for any mesh that fits in memory
 
