@@ -47,7 +47,8 @@ Shared leaves, importable from anywhere: :mod:`harness.vocabulary` (the harness'
 :mod:`harness.figures` (the one way to draw a PNG plot), :mod:`harness.text` (numbers in tables),
 :mod:`harness.paths` (scene names as file names), :mod:`harness.interrupts` (Ctrl-C and SIGTERM),
 :mod:`harness.atomic` (atomic file writes, for every writer), :mod:`harness.progress` (where the progress of long
-reads deep in the libraries goes), :mod:`harness.threads` (numba stages run in chunks on threads).
+reads deep in the libraries goes), :mod:`harness.threads` (numba stages run in chunks on threads),
+:mod:`harness.kernel_cache` (numba's cached kernels dropped when a source they compile from changed).
 """
 
 __version__ = "0.1.0"
