@@ -1,9 +1,10 @@
 """The static HTML report: one self-contained ``index.html`` beside the images it shows.
 
 :func:`write_report` turns a *report model* (a dict, JSON-serialisable, filled in by ``harness demo``) into
-``out_dir/index.html``. The page opens from disk (``file://``): no server, no script, no external URL (a
+``out_dir/index.html``. The page opens from disk (``file://``): no server, no external URL (a
 Content-Security-Policy forbids loading anything from outside the folder), only inline CSS. Every string is
-HTML-escaped.
+HTML-escaped. No script runs, unless a scene has a ``viewer`` (:mod:`harness.report.viewer`): then the
+viewers' own inline script (allowed by its hash) and their data files beside the page.
 
 The report is built up as features land: every key but ``title`` is optional, and a section whose data is
 absent is left out (with its entry in the table of contents), never shown empty or broken.
@@ -43,6 +44,8 @@ rejected, so a misspelt key fails loudly instead of silently dropping its sectio
       optional. ``metrics`` is what :func:`harness.metrics.compare.compare` returns: a value is a scalar or
       a dict of scalars (such as ``z_test``'s), which is spread over ``metric.key`` columns;
     - ``heatmap_caption`` (str): the scale of the heat maps, shown beside them;
+    - ``viewer``: the spec :func:`harness.report.viewer.write_viewer_data` returned for the scene's layers
+      (reference first), AOVs and masks: an interactive viewer under the images, its data loaded when shown;
     - ``text``, ``figures``, ``tables``: more content, as for a section.
 
     The reference and the renders are shown side by side (each preview links to its EXR), the heat maps

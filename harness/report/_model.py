@@ -21,6 +21,7 @@ SCENE_ID_PREFIX = "scene-"
 _SECTION_ID = re.compile(r"[a-z][a-z0-9_-]*")
 _SHA256 = re.compile(r"[0-9a-f]{64}")
 _BETTER = ("lower", "higher")
+_VIEWER_KEY = re.compile(r"[A-Za-z0-9][A-Za-z0-9_-]*")
 
 
 def is_number(value: Any) -> bool:
@@ -82,6 +83,7 @@ class _Checker:
     def __init__(self, out_dir: Path | None):
         self.out_dir = out_dir
         self.ids: dict[str, str] = {}
+        self.viewer_keys: set[str] = set()
 
     def model(self, model: Any) -> None:
         where = "model"
@@ -172,7 +174,7 @@ class _Checker:
             scene,
             where,
             required={"name", "reference", "renders"},
-            optional={"description", "heatmap_caption", "text", "figures", "tables"},
+            optional={"description", "heatmap_caption", "text", "figures", "tables", "viewer"},
         )
         _string(scene["name"], f"{where}.name", nonempty=True)
         self.claim_id(scene_id(scene["name"]), f"{where}.name")
@@ -193,7 +195,38 @@ class _Checker:
                     f"{where}.renders[{index}].label: {render['label']!r} is used twice in this scene"
                 )
             labels.add(render["label"])
+        if "viewer" in scene:
+            self.viewer(scene["viewer"], f"{where}.viewer")
         self.figures_and_tables(scene, where)
+
+    def viewer(self, spec: Any, where: str) -> None:
+        """A spec of :func:`harness.report.viewer.write_viewer_data`."""
+        _keys(spec, where, required={"key", "data", "width", "height", "layers", "aovs", "masks", "errors",
+                                     "rel_floor"}, optional=set())
+        key = spec["key"]
+        if not isinstance(key, str) or not _VIEWER_KEY.fullmatch(key):
+            raise ValueError(f"{where}.key: must match {_VIEWER_KEY.pattern}, got {key!r}")
+        if key in self.viewer_keys:
+            raise ValueError(f"{where}.key: {key!r} is used by another viewer on the page")
+        self.viewer_keys.add(key)
+        self.file(spec["data"], f"{where}.data")
+        for side in ("width", "height"):
+            _count(spec[side], f"{where}.{side}")
+            if spec[side] == 0:
+                raise ValueError(f"{where}.{side}: must be positive")
+        for name in ("layers", "aovs", "masks"):
+            for index, item in enumerate(_list(spec[name], f"{where}.{name}")):
+                _string(item, f"{where}.{name}[{index}]", nonempty=True)
+        if not spec["layers"]:
+            raise ValueError(f"{where}.layers: is empty; a viewer shows at least the reference")
+        _mapping(spec["errors"], f"{where}.errors")
+        for label, kinds in spec["errors"].items():
+            if label not in spec["layers"]:
+                raise ValueError(f"{where}.errors.{label}: names no layer of {spec['layers']}")
+            for index, kind in enumerate(_list(kinds, f"{where}.errors.{label}")):
+                _string(kind, f"{where}.errors.{label}[{index}]", nonempty=True)
+        if not is_number(spec["rel_floor"]) or not spec["rel_floor"] > 0:
+            raise ValueError(f"{where}.rel_floor: must be a positive number, got {spec['rel_floor']!r}")
 
     def render(self, render: Any, where: str) -> None:
         _keys(render, where, required={"label", "png"}, optional={"exr", "heatmap_png", "metrics"})

@@ -15,6 +15,7 @@ import numpy as np
 from PIL import Image
 
 from harness.report._model import flatten_metrics, is_number, scene_id
+from harness.report.viewer import VIEWER_CSS, content_security_policy, viewer_block, viewer_script
 
 #: Significant digits of a formatted float: enough to compare metrics, few enough to read a column.
 SIGNIFICANT_DIGITS = 4
@@ -91,8 +92,6 @@ dl.glossary dt { font-weight: 600; }
 dl.glossary dd { margin: 0; }
 .hint { color: var(--muted); font-size: 13px; }
 """
-# Nothing may load from outside the report folder: the policy turns any such request into a console error.
-_CSP = "default-src 'none'; img-src 'self'; style-src 'unsafe-inline'"
 
 
 def format_value(value: Any) -> str:
@@ -189,15 +188,22 @@ class _Page:
             generated = _e(model["generated"])
             header.append(f'<p class="meta">Generated <time datetime="{generated}">{generated}</time></p>')
         intro = _paragraphs(model.get("intro", ""))
+        # Nothing may load from outside the report folder (the policy turns any such request into a console
+        # error); scripts run only on a page with viewers: theirs, and their data files beside the page.
+        viewers = any("viewer" in scene for scene in model.get("scenes", []))
+        style = _CSS + (VIEWER_CSS if viewers else "")
+        script = f"<script>{viewer_script()}</script>\n" if viewers else ""
         return (
             "<!DOCTYPE html>\n"
             '<html lang="en">\n<head>\n<meta charset="utf-8">\n'
             '<meta name="viewport" content="width=device-width, initial-scale=1">\n'
-            f'<meta http-equiv="Content-Security-Policy" content="{_CSP}">\n'
-            f'<title>{title}</title>\n<style>{_CSS}</style>\n</head>\n<body>\n<div class="page">\n'
+            f'<meta http-equiv="Content-Security-Policy" content="{content_security_policy(scripts=viewers)}">\n'
+            f'<title>{title}</title>\n<style>{style}</style>\n</head>\n<body>\n<div class="page">\n'
             f"<header>\n{''.join(header)}\n</header>\n{intro}{self.contents()}<main>\n"
             + "".join(body)
-            + "</main>\n</div>\n</body>\n</html>\n"
+            + "</main>\n</div>\n"
+            + script
+            + "</body>\n</html>\n"
         )
 
     def section(
@@ -261,6 +267,8 @@ class _Page:
             if scene.get("description"):
                 parts.append(_paragraphs(scene["description"]))
             parts.append(self.image_grid(scene))
+            if "viewer" in scene:
+                parts.append(viewer_block(scene["viewer"], f"{scene['name']}: viewer"))
             parts.append(self.metric_table(scene))
             parts.append(self.content(scene))
             parts.append("</section>\n")

@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from harness import imageio
+from harness.report.viewer import write_viewer_data
 
 # Pixel art, like the project's small renders: shown enlarged and pixelated.
 WIDTH, HEIGHT = 64, 48
@@ -53,8 +54,21 @@ def metrics_of(reference: np.ndarray, render: np.ndarray, masks: dict[str, np.nd
     return rows
 
 
-def build_report(out_dir: Path) -> dict:
-    """Write the images of a two-scene report into ``out_dir`` and return its model."""
+def viewer_aovs(reference: np.ndarray, covered: np.ndarray) -> dict[str, np.ndarray]:
+    """AOV channels as a reference EXR holds them: a colour term, a depth and an object id."""
+    y, _ = np.mgrid[0:HEIGHT, 0:WIDTH]
+    return {
+        "diffuse.R": reference[..., 0],
+        "diffuse.G": reference[..., 1],
+        "diffuse.B": reference[..., 2],
+        "depth": np.where(covered, 2.0 + y / HEIGHT, np.inf),
+        "object_id": covered.astype(np.float32),
+    }
+
+
+def build_report(out_dir: Path, *, viewers: bool = False) -> dict:
+    """Write the images of a two-scene report into ``out_dir`` and return its model; with ``viewers``, each
+    scene has a viewer too (float16 data of the reference, its renders, AOVs and masks, and an error map)."""
     reference = shaded_disc()
     renders = {
         "flat": shaded_disc(levels=4),
@@ -85,15 +99,23 @@ def build_report(out_dir: Path) -> dict:
                     "metrics": metrics_of(reference, image, masks),
                 }
             )
-        scenes.append(
-            {
-                "name": scene,
-                "description": "A Lambert-shaded disc; the renders quantise its shading.",
-                "reference": {"png": f"{folder.name}/reference.png", "exr": f"{folder.name}/reference.exr"},
-                "renders": entries,
-                "heatmap_caption": "|render − reference|, black = 0, yellow = the largest error.",
-            }
-        )
+        scene_model = {
+            "name": scene,
+            "description": "A Lambert-shaded disc; the renders quantise its shading.",
+            "reference": {"png": f"{folder.name}/reference.png", "exr": f"{folder.name}/reference.exr"},
+            "renders": entries,
+            "heatmap_caption": "|render − reference|, black = 0, yellow = the largest error.",
+        }
+        if viewers:
+            scene_model["viewer"] = write_viewer_data(
+                out_dir,
+                folder.name,
+                {"reference": reference, **renders},
+                aovs=viewer_aovs(reference, covered),
+                masks=masks,
+                error_maps={"phong": {"flip": heat_map(renders["phong"] - reference)[..., 0]}},
+            )
+        scenes.append(scene_model)
     ramp = np.linspace(0, 1, PLOT_WIDTH)[None, :, None] * np.ones((PLOT_HEIGHT, 1, 3))
     (out_dir / "figures").mkdir()
     imageio.write_png_preview(out_dir / "figures" / "profile.png", ramp)
