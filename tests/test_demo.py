@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 from environment_support import require_browser
 from PIL import Image
+from selenium.webdriver.support.ui import WebDriverWait
 
 from harness.cli import main
 from harness.report.screenshot import headless_chromium
@@ -178,3 +179,42 @@ def test_demo_at_a_scale_renders_fresh_references_over_a_set_of_another_size_and
     assert all(second_times[name] != first_times[name] for name in first_times)  # every item rendered again
     report = (out / "index.html").read_text()
     assert "0.25 times its own resolution: 40×30 pixels" in report and "Rendered at 40×30 pixels" in report
+
+
+def test_demo_viewers_load_and_read_out_the_reference_exr(resized_demos, tmp_path):
+    """Every scene of the (resized) demo has a viewer that loads from file:// without error, and its readout at
+    a pixel of the object is the reference EXR's colour and AOVs there, and the Phong render's colour, to the
+    float16 precision of the viewer's data (5 significant digits shown)."""
+    require_browser()
+    from harness.imageio import read_image
+
+    out, _ = resized_demos
+    scene = RESIZED_SCENES[0]
+    reference, aovs = read_image(out / "reference" / f"{scene}.exr")
+    phong, _ = read_image(out / "renders" / scene / "phong.exr")
+    y, x = (int(v) for v in np.argwhere(aovs["object_id"] > 0)[0])
+    with headless_chromium(tmp_path / "profile") as driver:
+        driver.get((out / "index.html").as_uri())
+        for key in RESIZED_SCENES:
+            driver.execute_script(f"harnessViewers[{key!r}].root.scrollIntoView()")
+            WebDriverWait(driver, 30).until(
+                lambda d, key=key: d.execute_script(f"return harnessViewers[{key!r}].root.dataset.state") == "ready")
+        driver.execute_script(
+            f"const v = harnessViewers[{scene!r}]; v.root.scrollIntoView(); const p = v.clientPoint({x}, {y});"
+            "v.canvas.dispatchEvent(new MouseEvent('mousemove', {clientX: p.clientX, clientY: p.clientY}))")
+        rows = dict(driver.execute_script(
+            f"return Array.from(harnessViewers[{scene!r}].readout.querySelectorAll('tr'), "
+            "r => [r.dataset.row, r.cells[1].textContent])"))
+        severe = [e["message"] for e in driver.get_log("browser") if e["level"] == "SEVERE"]
+    assert severe == []
+    assert rows["pixel"] == f"{x}, {y}"
+
+    def shown(row: str) -> list[float]:
+        return [float(v) for v in rows[row].split()]
+
+    np.testing.assert_allclose(shown("layer:reference"), reference[y, x].astype(np.float16), rtol=5e-5)
+    np.testing.assert_allclose(shown("layer:phong"), phong[y, x].astype(np.float16), rtol=5e-5)
+    np.testing.assert_allclose(shown("aov:depth"), [np.float16(aovs["depth"][y, x])], rtol=5e-5)
+    normal = [aovs[f"normal.{c}"][y, x] for c in "XYZ"]
+    np.testing.assert_allclose(shown("aov:normal"), np.float16(normal), rtol=5e-5, atol=1e-7)
+    assert "covered" in rows["masks"].split(", ")

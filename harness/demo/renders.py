@@ -13,6 +13,7 @@ from harness.imageio import write_exr_image, write_png_preview
 from harness.jsonio import write_json
 from harness.refs import Item
 from harness.report.labels import HEATMAP_CAPTION, SUMMARY_ERRORS, materials_line, shown_metrics
+from harness.report.viewer import write_viewer_data
 from harness.vocabulary import SHADINGS
 
 #: Colour-only frames timed for the summary's frame time, after one warm-up frame (:func:`frame_ms`).
@@ -24,7 +25,7 @@ def render_and_compare(out: Path, ref_dir: Path, scenes: list[str], stages: Stag
     """Raster renders and comparisons of ``scenes``, each at ``sizes[scene]`` (None or absent: its own);
     (the report's scenes, the summary rows in :data:`harness.report.labels.SUMMARY_COLUMNS`' order)."""
     from harness.imageio import read_image
-    from harness.metrics import compare, standard_masks, write_error_maps
+    from harness.metrics import compare, error_map, standard_masks, write_error_maps
     from harness.raster import render
 
     advance = stages.stage("raster renders + comparisons", len(scenes) * len(SHADINGS))
@@ -37,7 +38,7 @@ def render_and_compare(out: Path, ref_dir: Path, scenes: list[str], stages: Stag
         masks = standard_masks(ref_aovs)
         render_dir, compare_dir = out / "renders" / stem, out / "compare" / stem
         render_dir.mkdir(parents=True, exist_ok=True)
-        renders, all_metrics = [], {}
+        renders, all_metrics, layers, flip_maps = [], {}, {"reference": reference}, {}
         for shading in SHADINGS:
             result = render(scene, shading=shading)
             test = result.rgb.astype(np.float64)
@@ -46,6 +47,8 @@ def render_and_compare(out: Path, ref_dir: Path, scenes: list[str], stages: Stag
                                                                     "scene_hash": scene.content_hash()})
             write_png_preview(exr.with_suffix(".png"), result.rgb)
             metrics = compare(reference, test, masks=masks)
+            layers[shading] = test
+            flip_maps[shading] = {"flip": error_map(reference, test, "flip")}
             all_metrics[shading] = metrics
             maps = write_error_maps(compare_dir, shading, reference, test, kinds=("abs",))
             renders.append({
@@ -64,6 +67,7 @@ def render_and_compare(out: Path, ref_dir: Path, scenes: list[str], stages: Stag
                           "exr": relative(ref_dir / f"{stem}.exr", out)},
             "renders": renders,
             "heatmap_caption": HEATMAP_CAPTION,
+            "viewer": write_viewer_data(out, stem, layers, aovs=ref_aovs, masks=masks, error_maps=flip_maps),
         })
     return report_scenes, summary_rows
 

@@ -156,7 +156,6 @@
             this.draw();
           }
         }
-        this.pointAt(event.clientX, event.clientY);
       });
       canvas.addEventListener("pointerup", () => {
         if (drag && !drag.moved) this.flip();
