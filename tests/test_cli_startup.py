@@ -1,6 +1,7 @@
 """Starting the command line imports nothing heavy: ``import harness``, building the parser and ``--help`` (of the
 harness and of every verb) load none of the renderers' or the analyses' libraries, nor NumPy. Each verb imports
 what it needs when it runs, so that ``harness --help`` answers at once and ``harness plan`` pays for NumPy only.
+A raster render loads numba but not ``scipy.linalg``, which numba's BLAS probe would import.
 
 Asserted as the set of modules loaded, in a fresh interpreter, not as seconds (CI machines are noisy).
 """
@@ -60,3 +61,22 @@ def test_each_verbs_help_loads_no_heavy_module(verb):
 def test_a_command_that_needs_numpy_loads_it():
     # The check sees a heavy module where one is loaded: `plan` loads the scene, with NumPy.
     assert "numpy" in _heavy_modules_loaded(["plan", "teapot", "--json"])
+
+
+_MODULES_AFTER = """
+import json, sys
+import harness.cli
+assert harness.cli.main(json.loads(sys.argv[1])) == 0
+print(json.dumps(sorted(sys.modules)))
+"""
+
+
+def test_a_raster_render_loads_no_scipy_linalg(tmp_path):
+    # numba's BLAS probe would import all of scipy.linalg (a third of a warm render's second); the rasterizer
+    # needs none of it (harness.raster.render._load_numba_registries).
+    argv = ["render", "teapot", "--backend", "raster", "--out", str(tmp_path / "teapot.exr")]
+    result = subprocess.run([sys.executable, "-c", _MODULES_AFTER, json.dumps(argv)], capture_output=True, text=True,
+                            check=True, cwd=tmp_path)
+    loaded = json.loads(result.stdout.splitlines()[-1])
+    assert "numba" in loaded
+    assert [name for name in loaded if name == "scipy.linalg" or name.startswith("scipy.linalg.")] == []

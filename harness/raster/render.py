@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import functools
+import sys
+import threading
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -145,6 +147,35 @@ class _Clock:
         return self.timings
 
 
+#: The module numba's array-math registry imports, when it loads, to learn whether SciPy's BLAS is there for
+#: ``np.correlate`` and ``np.convolve`` (the answer's only use); importing it imports all of ``scipy.linalg``.
+_NUMBA_BLAS_PROBE = "scipy.linalg.cython_blas"
+_numba_registries_lock = threading.Lock()
+
+
+def _load_numba_registries() -> None:
+    """Load numba's typing and lowering registries (what its first kernel call loads, even from the cache)
+    without its BLAS probe importing ``scipy.linalg``, about 0.3 s of a warm ``harness render``.
+
+    No kernel of the rasterizer calls ``np.correlate`` or ``np.convolve``, so the probe is answered "no SciPy"
+    the import system's documented way (``None`` in ``sys.modules`` raises ModuleNotFoundError), which numba
+    takes as it takes a SciPy not installed. Only during this call (another thread importing ``scipy.linalg``
+    meanwhile would be refused): it imports as usual after it, and numba's ``np.dot`` and ``np.linalg`` still
+    import it when a kernel using them compiles. Does nothing once the registries are loaded, or when SciPy's
+    BLAS is already imported.
+    """
+    with _numba_registries_lock:
+        if "numba.np.arraymath" in sys.modules or _NUMBA_BLAS_PROBE in sys.modules:
+            return
+        from numba.core.registry import cpu_target
+
+        sys.modules[_NUMBA_BLAS_PROBE] = None
+        try:
+            cpu_target.target_context.refresh()  # numba's own loading, in its own order
+        finally:
+            del sys.modules[_NUMBA_BLAS_PROBE]
+
+
 def render(scene: m.Scene, *, shading: str = "phong", interp: str = "screen", ssaa: int = 1,
            dtype: str = "float32", tessellation: int | None = None,
            meshes: Sequence[TriangleMesh] | None = None, plan: str | Plan = "full",
@@ -179,6 +210,7 @@ def render(scene: m.Scene, *, shading: str = "phong", interp: str = "screen", ss
         ``()`` renders the colour only, as a timed render should.
     """
     dtype = _check(shading, interp, ssaa, dtype)
+    _load_numba_registries()
     unknown = sorted(set(aovs) - set(RASTER_AOVS))
     if isinstance(aovs, str) or unknown:
         raise ValueError(f"aovs: must be a sequence of {', '.join(RASTER_AOVS)}, got {aovs!r}")
