@@ -2,8 +2,11 @@
 harness and of every verb) load none of the renderers' or the analyses' libraries, nor NumPy. Each verb imports
 what it needs when it runs, so that ``harness --help`` answers at once and ``harness plan`` pays for NumPy only.
 A raster render loads numba but not ``scipy.linalg``, which numba's BLAS probe would import.
+The process's own command line ends without the interpreter collecting every object (``gc.freeze``);
+a caller of ``main(argv)`` keeps its collector.
 
-Asserted as the set of modules loaded, in a fresh interpreter, not as seconds (CI machines are noisy).
+Asserted as the set of modules loaded (and the frozen objects), in a fresh interpreter, not as seconds (CI machines
+are noisy).
 """
 
 from __future__ import annotations
@@ -80,3 +83,27 @@ def test_a_raster_render_loads_no_scipy_linalg(tmp_path):
     loaded = json.loads(result.stdout.splitlines()[-1])
     assert "numba" in loaded
     assert [name for name in loaded if name == "scipy.linalg" or name.startswith("scipy.linalg.")] == []
+
+
+_FROZEN_AFTER = """
+import contextlib, gc, io, json, sys
+import harness.cli
+own_command_line = json.loads(sys.argv[1])
+command = ["plan", "teapot", "--json"]
+with contextlib.redirect_stdout(io.StringIO()):
+    if own_command_line:
+        sys.argv = ["harness", *command]
+        harness.cli.main()
+    else:
+        harness.cli.main(command)
+print(gc.get_freeze_count())
+"""
+
+
+@pytest.mark.parametrize("own_command_line", [True, False])
+def test_only_the_processs_own_command_line_ends_without_collecting_its_objects(own_command_line):
+    # The interpreter's exit would collect every object (numba's and NumPy's after a render); a caller that
+    # passes its own argv keeps its collector for what it does next.
+    result = subprocess.run([sys.executable, "-c", _FROZEN_AFTER, json.dumps(own_command_line)],
+                            capture_output=True, text=True, check=True)
+    assert (int(result.stdout) > 0) == own_command_line

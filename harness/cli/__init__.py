@@ -89,6 +89,10 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_USAGE
     finally:
         sys.stdout = stdout.stream
+        if argv is None:  # the process's own command line (``harness …``, ``python -m harness.cli …``): it ends now
+            # Its objects go with it: the interpreter's exit need not collect them all (after a raster render,
+            # numba's and NumPy's: 0.25-0.5 s of its wall time). A caller's process keeps its collector.
+            gc.freeze()
 
 
 class _WatchedStream:
