@@ -159,7 +159,8 @@ def _load_numba_registries() -> None:
 
     No kernel of the rasterizer calls ``np.correlate`` or ``np.convolve``, so the probe is answered "no SciPy"
     the import system's documented way (``None`` in ``sys.modules`` raises ModuleNotFoundError), which numba
-    takes as it takes a SciPy not installed. Only during this call (another thread importing ``scipy.linalg``
+    takes as it takes a SciPy not installed (in this process its ``np.correlate`` and ``np.convolve`` then use
+    their plain loops, the same values). Only during this call (another thread importing ``scipy.linalg``
     meanwhile would be refused): it imports as usual after it, and numba's ``np.dot`` and ``np.linalg`` still
     import it when a kernel using them compiles. Does nothing once the registries are loaded, or when SciPy's
     BLAS is already imported.
@@ -169,9 +170,12 @@ def _load_numba_registries() -> None:
             return
         from numba.core.registry import cpu_target
 
+        refresh = getattr(cpu_target.target_context, "refresh", None)
+        if refresh is None:  # another numba: its first kernel call loads the registries its own way
+            return
         sys.modules[_NUMBA_BLAS_PROBE] = None
         try:
-            cpu_target.target_context.refresh()  # numba's own loading, in its own order
+            refresh()  # numba's own loading, in its own order
         finally:
             del sys.modules[_NUMBA_BLAS_PROBE]
 
