@@ -160,7 +160,7 @@ def _load_numba_registries() -> None:
     No kernel of the rasterizer calls ``np.correlate`` or ``np.convolve``, so the probe is answered "no SciPy"
     the import system's documented way (``None`` in ``sys.modules`` raises ModuleNotFoundError), which numba
     takes as it takes a SciPy not installed (in this process its ``np.correlate`` and ``np.convolve`` then use
-    their plain loops, the same values). Only during this call (another thread importing ``scipy.linalg``
+    their plain loops instead of BLAS). Only during this call (another thread importing ``scipy.linalg``
     meanwhile would be refused): it imports as usual after it, and numba's ``np.dot`` and ``np.linalg`` still
     import it when a kernel using them compiles. Does nothing once the registries are loaded, or when SciPy's
     BLAS is already imported.
