@@ -32,8 +32,10 @@ def check_pair(image_true: np.ndarray, image_test: np.ndarray) -> tuple[np.ndarr
             array = array[..., np.newaxis]
         if array.ndim != 3 or array.shape[0] == 0 or array.shape[1] == 0:
             raise ValueError(f"{name} must be a non-empty (H, W) or (H, W, C) array, got shape {array.shape}")
-        bad_pixels = np.count_nonzero(~np.isfinite(array).all(axis=-1))
-        if bad_pixels:
+        finite = np.isfinite(array)
+        # Counting the bad pixels reduces along the channels, twenty times slower than the test of all values.
+        if not finite.all():
+            bad_pixels = np.count_nonzero(~finite.all(axis=-1))
             raise ValueError(f"{name} has NaN or infinite values in {bad_pixels} pixels")
         arrays.append(array)
     true, test = arrays

@@ -153,8 +153,9 @@ def flip(
 def _prepare_flip_hdr(true: np.ndarray, test: np.ndarray, *, ppd: float | None = None) -> PixelValues:
     require_channels(true, 3, "flip_hdr")
     for name, image in (("image_true", true), ("image_test", test)):
-        negative = np.count_nonzero((image < 0).any(axis=-1))
-        if negative:
+        below_zero = image < 0
+        if below_zero.any():  # counting the pixels reduces along the channels, twenty times slower
+            negative = np.count_nonzero(below_zero.any(axis=-1))
             raise ValueError(f"{name} has negative values in {negative} pixels; HDR-FLIP needs radiance >= 0")
     exposures = hdr_exposures(true)
     error_map = _flip.hdr_flip(true, test, start_exposure=exposures["startExposure"],
@@ -193,10 +194,11 @@ def hdr_exposures(image_true: np.ndarray) -> dict:
     lit = np.flatnonzero(brightness > 0.0)
     if not lit.size:
         raise ValueError("image_true is black everywhere, so HDR-FLIP has no exposure range")
-    image, values = np.asarray(image_true, dtype=np.float32).reshape(-1, 3), brightness[lit]
+    values = brightness[lit]
     order = np.argpartition(values, [lit.size // 2, lit.size - 1])  # FLIP's median: the element at n/2
-    brightest, median = image[lit[order[-1]]], image[lit[order[lit.size // 2]]]
-    return {**_flip.exposure_range(np.stack([brightest, median, median])), "pixels": int(lit.size)}
+    # FLIP's float32 of the two pixels only (not of the whole image).
+    pixels = np.asarray(image_true).reshape(-1, 3)[lit[order[[-1, lit.size // 2, lit.size // 2]]]]
+    return {**_flip.exposure_range(pixels.astype(np.float32)), "pixels": int(lit.size)}
 
 
 def flip_hdr(
