@@ -14,7 +14,6 @@ from __future__ import annotations
 import numpy as np
 from skimage.metrics import structural_similarity
 
-from harness import threads
 from harness.metrics import _ciede2000, _flip
 from harness.metrics._core import PixelValues, evaluate, luminance, reference_peak, require_channels
 
@@ -45,17 +44,9 @@ def _prepare_ssim(
         raise ValueError(f"win_size must be an odd integer >= 3, got {win_size}")
     if min(true.shape[:2]) < win_size:
         raise ValueError(f"images of {true.shape[:2]} pixels are smaller than the SSIM window (win_size={win_size})")
-    ssim_map = np.empty(true.shape)
-
-    def channels(first: int, stop: int) -> None:
-        # scikit-image's channel_axis=-1 is this call per channel, one after the other; its filters and array
-        # arithmetic release the GIL, so the channels run on threads (0.6 s -> 0.45 s at 1920x1080, 2 cores).
-        for channel in range(first, stop):
-            _, ssim_map[..., channel] = structural_similarity(
-                true[..., channel], test[..., channel], data_range=data_range, win_size=win_size, full=True
-            )
-
-    threads.run(channels, true.shape[2])
+    _, ssim_map = structural_similarity(
+        true, test, data_range=data_range, channel_axis=-1, win_size=win_size, full=True
+    )
     # scikit-image averages only pixels at least half a window from the border; so do we.
     pad = (win_size - 1) // 2
     interior = np.zeros(true.shape[:2], dtype=bool)
