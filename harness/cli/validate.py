@@ -112,6 +112,7 @@ def cmd_validate(args) -> int:
             if case.stderr_tail:
                 print("  " + case.stderr_tail.replace("\n", "\n  "), file=sys.stderr)
         print(f"results: {Path(args.out) / 'validate.json'}")
+        print(f"page: {Path(args.out) / 'index.html'}")
     return EXIT_FAILED if failed else EXIT_OK
 
 
@@ -144,7 +145,7 @@ def add_commands(subparsers, parser_class) -> None:
                    metavar="S", help="seconds per run")
     v.add_argument("--junit", metavar="FILE", help="write JUnit XML here")
     v.add_argument("--out", default="harness-validate", metavar="DIR",
-                   help="exported scenes, outputs, logs, failure maps, validate.json")
+                   help="exported scenes, outputs, logs, failure maps, validate.json, index.html")
     v.add_argument("--refs", metavar="DIR", help="reference set to use (harness refs build --geometry both)")
     v.add_argument("--cache", metavar="DIR",
                    help=f"reference cache (default ${REFERENCE_CACHE_ENV} or {REFERENCE_CACHE})")

@@ -27,18 +27,22 @@ rejected, so a misspelt key fails loudly instead of silently dropping its sectio
     Paragraphs under the header, before the table of contents.
 ``summary`` : table
     The demo's summary table, the first section. A *table* is ``{"columns": [str, ...], "rows": [[cell, ...],
-    ...], "title": str (optional), "caption": str (optional)}``; every row has one cell per column.
-    Columns whose cells are all numbers (or None) are right-aligned.
+    ...], "title": str (optional), "caption": str (optional), "links": [anchor or None, ...] (optional)}``;
+    every row has one cell per column, and ``links`` one entry per row: the id of a section of the page
+    (``scene-<slug>``, say) that the row's first cell links to. Columns whose cells are all numbers (or None)
+    are right-aligned.
 ``metrics`` : {metric name: {"label": str, "better": "lower" | "higher", "description": str}}
     How to show the metrics of the scenes' tables (all three keys optional): the column header, the
     direction (an arrow in the header; the best value of each mask is set in bold) and a sentence for the
     "Metrics" glossary section (present when any metric has a description).
 ``scenes`` : list of scene
-    One subsection each, under "Scenes", with the id ``scene-<slug of name>``. A scene is:
+    One subsection each, under "Scenes" (or ``scenes_title``: "Cases", say), with the id
+    ``scene-<slug of name>``. A scene is:
 
     - ``name`` (str, required, unique), ``description`` (text);
-    - ``reference`` (required): ``{"png": preview, "exr": linear image (optional)}``;
-    - ``renders`` (required list, may be empty): ``{"label": str (unique in the scene, e.g. "flat",
+    - ``reference``: ``{"png": preview, "exr": linear image (optional)}`` (a scene without one shows no image
+      tiles: its ``viewer``, say, shows the images);
+    - ``renders`` (list, may be empty; only beside a ``reference``): ``{"label": str (unique in the scene, e.g. "flat",
       "gouraud", "phong"), "png": preview, "exr": linear image, "heatmap_png": error heat map,
       "metrics": {mask name: {"count": int, metric: value, ...}}}``, all but ``label`` and ``png``
       optional. ``metrics`` is what :func:`harness.metrics.compare.compare` returns: a value is a scalar or
@@ -52,6 +56,8 @@ rejected, so a misspelt key fails loudly instead of silently dropping its sectio
     under them, then one metric table: a group of rows per mask (name, pixel count), a row per render, a
     column per metric. Images at most :data:`~harness.report._render.PIXEL_ART_MAX_WIDTH` pixels wide are
     enlarged, pixelated.
+``scenes_title`` : str
+    The heading of the scenes' section (default "Scenes").
 ``sections`` : list of section
     Analysis sections (Mach bands, highlights, speed against accuracy, stability, render plans, ...), in
     order, after the scenes: ``{"id": anchor ([a-z][a-z0-9_-]*, unique, not one of
@@ -98,10 +104,10 @@ from pathlib import Path
 from typing import Any
 
 from harness.atomic import atomic_path
-from harness.report._model import validate_model
+from harness.report._model import scene_id, validate_model
 from harness.report._render import format_value, render_html
 
-__all__ = ["format_value", "validate_model", "write_report"]
+__all__ = ["format_value", "scene_id", "validate_model", "write_report"]
 
 
 def write_report(out_dir: str | Path, model: Mapping[str, Any]) -> Path:

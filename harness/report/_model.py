@@ -84,6 +84,8 @@ class _Checker:
         self.out_dir = out_dir
         self.ids: dict[str, str] = {}
         self.viewer_keys: set[str] = set()
+        # (anchor, where) of each table row's link, checked once every section id is known.
+        self.anchors: list[tuple[str, str]] = []
 
     def model(self, model: Any) -> None:
         where = "model"
@@ -100,6 +102,7 @@ class _Checker:
                 "summary",
                 "metrics",
                 "scenes",
+                "scenes_title",
                 "sections",
             },
         )
@@ -120,8 +123,14 @@ class _Checker:
             self.metric_info(model["metrics"], f"{where}.metrics")
         for index, scene in enumerate(_list(model.get("scenes", []), f"{where}.scenes")):
             self.scene(scene, f"{where}.scenes[{index}]")
+        if "scenes_title" in model:
+            _string(model["scenes_title"], f"{where}.scenes_title", nonempty=True)
         for index, section in enumerate(_list(model.get("sections", []), f"{where}.sections")):
             self.section(section, f"{where}.sections[{index}]")
+        known = set(self.ids) | {"contents", "summary", "scenes"}
+        for anchor, at in self.anchors:
+            if anchor not in known:
+                raise ValueError(f"{at}: {anchor!r} is no section id of the page")
 
     def generated(self, value: Any, where: str) -> None:
         _string(value, where, nonempty=True)
@@ -173,21 +182,25 @@ class _Checker:
         _keys(
             scene,
             where,
-            required={"name", "reference", "renders"},
-            optional={"description", "heatmap_caption", "text", "figures", "tables", "viewer"},
+            required={"name"},
+            optional={"reference", "renders", "description", "heatmap_caption", "text", "figures", "tables",
+                      "viewer"},
         )
         _string(scene["name"], f"{where}.name", nonempty=True)
         self.claim_id(scene_id(scene["name"]), f"{where}.name")
         for key in ("description", "heatmap_caption", "text"):
             if key in scene:
                 _string(scene[key], f"{where}.{key}")
-        reference = scene["reference"]
-        _keys(reference, f"{where}.reference", required={"png"}, optional={"exr"})
-        self.image(reference["png"], f"{where}.reference.png")
-        if "exr" in reference:
-            self.file(reference["exr"], f"{where}.reference.exr")
+        if "reference" not in scene and scene.get("renders"):
+            raise ValueError(f"{where}.renders: renders are shown beside the reference; add 'reference'")
+        if "reference" in scene:
+            reference = scene["reference"]
+            _keys(reference, f"{where}.reference", required={"png"}, optional={"exr"})
+            self.image(reference["png"], f"{where}.reference.png")
+            if "exr" in reference:
+                self.file(reference["exr"], f"{where}.reference.exr")
         labels: set[str] = set()
-        renders = _list(scene["renders"], f"{where}.renders")
+        renders = _list(scene.get("renders", []), f"{where}.renders")
         for index, render in enumerate(renders):
             self.render(render, f"{where}.renders[{index}]")
             if render["label"] in labels:
@@ -285,7 +298,7 @@ class _Checker:
             self.table(table, f"{where}.tables[{index}]")
 
     def table(self, table: Any, where: str) -> None:
-        _keys(table, where, required={"columns", "rows"}, optional={"title", "caption"})
+        _keys(table, where, required={"columns", "rows"}, optional={"title", "caption", "links"})
         for key in ("title", "caption"):
             if key in table:
                 _string(table[key], f"{where}.{key}")
@@ -306,6 +319,14 @@ class _Checker:
                         f"{where}.rows[{index}][{cell_index}]: must be a str, number, bool or None, "
                         f"got {type(cell).__name__}"
                     )
+        if "links" in table:
+            links = _list(table["links"], f"{where}.links")
+            if len(links) != len(table["rows"]):
+                raise ValueError(f"{where}.links: has {len(links)} entries, the table has {len(table['rows'])} rows")
+            for index, anchor in enumerate(links):
+                if anchor is not None:
+                    _string(anchor, f"{where}.links[{index}]", nonempty=True)
+                    self.anchors.append((anchor, f"{where}.links[{index}]"))
 
     def claim_id(self, identifier: str, where: str) -> None:
         if identifier in self.ids:

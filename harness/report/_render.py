@@ -147,10 +147,12 @@ def _numeric(values: Sequence[Any]) -> bool:
     return all(is_number(value) or value is None for value in values)
 
 
-def _cell(value: Any, *, numeric: bool, emphasise: bool = False) -> str:
+def _cell(value: Any, *, numeric: bool, emphasise: bool = False, anchor: str | None = None) -> str:
     text = _e(format_value(value))
     if emphasise:
         text = f'<span class="best">{text}</span>'
+    if anchor is not None:
+        text = f'<a href="#{_e(anchor)}">{text}</a>'
     classes = " ".join(name for name, wanted in (("num", numeric), ("missing", value is None)) if wanted)
     return f'<td class="{classes}">{text}</td>' if classes else f"<td>{text}</td>"
 
@@ -266,17 +268,18 @@ class _Page:
             parts.append(f'<section id="{identifier}" class="scene">\n<h3>{_e(scene["name"])}</h3>\n')
             if scene.get("description"):
                 parts.append(_paragraphs(scene["description"]))
-            parts.append(self.image_grid(scene))
+            if "reference" in scene:
+                parts.append(self.image_grid(scene))
             if "viewer" in scene:
                 parts.append(viewer_block(scene["viewer"], f"{scene['name']}: viewer"))
             parts.append(self.metric_table(scene))
             parts.append(self.content(scene))
             parts.append("</section>\n")
-        return self.section("scenes", "Scenes", "".join(parts), children)
+        return self.section("scenes", self.model.get("scenes_title", "Scenes"), "".join(parts), children)
 
     def image_grid(self, scene: Mapping[str, Any]) -> str:
         name = scene["name"]
-        renders = scene["renders"]
+        renders = scene.get("renders", [])
         tiles = [self.tile("Reference", scene["reference"], f"{name}: reference (Mitsuba)")]
         tiles += [self.tile(r["label"], r, f"{name}: {r['label']} shading") for r in renders]
         if any("heatmap_png" in render for render in renders):
@@ -305,7 +308,7 @@ class _Page:
         """One table for the scene: a group of rows per mask, a row per render, a column per metric."""
         rows: dict[str, list[tuple[str, int, dict[str, Any]]]] = {}
         columns: dict[str, None] = {}
-        for render in scene["renders"]:
+        for render in scene.get("renders", []):
             for mask, row in render.get("metrics", {}).items():
                 flat = flatten_metrics(row)
                 columns.update(dict.fromkeys(flat))
@@ -374,9 +377,11 @@ class _Page:
             f'<th class="num">{_e(column)}</th>' if numeric[i] else f"<th>{_e(column)}</th>"
             for i, column in enumerate(columns)
         )
+        links = table.get("links", [None] * len(rows))
         body = "\n".join(
-            "<tr>" + "".join(_cell(value, numeric=numeric[i]) for i, value in enumerate(row)) + "</tr>"
-            for row in rows
+            "<tr>" + "".join(_cell(value, numeric=numeric[i], anchor=link if i == 0 else None)
+                             for i, value in enumerate(row)) + "</tr>"
+            for row, link in zip(rows, links, strict=True)
         )
         title = f"<h4>{_e(table['title'])}</h4>\n" if table.get("title") else ""
         caption = f"<caption>{_e(table['caption'])}</caption>" if table.get("caption") else ""

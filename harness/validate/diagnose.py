@@ -28,6 +28,16 @@ LOCATE_SHARE = 0.5
 #: (where a wrong ks, n or reflection vector shows first).
 LOBE_FRACTION = 0.01
 
+IN_HIGHLIGHT = "in the highlight (the specular term: ks, n, R = 2(N·L)N − L, V)"
+AT_SELF_OCCLUSION = "at the self-occlusion edges (coverage where an object hides part of itself)"
+AT_SILHOUETTES = "at the silhouettes (coverage: framing, pixel centres, near plane)"
+ON_BACKGROUND = "on the background (it must be black; or the geometry is misplaced)"
+ACROSS_SHADING = "across the shading (ambient / diffuse terms, normals, lights)"
+#: Each place :func:`locate` names -> the standard mask (:func:`harness.metrics.standard_masks`) of its pixels,
+#: or of the nearest: the highlight mask for the specular lobe, the interior for the shading.
+LOCATION_MASKS = {IN_HIGHLIGHT: "highlight", AT_SELF_OCCLUSION: "self_occlusion_band",
+                  AT_SILHOUETTES: "silhouette_band", ON_BACKGROUND: "background", ACROSS_SHADING: "interior"}
+
 
 def rms(values: np.ndarray, mask: np.ndarray | None = None) -> float:
     selected = values if mask is None else values[mask]
@@ -72,20 +82,17 @@ def locate(image: np.ndarray, ours: np.ndarray, reference: Reference, floor: flo
     try:
         specular = _luminance(aov(reference.aovs, "specular"))
         if specular.max() > 0:
-            regions["in the highlight (the specular term: ks, n, R = 2(N·L)N − L, V)"] = (
-                specular >= LOBE_FRACTION * specular.max())
+            regions[IN_HIGHLIGHT] = specular >= LOBE_FRACTION * specular.max()
     except KeyError:
         pass
     masks = reference.masks
     if "self_occlusion_band" in masks and masks["self_occlusion_band"].any():
-        regions["at the self-occlusion edges (coverage where an object hides part of itself)"] = (
-            masks["self_occlusion_band"])
+        regions[AT_SELF_OCCLUSION] = masks["self_occlusion_band"]
     if "silhouette_band" in masks:
-        regions["at the silhouettes (coverage: framing, pixel centres, near plane)"] = (
-            masks["silhouette_band"])
+        regions[AT_SILHOUETTES] = masks["silhouette_band"]
     if "background" in masks:
-        regions["on the background (it must be black; or the geometry is misplaced)"] = masks["background"]
+        regions[ON_BACKGROUND] = masks["background"]
     for name, region in regions.items():
         if squared[region].sum() >= LOCATE_SHARE * total:
             return name
-    return "across the shading (ambient / diffuse terms, normals, lights)"
+    return ACROSS_SHADING

@@ -182,6 +182,9 @@ class Identification:
     factors: dict[str, Factor] = field(default_factory=dict)
     #: The factors named although nothing matches (module docstring), in :data:`PIPELINE_FACTORS` order.
     named: list[str] = field(default_factory=list)
+    #: The asked method's nearest variant made as the scene says (``asked_best``), seen through the format's
+    #: own display: what a contradiction is measured against.
+    asked_pipeline: Pipeline | None = None
 
     @property
     def meanings(self) -> list[str]:
@@ -427,5 +430,5 @@ def identify(image: np.ndarray, scene: m.Scene, shading: str, mask: np.ndarray, 
     asked_name = pipeline_name(asked_best, own)
     search.distances.setdefault(asked_name, asked_distance)
     return Identification(shading, best_name, asked_name, search.distances, contradicts, matches, pipeline, shown,
-                          own, scene, factors, named)
+                          own, scene, factors, named, asked_best)
 

@@ -181,6 +181,9 @@ class Case:
     stderr_tail: str = ""
     files: dict[str, str] = field(default_factory=dict)
     references: dict[str, str] = field(default_factory=dict)
+    #: The spec of the case's viewer on the run's page (:func:`harness.validate.page.write_case_viewer`); None
+    #: without an image of the reference's size to show.
+    viewer: dict | None = None
 
     def to_json(self, relative_to: str | Path | None = None) -> dict:
         """The case as JSON; with ``relative_to``, its paths (``case_dir``, ``output``, ``files``,
@@ -256,8 +259,9 @@ def validate(command: str, scenes: Sequence, *, shadings: Sequence[str] = SHADIN
         Modes among :data:`SHADINGS`.
     out_dir
         Folder for the exported scenes (``scenes/NAME/``), each case's output, logs and, on failure, the
-        reference, test and error maps (``cases/NAME-SHADING/``), and ``validate.json`` (its paths relative to
-        ``out_dir``).
+        reference, test and error maps (``cases/NAME-SHADING/``), ``validate.json`` (its paths relative to
+        ``out_dir``) and the run's page, ``index.html`` with its viewers' data in ``viewer-data/``
+        (:mod:`harness.validate.page`).
     thresholds
         ``(metric, mask, limit)``; default :func:`default_thresholds` per case.
     against : {"mesh", "analytic"}
@@ -288,6 +292,7 @@ def validate(command: str, scenes: Sequence, *, shadings: Sequence[str] = SHADIN
     from harness.export import export_scene
     from harness.raster import render
     from harness.scene.catalog import resolve_scene, with_size
+    from harness.validate.page import viewer_key, write_page
 
     shadings = list(dict.fromkeys(shadings))  # a mode asked twice is one case
     argv = check_command(command, shadings)
@@ -311,13 +316,15 @@ def validate(command: str, scenes: Sequence, *, shadings: Sequence[str] = SHADIN
     references = [{g: load_reference(scene, g, cache_dir=cache_dir, refs_dir=refs_dir) for g in GEOMETRIES}
                   for scene in loaded]
     cases: list[Case] = []
+    keys: set[str] = set()
     for scene, refs in zip(loaded, references, strict=True):
         scene_json = export_scene(scene, out / "scenes" / safe_name(scene.name))
         candidate_renders = PipelineRenders(scene)  # our image of each pipeline, for every shading mode of the scene
         for shading in shadings:
             ours = render(scene, shading=shading).rgb.astype(np.float64)
+            key = viewer_key(scene.name, shading, keys)
             case = _run_case(argv, scene, scene_json, shading, out, refs, against, ours, thresholds, timeout,
-                             output_format, display, require_method, candidate_renders)
+                             output_format, display, require_method, candidate_renders, key)
             cases.append(case)
             if progress:
                 progress(case)
@@ -325,13 +332,14 @@ def validate(command: str, scenes: Sequence, *, shadings: Sequence[str] = SHADIN
 
     # Paths relative to out_dir, so that the folder can be moved or archived as a whole.
     write_json(out / "validate.json", {"command": command, "cases": [c.to_json(out) for c in cases]})
+    write_page(out, cases, command, against)
     return cases
 
 
 def _run_case(argv, scene, scene_json: Path, shading: str, out: Path, refs: dict[str, Reference],
               against: str, ours: np.ndarray, thresholds, timeout: float, output_format: str,
               display: Display | None = None, require_method: bool = True,
-              candidate_renders: PipelineRenders | None = None) -> Case:
+              candidate_renders: PipelineRenders | None = None, viewer_key: str = "case") -> Case:
     case_dir = out / "cases" / f"{safe_name(scene.name)}-{shading}"
     case_dir.mkdir(parents=True, exist_ok=True)
     target = case_dir / f"render.{output_format}"
@@ -371,4 +379,8 @@ def _run_case(argv, scene, scene_json: Path, shading: str, out: Path, refs: dict
                 output=found, verdict=verdict, references={g: str(r.path) for g, r in refs.items()})
     if not verdict.passed and verdict.reports:
         case.files = write_failure_maps(case_dir, image, refs[against], ours, verdict.transform, verdict.clamp)
+    if image.shape == refs[against].rgb.shape:
+        from harness.validate.page import write_case_viewer
+
+        case.viewer = write_case_viewer(out, viewer_key, image, refs[against], verdict, ours, candidate_renders)
     return case
