@@ -136,6 +136,22 @@ def _metrics_all(model):
             id="nested environment",
         ),
         pytest.param(lambda m: m.update(scenes={}), r"model\.scenes: must be a list", id="scenes not list"),
+        pytest.param(
+            lambda m: m["scenes"][0].pop("reference"),
+            r"model\.scenes\[0\]\.renders: renders are shown beside the reference",
+            id="renders without reference",
+        ),
+        pytest.param(
+            lambda m: m["summary"].update(links=["scene-disc-a"]),
+            r"model\.summary\.links: has 1 entries, the table has 2 rows",
+            id="links not one per row",
+        ),
+        pytest.param(
+            lambda m: m["summary"].update(links=["scene-disc-a", "scene-nowhere"]),
+            r"model\.summary\.links\[1\]: 'scene-nowhere' is no section id",
+            id="link to no section",
+        ),
+        pytest.param(lambda m: m.update(scenes_title=""), r"model\.scenes_title: is empty", id="empty scenes title"),
     ],
 )
 def test_bad_model_is_rejected_naming_the_key(report, edit, key_path):
@@ -209,6 +225,21 @@ def test_scene_without_metrics_or_heat_maps_shows_only_its_images(report):
     ]
     assert "table" not in page.tags
     assert "heat map" not in page_text.lower()
+
+
+def test_scene_without_reference_has_no_image_tiles_and_table_rows_link_to_its_section(report):
+    out_dir, model = report
+    scene = model["scenes"][0]
+    del scene["reference"], scene["renders"]
+    model["scenes_title"] = "Cases"
+    model["summary"]["links"] = ["scene-disc-a", None]
+    page = write_report(out_dir, model).read_text(encoding="utf-8")
+    section = page.split('<section id="scene-disc-a"', 1)[1].split("</section>", 1)[0]
+    assert '<div class="grid"' not in section and "<img" not in section
+    assert '<h2>Cases</h2>' in page and '<a href="#scenes">Cases</a>' in page
+    summary = page.split('<section id="summary">', 1)[1].split("</section>", 1)[0]
+    rows = summary.split("<tbody>", 1)[1].split("</tr>")
+    assert '<a href="#scene-disc-a">' in rows[0] and "<a " not in rows[1]
 
 
 def test_render_without_heat_map_gets_a_placeholder_beside_the_others(report):
