@@ -171,7 +171,7 @@ def _case_section(case: Case, out_dir: Path) -> dict[str, Any]:
     section: dict[str, Any] = {"name": case_title(case.scene, case.shading),
                                "description": f"{'PASS' if case.passed else 'FAIL'}: {case.diagnosis or 'as expected'}"}
     text = []
-    if verdict is not None and verdict.method is not None:
+    if verdict is not None and verdict.method is not None and verdict.method.sentence not in case.diagnosis:
         text.append(f"Method: {verdict.method.sentence}.")
     if case.viewer and verdict is not None:
         masks = diagnosis_masks(verdict, case.viewer["masks"])
@@ -185,13 +185,13 @@ def _case_section(case: Case, out_dir: Path) -> dict[str, Any]:
         section["tables"] = [{
             "title": "Checks", "columns": ["check", "renderer", "ours", "limit", "passed"],
             "rows": [[c.key, c.value, c.ours, c.limit, not _failed(c, verdict)] for c in verdict.checks]}]
-    geometry = next(iter(case.references), None)
     files = {name: Path(path) for name, path in case.files.items()}
     reference = next((files[n] for n in files if n.startswith("reference_") and not n.endswith("_displayed")), None)
-    if reference is not None and geometry is not None:  # a failed case's maps: previews linked to their EXRs
+    if reference is not None:  # a failed case's maps: previews linked to their EXRs
         section["reference"] = _images(reference, out_dir)
         section["renders"] = [{"label": label, **_images(files[name], out_dir)}
-                              for label, name in ((RENDERER_LAYER, "test"), ("ours", "ours")) if name in files]
+                              for label, name in ((RENDERER_LAYER, "test"), (f"ours ({case.shading})", "ours"))
+                              if name in files]
     if case.viewer:
         section["viewer"] = case.viewer
     return section

@@ -170,3 +170,31 @@ def test_page_is_written_beside_validate_json_even_for_a_crashing_renderer(valid
     (case,) = result["cases"]
     assert status == 1 and len(summary_rows(page)) == 1
     assert html.escape(case["diagnosis"]) in page and 'class="viewer"' not in page
+
+
+#: A renderer that casts no shadow: the numpy renderer on the scene with every light's ``shadows`` off.
+NO_SHADOWS = f"""
+import json, pathlib, runpy, sys
+scene = pathlib.Path(sys.argv[1])
+data = json.loads(scene.read_text())
+for light in data["lights"]:
+    light["shadows"] = False
+unshadowed = scene.with_name("scene-without-shadows.json")
+unshadowed.write_text(json.dumps(data))
+sys.argv = [{str(EXAMPLES / 'numpy_renderer.py')!r}, str(unshadowed), sys.argv[2], "--shading", "phong"]
+runpy.run_path(sys.argv[0], run_name="__main__")
+"""
+
+
+def test_missing_shadows_put_the_lights_shadow_mask_first_in_the_viewer(validate_cli, tmp_path):
+    script = tmp_path / "no-shadows.py"
+    script.write_text(NO_SHADOWS)
+    status, result = validate_cli(f"{{python}} {script} {{scene}} {{out}}", "--output-format", "npy",
+                                  "--shading", "phong", scenes=("directional_scene",))
+    (case,) = result["cases"]
+    assert status == 1 and case["problem"].startswith("shadows missing (light 0, directional)")
+    page = (tmp_path / "validate" / "index.html").read_text()
+    viewer = re.search(r'data-viewer="directional_scene-phong".*?data-control="mask">(.*?)</select>', page,
+                       re.S).group(1)
+    assert re.findall(r'<option value="([^"]*)"', viewer)[:2] == ["", "shadow_0"]  # after "all pixels"
+    assert "The masks the diagnosis is about: shadow_0" in page
