@@ -1,7 +1,8 @@
 """Headless Chromium (Debian's ``chromium`` + ``chromium-driver``, driven by Selenium): report screenshots.
 
-``python -m harness.report.screenshot out/demo/index.html docs/report.png`` writes the report's first screen,
-as shown in the README. The browser tests in ``tests/report`` use :func:`headless_chromium` too.
+``python -m harness.report.screenshot out/demo/index.html docs/img/report.png`` writes the report's first screen,
+as shown in the README; a CSS selector after it (e.g. ``'#scene-teapot .viewer'``) the screen from that element
+on, a viewer there loaded and pointed at. The browser tests in ``tests/report`` use :func:`headless_chromium` too.
 """
 
 from __future__ import annotations
@@ -92,8 +93,13 @@ def headless_chromium(user_data_dir: str | Path, *, width: int = 1280, height: i
         driver.quit()
 
 
-def screenshot(index_html: str | Path, out_png: str | Path, width: int = 1280, height: int = 900) -> Path:
-    """Save a PNG of an HTML file's first screen (``width`` × ``height``) as headless Chromium shows it.
+def screenshot(index_html: str | Path, out_png: str | Path, width: int = 1280, height: int = 900, *,
+               at: str | None = None, timeout: float = 30.0) -> Path:
+    """Save a PNG of an HTML file's first screen (``width`` × ``height``) as headless Chromium shows it, or of
+    the screen that starts at the first element matching the CSS selector ``at``.
+
+    A viewer there (:mod:`harness.report.viewer`, loaded when it comes into view) is waited for until it is
+    ready, and the pointer rests on its canvas's centre, so that its readout shows that pixel's values.
 
     Parameters
     ----------
@@ -103,6 +109,10 @@ def screenshot(index_html: str | Path, out_png: str | Path, width: int = 1280, h
         The PNG to write (replaced if it exists).
     width, height
         The browser window, in CSS pixels.
+    at
+        A CSS selector, e.g. ``.viewer``; None: the top of the page.
+    timeout
+        Seconds to wait for a viewer at ``at`` to load.
 
     Returns
     -------
@@ -112,9 +122,9 @@ def screenshot(index_html: str | Path, out_png: str | Path, width: int = 1280, h
     Raises
     ------
     ValueError
-        If ``index_html`` does not exist or the size is not positive.
+        If ``index_html`` does not exist, the size is not positive or nothing on the page matches ``at``.
     RuntimeError
-        If the browser is not installed or the screenshot fails.
+        If the browser is not installed, a viewer at ``at`` does not load or the screenshot fails.
     """
     page = Path(index_html).resolve()
     if not page.is_file():
@@ -124,12 +134,35 @@ def screenshot(index_html: str | Path, out_png: str | Path, width: int = 1280, h
         with headless_chromium(profile, width=width, height=height) as driver:
             # get() returns after the load event, i.e. once every (non-lazy) image has loaded.
             driver.get(page.as_uri())
+            if at is not None:
+                _show(driver, at, timeout)
             if not driver.save_screenshot(str(out_png)):
                 raise RuntimeError(f"Chromium could not write the screenshot {out_png}")
     return out_png
 
 
+def _show(driver, at: str, timeout: float) -> None:
+    """Scroll the first element matching ``at`` to the top; a viewer there is waited for and pointed at."""
+    from selenium.webdriver.common.action_chains import ActionChains
+    from selenium.webdriver.common.by import By
+    from selenium.webdriver.support.ui import WebDriverWait
+
+    found = driver.find_elements(By.CSS_SELECTOR, at)
+    if not found:
+        raise ValueError(f"at: no element of the page matches {at!r}")
+    element = found[0]
+    driver.execute_script("arguments[0].scrollIntoView({block: 'start'});", element)
+    viewer = element if element.get_attribute("data-viewer") else next(
+        iter(element.find_elements(By.CSS_SELECTOR, "[data-viewer]")), None)
+    if viewer is None:
+        return
+    WebDriverWait(driver, timeout).until(lambda d: viewer.get_attribute("data-state") in ("ready", "failed"))
+    if viewer.get_attribute("data-state") != "ready":
+        raise RuntimeError(f"the viewer at {at!r} did not load (see the browser console)")
+    ActionChains(driver).move_to_element(viewer.find_element(By.CSS_SELECTOR, "canvas")).perform()
+
+
 if __name__ == "__main__":
-    if len(sys.argv) != 3:
-        sys.exit("usage: python -m harness.report.screenshot INDEX_HTML OUT_PNG")
-    print(screenshot(sys.argv[1], sys.argv[2]))
+    if len(sys.argv) not in (3, 4):
+        sys.exit("usage: python -m harness.report.screenshot INDEX_HTML OUT_PNG [CSS_SELECTOR]")
+    print(screenshot(sys.argv[1], sys.argv[2], at=sys.argv[3] if len(sys.argv) == 4 else None))

@@ -266,3 +266,22 @@ def test_a_missing_data_file_shows_as_a_failed_viewer_and_a_console_error(tmp_pa
         driver.execute_script(f"{viewer('Disc_A')}.root.scrollIntoView()")
         WebDriverWait(driver, LOAD_WAIT_S).until(lambda d: state_of(d, "Disc_A") == "failed")
         assert any("Disc_A.js" in message for message in severe_messages(driver))
+
+
+def test_a_screenshot_at_a_viewer_waits_until_it_has_loaded(tmp_path):
+    from PIL import Image
+
+    from harness.report.screenshot import screenshot
+
+    out_dir = tmp_path / "report"
+    out_dir.mkdir()
+    index = write_report(out_dir, build_report(out_dir, viewers=True))
+    png = screenshot(index, tmp_path / "viewer.png", 900, 700, at='[data-viewer="Disc_B"]')
+    pixels = np.asarray(Image.open(png).convert("RGB")).reshape(-1, 3)
+    assert len(np.unique(pixels, axis=0)) > 256  # the shaded disc on the canvas, not only text and frames
+    # It waits for the viewer's data: a viewer that cannot load them is an error, not a screenshot of a blank.
+    (out_dir / "viewer-data" / "Disc_B.js").unlink()
+    with pytest.raises(RuntimeError, match="did not load"):
+        screenshot(index, tmp_path / "failed.png", at='[data-viewer="Disc_B"]')
+    with pytest.raises(ValueError, match="no element of the page matches"):
+        screenshot(index, tmp_path / "none.png", at="#no-such-section")
