@@ -218,3 +218,15 @@ def test_demo_viewers_load_and_read_out_the_reference_exr(resized_demos, tmp_pat
     normal = [aovs[f"normal.{c}"][y, x] for c in "XYZ"]
     np.testing.assert_allclose(shown("aov:normal"), np.float16(normal), rtol=5e-5, atol=1e-7)
     assert "covered" in rows["masks"].split(", ")
+
+
+def test_a_reference_set_that_does_not_verify_is_one_located_error(tmp_path, monkeypatch):
+    from harness import refs
+    from harness.demo import references
+    from harness.demo.stages import Stages
+    from harness.errors import UserError
+
+    monkeypatch.setattr(refs, "build", lambda items, out, progress=None: {})
+    monkeypatch.setattr(refs, "verify", lambda out: ({}, [refs.Problem("items/teapot.json", "changed", "edited")]))
+    with pytest.raises(UserError, match=r"reference: the reference set does not verify .* items/teapot.json: changed"):
+        references.build_references(tmp_path, ["scenes/teapot.toml"], Stages())

@@ -26,9 +26,21 @@ from harness.errors import ParameterError, UserError
 from harness.executors import ATTEMPTS
 from harness.jsonio import write_json
 from harness.refs.lock import building
-from harness.refs.manifest import FORMAT_VERSION, MANIFEST, Item, complete_record, read_manifest
+from harness.refs.manifest import FORMAT_VERSION, ITEMS_DIR, MANIFEST, Item, complete_record, read_manifest
 from harness.refs.worker import render_item
 from harness.registry import DEFAULT_INTEGRATOR_MODE
+
+
+def _at_current_scene_file(out: Path, item: Item, record: dict) -> dict:
+    """A done item's record naming the scene file it was found done for: the same content (its hash matched)
+    may lie elsewhere now (another checkout or install, a moved folder), and verifying the set compares each item
+    with the file its record names. The record is rewritten only where that changes."""
+    current = item.to_record(out)
+    if record.get("format") == FORMAT_VERSION and record["item"].get("scene") == current["scene"]:
+        return record
+    record = {**record, "format": FORMAT_VERSION, "item": {**record["item"], "scene": current["scene"]}}
+    write_json(out / ITEMS_DIR / f"{item.key}.json", record)
+    return record
 
 
 def reference_items(scenes: Iterable[str | Path], *, geometries=("analytic",), mode=DEFAULT_INTEGRATOR_MODE, spp=1,
@@ -115,7 +127,7 @@ def _build(items: list[Item], out: Path, *, variant: str, workers: int, executor
             hashes[item.scene, item.size] = item.load().content_hash()
         done = complete_record(out, item, hashes[item.scene, item.size])
         if done is not None:
-            records[item.key] = done
+            records[item.key] = done = _at_current_scene_file(out, item, done)
             if progress:
                 progress("skip", item, done)
         else:

@@ -76,3 +76,21 @@ def test_pool_workers_exit_when_the_build_is_killed(tmp_path, tiny_scenes):
     for process in alive:  # do not leave them behind for the next test
         process.kill()
     assert alive == []
+
+
+def test_a_set_resumed_from_moved_scene_files_names_them_and_verifies(tmp_path, tiny_scenes, tiny_items):
+    # The same scene content elsewhere (another checkout or install, a moved folder): nothing is rendered
+    # again, and the records name the files the set was last built from, so that verify can check them.
+    out = tmp_path / "set"
+    refs.build(tiny_items, out, variant="scalar_rgb")
+    moved = tmp_path / "moved"
+    moved.mkdir()
+    for scene in tiny_scenes:
+        (moved / scene.name).write_text(scene.read_text())
+        scene.unlink()
+    assert any(problem.kind == "unchecked" for problem in refs.verify(out)[1])
+    rendered = []
+    refs.build(refs.reference_items(sorted(moved.glob("*.toml")), geometries=("analytic", "mesh")), out,
+               variant="scalar_rgb", progress=lambda event, item, record: rendered.append(event))
+    assert set(rendered) == {"skip"}
+    assert refs.verify(out)[1] == []
