@@ -57,6 +57,7 @@ def write_case_viewer(out_dir: Path, key: str, image: np.ndarray, reference: Ref
     ``reference`` is the one the thresholds applied to (scene-referred, as loaded), ``ours`` the harness
     rasterizer's scene-referred image of the asked mode, ``renders`` our pipelines' images (identification).
     """
+    from harness.metrics import error_map
     from harness.report.viewer import write_viewer_data
     from harness.validate.judge import clamped
 
@@ -68,6 +69,8 @@ def write_case_viewer(out_dir: Path, key: str, image: np.ndarray, reference: Ref
     layers = {f"reference ({reference.geometry}{', as judged' if as_judged else ''})": judged,
               RENDERER_LAYER: image}
     layers.update(_our_layers(verdict, ours, renders))
+    # FLIP of the renderer's image and of ours against the reference as judged (the viewer's first layer).
+    flip_maps = {label: {"flip": error_map(judged, layer, "flip")} for label, layer in list(layers.items())[1:]}
     if as_judged:
         layers[f"reference ({reference.geometry}, scene-referred)"] = reference.rgb
     masks = dict(reference.masks)
@@ -76,7 +79,7 @@ def write_case_viewer(out_dir: Path, key: str, image: np.ndarray, reference: Ref
     masks = {name: mask for name, mask in masks.items() if mask.any()}  # an empty mask shows no pixel
     first = diagnosis_masks(verdict, masks)
     ordered = {name: masks[name] for name in [*first, *(n for n in masks if n not in first)]}
-    return write_viewer_data(out_dir, key, layers, aovs=reference.aovs, masks=ordered)
+    return write_viewer_data(out_dir, key, layers, aovs=reference.aovs, masks=ordered, error_maps=flip_maps)
 
 
 def _our_layers(verdict: Verdict, ours: np.ndarray, renders: PipelineRenders | None) -> dict[str, np.ndarray]:

@@ -70,6 +70,8 @@ def test_failing_case_viewer_has_the_renderer_and_our_renders_of_both_methods_co
     assert labels[0].startswith("reference (mesh") and "renderer" in labels
     ours = [label for label in labels if label.startswith("ours: ")]
     assert [label.split(": ", 1)[1].split(",")[0] for label in ours] == ["phong", "gouraud"]
+    controls = re.search(r'<div class="viewer" data-viewer="specular_sphere-gouraud".*?viewer-canvas', page, re.S)
+    assert 'value="map:flip"' in controls.group(0)  # FLIP of the renderer's image and ours against the reference
 
 
 @pytest.fixture(scope="module")
