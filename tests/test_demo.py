@@ -69,6 +69,14 @@ def test_demo_report_loads_in_chromium_with_every_image_and_link(demo, tmp_path)
     out, _, _ = demo
     with headless_chromium(tmp_path / "profile") as driver:
         driver.get((out / "index.html").as_uri())
+        viewers = driver.execute_script("return Object.keys(window.harnessViewers)")
+        for key in viewers:  # each loads its data when scrolled into view
+            driver.execute_script(f"harnessViewers[{key!r}].root.scrollIntoView()")
+            WebDriverWait(driver, 30).until(lambda d, key=key: d.execute_script(
+                f"return harnessViewers[{key!r}].root.dataset.state") in ("ready", "failed"))
+        states = driver.execute_script(
+            "return Object.values(window.harnessViewers).map(v => v.root.dataset.state)")
+        driver.execute_script("window.scrollTo(0, 0)")
         severe = [e["message"] for e in driver.get_log("browser") if e["level"] == "SEVERE"]
         images = driver.execute_script(
             "return Array.from(document.images, i => [i.getAttribute('src'), i.complete, i.naturalWidth])")
@@ -76,6 +84,7 @@ def test_demo_report_loads_in_chromium_with_every_image_and_link(demo, tmp_path)
         ids = set(driver.execute_script("return Array.from(document.querySelectorAll('[id]'), e => e.id)"))
         driver.save_screenshot(str(tmp_path / "demo.png"))
     assert severe == []
+    assert len(viewers) == 8 and states == ["ready"] * 8  # one viewer per canonical scene, every one working
     assert len(images) >= 8 * 7  # per scene: reference, 3 renders, 3 heat maps; plus the analysis figures
     for source, complete, width in images:
         assert complete and width > 0, source
