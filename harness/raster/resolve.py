@@ -61,6 +61,21 @@ def centre_order(ssaa: int) -> np.ndarray:
     return np.argsort((x * x + y * y).ravel(), kind="stable").astype(np.int64)
 
 
+@nb.njit(cache=True, error_model="numpy", _nrt=False)
+def _edges(xy, r):
+    """:func:`~harness.raster.scan.triangle_edges`, compiled here once and called: numba inlines at the level of
+    its own IR, and inlined (with :func:`~harness.raster.scan.edge_value`) into each kernel of this module, per
+    dtype, it cost seconds of compiling each (14 s of :func:`harness.raster.compile`'s 48, 2-3 s of a first
+    render) for about a sixth of Gouraud's fragment stage (5 % of its frame)."""
+    return triangle_edges(xy, r)
+
+
+@nb.njit(cache=True, error_model="numpy", _nrt=False)
+def _edge_values(e0, e1, e2, sx, sy):
+    """The three edges' functions at (sx, sy) (:func:`~harness.raster.scan.edge_value`), called as :func:`_edges`."""
+    return edge_value(e0, sx, sy), edge_value(e1, sx, sy), edge_value(e2, sx, sy)
+
+
 @nb.njit(cache=True, error_model="numpy", inline="always", _nrt=False)
 def _representative(labels, order):
     """Local sample standing for the pixel in the AOVs, −1 for background (see :func:`resolve_samples`)."""
@@ -82,7 +97,7 @@ def _face_weights(e0, e1, e2, sx, sy, iw, r, bary_index, bary, perspective, need
     (w0, w1, w2) to interpolate the varyings with (perspective-correct with ``perspective``, else linear in
     screen space), (p0, p1, p2) perspective-correct and the depth z = W, the latter two only with
     ``need_perspective`` (else the screen-space weights and 0; ``perspective`` implies it)."""
-    v0, v1, v2 = edge_value(e0, sx, sy), edge_value(e1, sx, sy), edge_value(e2, sx, sy)
+    v0, v1, v2 = _edge_values(e0, e1, e2, sx, sy)
     inv_total = 1.0 / (v0 + v1 + v2)
     s0, s1, s2 = v1 * inv_total, v2 * inv_total, v0 * inv_total
     p0, p1, p2, z = s0, s1, s2, 0.0
@@ -131,7 +146,7 @@ def resolve_colours(start, stop, raster_id, triangles, faces, varyings, ssaa, pe
     inv_kk = 1.0 / (ssaa * ssaa)
     for prow in range(start, stop):
         last = -1
-        e0, e1, e2 = triangle_edges(xy, 0)
+        e0, e1, e2 = _edges(xy, 0)
         for px in range(width):
             first = True
             for srow in range(prow * ssaa, prow * ssaa + ssaa):
@@ -145,7 +160,7 @@ def resolve_colours(start, stop, raster_id, triangles, faces, varyings, ssaa, pe
                             out[q] = face_vary[f, O_RGB + q]
                     else:
                         if r != last:
-                            e0, e1, e2 = triangle_edges(xy, r)
+                            e0, e1, e2 = _edges(xy, r)
                             last = r
                         weights[0], weights[1], weights[2], _, _, _, _ = _face_weights(
                             e0, e1, e2, (scol + 0.5) * inv_k, (srow + 0.5) * inv_k, iw, r, bary_index, bary,
@@ -201,7 +216,7 @@ def resolve_samples(start, stop, raster_id, triangles, mesh, varyings, shader, u
     materials, lights, ambient_light, eye, consts, bvh, use_bvh = bind(uniforms)
     for prow in range(start, stop):
         last = -1
-        e0, e1, e2 = triangle_edges(xy, 0)
+        e0, e1, e2 = _edges(xy, 0)
         for px in range(width):
             rep = 0
             if kk > 1:
@@ -235,7 +250,7 @@ def resolve_samples(start, stop, raster_id, triangles, mesh, varyings, shader, u
                     z = 0.0
                     if need_weights:
                         if r != last:
-                            e0, e1, e2 = triangle_edges(xy, r)
+                            e0, e1, e2 = _edges(xy, r)
                             last = r
                         sx, sy = (scol + 0.5) * inv_k, (srow + 0.5) * inv_k
                         weights[0], weights[1], weights[2], p0, p1, p2, z = _face_weights(
