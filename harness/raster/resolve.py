@@ -62,17 +62,11 @@ def centre_order(ssaa: int) -> np.ndarray:
 
 
 @nb.njit(cache=True, error_model="numpy", _nrt=False)
-def _edges(xy, r):
-    """:func:`~harness.raster.scan.triangle_edges`, compiled here once and called: numba inlines at the level of
-    its own IR, and inlined (with :func:`~harness.raster.scan.edge_value`) into each kernel of this module, per
-    dtype, it cost seconds of compiling each (14 s of :func:`harness.raster.compile`'s 48, 2-3 s of a first
-    render) for about a sixth of Gouraud's fragment stage (5 % of its frame)."""
-    return triangle_edges(xy, r)
-
-
-@nb.njit(cache=True, error_model="numpy", _nrt=False)
 def _edge_values(e0, e1, e2, sx, sy):
-    """The three edges' functions at (sx, sy) (:func:`~harness.raster.scan.edge_value`), called as :func:`_edges`."""
+    """The three edges' functions at (sx, sy) (:func:`~harness.raster.scan.edge_value`), called, not inlined:
+    numba inlines at the level of its own IR, and inlined into each kernel of this module, per dtype, they cost
+    seconds of compiling each (8 s of :func:`harness.raster.compile`'s 48), for a sixth of Gouraud's fragment
+    stage."""
     return edge_value(e0, sx, sy), edge_value(e1, sx, sy), edge_value(e2, sx, sy)
 
 
@@ -146,7 +140,7 @@ def resolve_colours(start, stop, raster_id, triangles, faces, varyings, ssaa, pe
     inv_kk = 1.0 / (ssaa * ssaa)
     for prow in range(start, stop):
         last = -1
-        e0, e1, e2 = _edges(xy, 0)
+        e0, e1, e2 = triangle_edges(xy, 0)
         for px in range(width):
             first = True
             for srow in range(prow * ssaa, prow * ssaa + ssaa):
@@ -160,7 +154,7 @@ def resolve_colours(start, stop, raster_id, triangles, faces, varyings, ssaa, pe
                             out[q] = face_vary[f, O_RGB + q]
                     else:
                         if r != last:
-                            e0, e1, e2 = _edges(xy, r)
+                            e0, e1, e2 = triangle_edges(xy, r)
                             last = r
                         weights[0], weights[1], weights[2], _, _, _, _ = _face_weights(
                             e0, e1, e2, (scol + 0.5) * inv_k, (srow + 0.5) * inv_k, iw, r, bary_index, bary,
@@ -216,7 +210,7 @@ def resolve_samples(start, stop, raster_id, triangles, mesh, varyings, shader, u
     materials, lights, ambient_light, eye, consts, bvh, use_bvh = bind(uniforms)
     for prow in range(start, stop):
         last = -1
-        e0, e1, e2 = _edges(xy, 0)
+        e0, e1, e2 = triangle_edges(xy, 0)
         for px in range(width):
             rep = 0
             if kk > 1:
@@ -250,7 +244,7 @@ def resolve_samples(start, stop, raster_id, triangles, mesh, varyings, shader, u
                     z = 0.0
                     if need_weights:
                         if r != last:
-                            e0, e1, e2 = _edges(xy, r)
+                            e0, e1, e2 = triangle_edges(xy, r)
                             last = r
                         sx, sy = (scol + 0.5) * inv_k, (srow + 0.5) * inv_k
                         weights[0], weights[1], weights[2], p0, p1, p2, z = _face_weights(
