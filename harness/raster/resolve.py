@@ -62,11 +62,19 @@ def centre_order(ssaa: int) -> np.ndarray:
 
 
 @nb.njit(cache=True, error_model="numpy", _nrt=False)
+def _edges(xy, r):
+    """:func:`~harness.raster.scan.triangle_edges` for :func:`resolve_samples`, compiled here once and called,
+    not inlined: numba inlines at the level of its own IR, and inlined there, per dtype, it cost seconds of
+    compiling (a first render with AOVs compiles that kernel); the colour-only kernel inlines it."""
+    return triangle_edges(xy, r)
+
+
+@nb.njit(cache=True, error_model="numpy", _nrt=False)
 def _edge_values(e0, e1, e2, sx, sy):
-    """The three edges' functions at (sx, sy) (:func:`~harness.raster.scan.edge_value`), called, not inlined:
-    numba inlines at the level of its own IR, and inlined into each kernel of this module, per dtype, they cost
-    seconds of compiling each (8 s of :func:`harness.raster.compile`'s 48), for a sixth of Gouraud's fragment
-    stage."""
+    """The three edges' functions at (sx, sy) (:func:`~harness.raster.scan.edge_value`) for
+    :func:`resolve_samples`, called, not inlined: numba inlines at the level of its own IR, and inlined there,
+    per dtype, they cost seconds of compiling (a first render with AOVs compiles that kernel); the colour-only
+    kernel inlines them."""
     return edge_value(e0, sx, sy), edge_value(e1, sx, sy), edge_value(e2, sx, sy)
 
 
@@ -86,12 +94,11 @@ def _representative(labels, order):
 
 
 @nb.njit(cache=True, error_model="numpy", inline="always", _nrt=False)
-def _face_weights(e0, e1, e2, sx, sy, iw, r, bary_index, bary, perspective, need_perspective):
-    """Barycentric weights of sample (sx, sy) in the original face of raster triangle r (edges e0, e1, e2):
-    (w0, w1, w2) to interpolate the varyings with (perspective-correct with ``perspective``, else linear in
-    screen space), (p0, p1, p2) perspective-correct and the depth z = W, the latter two only with
+def _face_weights(v0, v1, v2, iw, r, bary_index, bary, perspective, need_perspective):
+    """Barycentric weights of a sample in the original face of raster triangle r, from its edges' functions
+    there (v0, v1, v2): (w0, w1, w2) to interpolate the varyings with (perspective-correct with ``perspective``,
+    else linear in screen space), (p0, p1, p2) perspective-correct and the depth z = W, the latter two only with
     ``need_perspective`` (else the screen-space weights and 0; ``perspective`` implies it)."""
-    v0, v1, v2 = _edge_values(e0, e1, e2, sx, sy)
     inv_total = 1.0 / (v0 + v1 + v2)
     s0, s1, s2 = v1 * inv_total, v2 * inv_total, v0 * inv_total
     p0, p1, p2, z = s0, s1, s2, 0.0
@@ -156,9 +163,12 @@ def resolve_colours(start, stop, raster_id, triangles, faces, varyings, ssaa, pe
                         if r != last:
                             e0, e1, e2 = triangle_edges(xy, r)
                             last = r
+                        sx, sy = (scol + 0.5) * inv_k, (srow + 0.5) * inv_k
+                        # The edges inlined here (the colour-only frames): called, as in resolve_samples,
+                        # they cost a sixth of Gouraud's fragment stage.
                         weights[0], weights[1], weights[2], _, _, _, _ = _face_weights(
-                            e0, e1, e2, (scol + 0.5) * inv_k, (srow + 0.5) * inv_k, iw, r, bary_index, bary,
-                            perspective, perspective)
+                            edge_value(e0, sx, sy), edge_value(e1, sx, sy), edge_value(e2, sx, sy), iw, r,
+                            bary_index, bary, perspective, perspective)
                         _interpolate_into(out, weights, vertex_vary, faces[f, 0], faces[f, 1], faces[f, 2], 3)
                     if ssaa == 1:
                         for q in range(3):
@@ -210,7 +220,7 @@ def resolve_samples(start, stop, raster_id, triangles, mesh, varyings, shader, u
     materials, lights, ambient_light, eye, consts, bvh, use_bvh = bind(uniforms)
     for prow in range(start, stop):
         last = -1
-        e0, e1, e2 = triangle_edges(xy, 0)
+        e0, e1, e2 = _edges(xy, 0)
         for px in range(width):
             rep = 0
             if kk > 1:
@@ -244,11 +254,12 @@ def resolve_samples(start, stop, raster_id, triangles, mesh, varyings, shader, u
                     z = 0.0
                     if need_weights:
                         if r != last:
-                            e0, e1, e2 = triangle_edges(xy, r)
+                            e0, e1, e2 = _edges(xy, r)
                             last = r
                         sx, sy = (scol + 0.5) * inv_k, (srow + 0.5) * inv_k
+                        v0, v1, v2 = _edge_values(e0, e1, e2, sx, sy)
                         weights[0], weights[1], weights[2], p0, p1, p2, z = _face_weights(
-                            e0, e1, e2, sx, sy, iw, r, bary_index, bary, perspective, need_perspective)
+                            v0, v1, v2, iw, r, bary_index, bary, perspective, need_perspective)
                         a, bb, c = faces[f, 0], faces[f, 1], faces[f, 2]
                         if need_position:
                             for q in range(3):

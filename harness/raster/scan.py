@@ -60,7 +60,7 @@ class Visibility:
 #: The fields of an edge tuple (:func:`_edge`).
 _SX, _SY, _DX, _DY, _SIGN, _TOP_LEFT = range(6)
 
-@nb.njit(cache=True, error_model="numpy", _nrt=False)
+@nb.njit(cache=True, error_model="numpy", inline="always", _nrt=False)
 def _edge(ax, ay, bx, by, orient):
     """Canonical form of the edge a→b of a triangle of orientation ``orient`` (±1, sign of its area).
 
@@ -82,7 +82,7 @@ def _inside(e, top_left):
     return e > 0.0 or (e == 0.0 and top_left)
 
 
-@nb.njit(cache=True, error_model="numpy", _nrt=False)
+@nb.njit(cache=True, error_model="numpy", inline="always", _nrt=False)
 def triangle_edges(xy, r):
     """The three edges (:func:`_edge`) of raster triangle r, each opposite the vertex after its end."""
     x0, y0 = xy[r, 0, 0], xy[r, 0, 1]
