@@ -69,8 +69,10 @@ def write_case_viewer(out_dir: Path, key: str, image: np.ndarray, reference: Ref
     layers = {f"reference ({reference.geometry}{', as judged' if as_judged else ''})": judged,
               RENDERER_LAYER: image}
     layers.update(_our_layers(verdict, ours, renders))
-    # FLIP of the renderer's image and of ours against the reference as judged (the viewer's first layer).
-    flip_maps = {label: {"flip": error_map(judged, layer, "flip")} for label, layer in list(layers.items())[1:]}
+    # FLIP of the renderer's image and of ours against the reference as judged (the viewer's first layer); none
+    # for an image with NaN or inf, which FLIP cannot weigh (the viewer's own |Δ| shows where they are).
+    flip_maps = {label: {"flip": error_map(judged, layer, "flip")} for label, layer in list(layers.items())[1:]
+                 if np.isfinite(layer).all() and np.isfinite(judged).all()}
     if as_judged:
         layers[f"reference ({reference.geometry}, scene-referred)"] = reference.rgb
     masks = dict(reference.masks)
