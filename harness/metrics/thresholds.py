@@ -64,6 +64,12 @@ def parse_thresholds(items: Iterable[str], parameter: str = "thresholds") -> lis
     return out
 
 
+def meets(metric: str, value: float, limit: float) -> bool:
+    """Whether ``value`` of ``metric`` meets the threshold ``limit``: not below it for a metric where higher is
+    better (:data:`~harness.registry.HIGHER_IS_BETTER`), not above it otherwise."""
+    return not ((value < limit) if metric in HIGHER_IS_BETTER else (value > limit))
+
+
 def check_thresholds(report: dict, thresholds: Iterable[Threshold]) -> list[str]:
     """One line per threshold that fails on ``report`` (:func:`harness.metrics.compare`'s), or that has no value
     there (its mask absent or empty)."""
@@ -72,7 +78,7 @@ def check_thresholds(report: dict, thresholds: Iterable[Threshold]) -> list[str]
         value = report.get(mask, {}).get(metric)
         if value is None:
             failures.append(f"{metric}@{mask}: no value (mask absent or empty)")
-        elif (value < limit) if metric in HIGHER_IS_BETTER else (value > limit):
+        elif not meets(metric, value, limit):
             word = "below" if metric in HIGHER_IS_BETTER else "above"
             failures.append(f"{metric}@{mask} = {value:.6g} is {word} the threshold {limit:g}")
     return failures

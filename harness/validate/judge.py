@@ -46,6 +46,14 @@ class Check:
     def key(self) -> str:
         return f"{self.metric}@{self.mask}"
 
+    @property
+    def passed(self) -> bool:
+        """Whether the test image's value meets the threshold, as :func:`harness.metrics.check_thresholds` judges
+        it (no value: failed)."""
+        from harness.metrics.thresholds import meets
+
+        return self.value is not None and meets(self.metric, self.value, self.limit)
+
 
 @dataclass
 class Verdict:

@@ -105,16 +105,12 @@ def diagnosis_masks(verdict: Verdict, present: Collection[str]) -> list[str]:
     failed, where the failure was located, the pixels the display clipped; only those ``present`` (the names
     of the case's non-empty masks)."""
     names = [f"shadow_{finding.light}" for finding in verdict.shadows if finding.problem]
-    names += [check.mask for check in verdict.checks if _failed(check, verdict)]
+    names += [check.mask for check in verdict.checks if not check.passed]
     if verdict.location in LOCATION_MASKS:
         names.append(LOCATION_MASKS[verdict.location])
     if verdict.transform is not None:
         names.append("clipped")
     return [name for name in dict.fromkeys(names) if name in present]
-
-
-def _failed(check, verdict: Verdict) -> bool:
-    return any(failure.startswith(f"{check.key} ") for failure in verdict.failures)
 
 
 def write_page(out_dir: str | Path, cases: Sequence[Case], command: str, against: str) -> Path:
@@ -189,7 +185,7 @@ def _case_section(case: Case, out_dir: Path) -> dict[str, Any]:
     if verdict is not None and verdict.checks:
         section["tables"] = [{
             "title": "Checks", "columns": ["check", "renderer", "ours", "limit", "passed"],
-            "rows": [[c.key, c.value, c.ours, c.limit, not _failed(c, verdict)] for c in verdict.checks]}]
+            "rows": [[c.key, c.value, c.ours, c.limit, c.passed] for c in verdict.checks]}]
     files = {name: Path(path) for name, path in case.files.items()}
     reference = next((files[n] for n in files if n.startswith("reference_") and not n.endswith("_displayed")), None)
     if reference is not None:  # a failed case's maps: previews linked to their EXRs
